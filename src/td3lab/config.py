@@ -1,0 +1,227 @@
+"""The configuration schema: one dataclass a section, one docstring a field.
+
+The dataclasses are the single source of every default; the YAML files under
+``conf/`` only override them. ``validate`` holds every range check, so a bad
+value is reported once, here, naming the field, the value and what is allowed.
+No torch and no gymnasium in this module.
+"""
+
+from __future__ import annotations
+
+import ast
+import inspect
+import math
+import re
+import textwrap
+from dataclasses import dataclass, field, fields, is_dataclass
+from typing import Any
+
+from omegaconf import MISSING
+
+
+class ConfigError(ValueError):
+    """A config value outside what is allowed: names the field, the value and the rule."""
+
+    def __init__(self, field_name: str, value: Any, allowed: str) -> None:
+        self.field = field_name
+        self.value = value
+        self.allowed = allowed
+        super().__init__(f"{field_name}={value!r} is not allowed: {allowed}")
+
+
+@dataclass
+class AgentConfig:
+    """TD3's hyperparameters (Fujimoto et al. 2018, Table 3)."""
+
+    hidden_sizes: list[int] = field(default_factory=lambda: [400, 300])
+    """Widths of the hidden ReLU layers of the actor and of each critic."""
+    actor_lr: float = 1e-3
+    """Adam learning rate of the actor."""
+    critic_lr: float = 1e-3
+    """Adam learning rate of the critic(s)."""
+    batch_size: int = 100
+    """Transitions per gradient step, sampled uniformly from the replay buffer."""
+    buffer_size: int = 1_000_000
+    """Replay buffer capacity (transitions); the oldest are overwritten first."""
+    gamma: float = 0.99
+    """Discount factor, in [0, 1)."""
+    tau: float = 0.005
+    """Polyak rate: target <- tau * online + (1 - tau) * target, in (0, 1]."""
+    policy_delay: int = 2
+    """d: the actor and all target networks are updated once every d critic updates."""
+    target_policy_noise: float = 0.2
+    """Std of the noise added to the target actor's action (fraction of the action half-range); 0: no smoothing."""
+    target_noise_clip: float = 0.5
+    """The target smoothing noise is clipped to +-this (fraction of the action half-range)."""
+    exploration_noise: float = 0.1
+    """Std of the Gaussian noise added to the actor's action when acting (fraction of the action half-range)."""
+    start_steps: int = 1000
+    """Env steps of uniformly random actions before the policy acts and updates begin (steps)."""
+    twin_critics: bool = True
+    """Clipped double Q: two critics and min(Q1', Q2') in the target; false is a single critic."""
+
+
+@dataclass
+class EnvConfig:
+    """The gymnasium environment: any registered id with a bounded Box action space."""
+
+    id: str = MISSING
+    """gymnasium environment id, e.g. BipedalWalker-v3."""
+    solve_threshold: float | None = None
+    """Return that counts as solved (null: no solved bookkeeping)."""
+    solve_window: int = 100
+    """Episodes in the moving average of training returns that must reach solve_threshold (episodes)."""
+
+
+@dataclass
+class TrainConfig:
+    """The schedule of a run."""
+
+    total_steps: int = 1_000_000
+    """Environment steps to train for (steps)."""
+    eval_every: int = 5000
+    """Deterministic evaluation every this many env steps, and once at the end (steps)."""
+    eval_episodes: int = 10
+    """Episodes per evaluation, each reset from a fixed seed sequence (episodes)."""
+    checkpoint_every: int = 50_000
+    """Save the full resumable state at the first episode end after every this many env steps (steps)."""
+    snapshot_after_episode: int = 300
+    """Policy snapshots start after this many training episodes (episodes)."""
+    snapshot_every_episodes: int = 50
+    """Then one policy snapshot every this many training episodes (episodes)."""
+    log_losses_every: int = 1000
+    """One losses.csv row, the mean over the window, every this many gradient updates (updates)."""
+    progress_every_s: float = 30.0
+    """Seconds between plain status lines when stderr is not a terminal (seconds)."""
+
+
+@dataclass
+class Config:
+    """A td3lab training run: an ablation of TD3 on one env with one seed."""
+
+    name: str = MISSING
+    """The ablation's name: its run directory and its label in every figure legend."""
+    description: str = MISSING
+    """One line saying what the ablation changes."""
+    study: str = "${env.id}"
+    """The study a run belongs to: the first level of its run directory (runs/<study>/<name>/seed_<seed>)."""
+    seed: int = 0
+    """Seeds torch, numpy, exploration and every env reset."""
+    device: str = "cpu"
+    """Torch device: cpu, or cuda / cuda:N when present."""
+    threads: int = 1
+    """Torch intra-op threads of this run (one per run keeps parallel runs from oversubscribing cores)."""
+    agent: AgentConfig = field(default_factory=AgentConfig)
+    env: EnvConfig = field(default_factory=EnvConfig)
+    train: TrainConfig = field(default_factory=TrainConfig)
+
+
+_NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]*$")
+
+
+def _check(ok: bool, field_name: str, value: Any, allowed: str) -> None:
+    if not ok:
+        raise ConfigError(field_name, value, allowed)
+
+
+def _positive_int(value: Any) -> bool:
+    return isinstance(value, int) and not isinstance(value, bool) and value >= 1
+
+
+def validate(cfg: Config) -> None:
+    """Range-check every field; raise ConfigError on the first one out of range."""
+    a, t = cfg.agent, cfg.train
+    _check(bool(_NAME.match(cfg.name)), "name", cfg.name, "letters, digits, '_', '.', '-' (it names a directory)")
+    _check(bool(_NAME.match(cfg.study)), "study", cfg.study, "letters, digits, '_', '.', '-' (it names a directory)")
+    _check(cfg.seed >= 0, "seed", cfg.seed, "an integer >= 0")
+    _check(_positive_int(cfg.threads), "threads", cfg.threads, "an integer >= 1")
+    _check(
+        cfg.device == "cpu" or re.fullmatch(r"cuda(:\d+)?", cfg.device) is not None,
+        "device", cfg.device, "cpu, cuda or cuda:N",
+    )
+
+    _check(len(a.hidden_sizes) >= 1 and all(_positive_int(h) for h in a.hidden_sizes),
+           "agent.hidden_sizes", list(a.hidden_sizes), "a non-empty list of integers >= 1")
+    for lr_field in ("actor_lr", "critic_lr"):
+        lr = getattr(a, lr_field)
+        _check(math.isfinite(lr) and lr > 0, f"agent.{lr_field}", lr, "a finite number > 0")
+    _check(_positive_int(a.buffer_size), "agent.buffer_size", a.buffer_size, "an integer >= 1")
+    _check(_positive_int(a.batch_size) and a.batch_size <= a.buffer_size, "agent.batch_size", a.batch_size,
+           f"an integer in [1, agent.buffer_size={a.buffer_size}]")
+    _check(0.0 <= a.gamma < 1.0, "agent.gamma", a.gamma, "a number in [0, 1)")
+    _check(0.0 < a.tau <= 1.0, "agent.tau", a.tau, "a number in (0, 1]")
+    _check(_positive_int(a.policy_delay), "agent.policy_delay", a.policy_delay, "an integer >= 1")
+    for noise_field in ("target_policy_noise", "target_noise_clip", "exploration_noise"):
+        noise = getattr(a, noise_field)
+        _check(math.isfinite(noise) and noise >= 0, f"agent.{noise_field}", noise, "a finite number >= 0")
+
+    _check(_positive_int(t.total_steps), "train.total_steps", t.total_steps, "an integer >= 1")
+    _check(0 <= a.start_steps < t.total_steps, "agent.start_steps", a.start_steps,
+           f"an integer in [0, train.total_steps={t.total_steps})")
+    for int_field in ("eval_every", "eval_episodes", "checkpoint_every", "snapshot_every_episodes",
+                      "log_losses_every"):
+        _check(_positive_int(getattr(t, int_field)), f"train.{int_field}", getattr(t, int_field),
+               "an integer >= 1")
+    _check(t.snapshot_after_episode >= 0, "train.snapshot_after_episode", t.snapshot_after_episode,
+           "an integer >= 0")
+    _check(t.progress_every_s > 0, "train.progress_every_s", t.progress_every_s, "a number > 0")
+
+    _check(_positive_int(cfg.env.solve_window), "env.solve_window", cfg.env.solve_window, "an integer >= 1")
+    if cfg.env.solve_threshold is not None:
+        _check(math.isfinite(cfg.env.solve_threshold), "env.solve_threshold", cfg.env.solve_threshold,
+               "a finite number or null")
+
+
+def field_docs(cls: type) -> dict[str, str]:
+    """The docstring under each field of a dataclass, read from its source."""
+    tree = ast.parse(textwrap.dedent(inspect.getsource(cls)))
+    body = tree.body[0].body  # type: ignore[attr-defined]
+    docs: dict[str, str] = {}
+    for stmt, nxt in zip(body, body[1:], strict=False):
+        if (isinstance(stmt, ast.AnnAssign) and isinstance(stmt.target, ast.Name)
+                and isinstance(nxt, ast.Expr) and isinstance(nxt.value, ast.Constant)):
+            docs[stmt.target.id] = str(nxt.value.value)
+    return docs
+
+
+def describe(cls: type = Config, prefix: str = "") -> list[str]:
+    """One line a field, 'key (default): doc', for ``td3lab-train --help``."""
+    lines: list[str] = []
+    docs = field_docs(cls)
+    default_obj = cls()
+    for f in fields(cls):
+        value = getattr(default_obj, f.name)
+        key = f"{prefix}{f.name}"
+        if is_dataclass(value):
+            lines.append(f"{key}: {inspect.getdoc(type(value))}")
+            lines.extend(describe(type(value), prefix=f"{key}."))
+        else:
+            default = "(set by its config group)" if value == MISSING else f"= {value}"
+            lines.append(f"  {key} {default}\n      {docs.get(f.name, '')}")
+    return lines
+
+
+def register_configs() -> None:
+    """Register the schema (and a help page generated from it) in Hydra's ConfigStore."""
+    from hydra.core.config_store import ConfigStore
+
+    cs = ConfigStore.instance()
+    cs.store(name="td3lab_schema", node=Config)
+    header = (
+        "td3lab-train: train TD3 (Fujimoto et al. 2018) or one of its ablations.\n"
+        "Override any key as key=value; pick a group option as group=option.\n"
+        "Examples: td3lab-train ablation=no_target_noise seed=3 | "
+        "td3lab-train env=pendulum train.total_steps=20000\n"
+    )
+    cs.store(
+        group="hydra/help",
+        name="td3lab",
+        node={
+            "app_name": "td3lab-train",
+            "header": header,
+            "footer": "Hydra's own options: td3lab-train --hydra-help",
+            "template": "${hydra.help.header}\n== Config groups ==\n$APP_CONFIG_GROUPS\n"
+            "== Fields ==\n" + "\n".join(describe()).replace("${", "\\${")
+            + "\n\n== Composed config ==\n$CONFIG\n${hydra.help.footer}\n",
+        },
+    )

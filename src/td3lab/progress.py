@@ -1,0 +1,50 @@
+"""Progress display: a live bar in a terminal, a plain status line every N seconds elsewhere."""
+
+from __future__ import annotations
+
+import sys
+import time
+from typing import TextIO
+
+from tqdm import tqdm
+
+
+def _fmt(x: float | None) -> str:
+    return "-" if x is None else f"{x:.1f}"
+
+
+class Progress:
+    def __init__(self, total: int, initial: int, label: str, every_s: float,
+                 stream: TextIO | None = None) -> None:
+        self.stream = stream or sys.stderr
+        self.total = total
+        self.label = label
+        self.every_s = every_s
+        self.tty = self.stream.isatty()
+        self._last_print = time.monotonic()
+        self._bar = (tqdm(total=total, initial=initial, unit="step", dynamic_ncols=True, file=self.stream,
+                          desc=label, smoothing=0.05) if self.tty else None)
+        self._shown = initial
+
+    def update(self, global_step: int, episode: int, last_return: float | None, avg: float | None,
+               last_eval: float | None, steps_per_s: float | None) -> None:
+        fields = (f"ep {episode} | return {_fmt(last_return)} | avg100 {_fmt(avg)} | "
+                  f"eval {_fmt(last_eval)}")
+        if self._bar is not None:
+            self._bar.update(global_step - self._shown)
+            self._shown = global_step
+            self._bar.set_postfix_str(fields, refresh=False)
+            return
+        now = time.monotonic()
+        if now - self._last_print < self.every_s and global_step < self.total:
+            return
+        self._last_print = now
+        rate = f"{steps_per_s:.0f} steps/s" if steps_per_s else "- steps/s"
+        eta = (f"ETA {(self.total - global_step) / steps_per_s / 60:.1f} min"
+               if steps_per_s else "ETA -")
+        print(f"[{self.label}] step {global_step}/{self.total} | {fields} | {rate} | {eta}",
+              file=self.stream, flush=True)
+
+    def close(self) -> None:
+        if self._bar is not None:
+            self._bar.close()

@@ -1,0 +1,363 @@
+"""The training loop: the only place that knows the order of things in a run.
+
+It owns the RNGs, the counters and the schedule (evaluations, loss rows,
+checkpoints, policy snapshots). Per env step: act, step, store, one TD3 update.
+"""
+
+from __future__ import annotations
+
+import time
+from collections import deque
+from datetime import UTC, datetime
+from pathlib import Path
+
+import numpy as np
+import torch
+import yaml
+from omegaconf import OmegaConf
+
+from td3lab.buffer import ReplayBuffer
+from td3lab.config import Config, ConfigError, validate
+from td3lab.envs import action_bounds, dims, eval_reset_seed, make_env, train_reset_seed
+from td3lab.progress import Progress
+from td3lab.rundir import RunDir
+from td3lab.td3 import TD3
+
+CHECKPOINT_VERSION = 1
+# Keys that may change between a run and its resume: they do not change what is computed on the CPU.
+RESUMABLE_KEYS = {"threads", "train.progress_every_s"}
+STATUS_EVERY_S = 10.0
+
+
+class TrainingDiverged(RuntimeError):
+    """A loss became non-finite."""
+
+
+def config_yaml(cfg: Config) -> str:
+    return OmegaConf.to_yaml(OmegaConf.structured(cfg), resolve=True)
+
+
+def _flatten(d: dict, prefix: str = "") -> dict:
+    out = {}
+    for k, v in d.items():
+        if isinstance(v, dict):
+            out.update(_flatten(v, f"{prefix}{k}."))
+        else:
+            out[f"{prefix}{k}"] = v
+    return out
+
+
+def check_same_run(stored_yaml: str, new_yaml: str, run_dir: Path) -> None:
+    """A run dir resumes only the run it holds: any other differing key is a ConfigError."""
+    old, new = _flatten(yaml.safe_load(stored_yaml)), _flatten(yaml.safe_load(new_yaml))
+    for key in sorted(set(old) | set(new)):
+        if key not in RESUMABLE_KEYS and old.get(key) != new.get(key):
+            raise ConfigError(key, new.get(key),
+                              f"{old.get(key)!r}, the value of the run already in {run_dir} "
+                              "(resume it unchanged, or choose another hydra.run.dir)")
+
+
+def check_device(device: str) -> torch.device:
+    if device.startswith("cuda"):
+        if not torch.cuda.is_available():
+            raise ConfigError("device", device, "cpu (no CUDA device is visible to torch here)")
+        index = torch.device(device).index or 0
+        if index >= torch.cuda.device_count():
+            raise ConfigError("device", device, f"cuda:0..cuda:{torch.cuda.device_count() - 1}")
+    return torch.device(device)
+
+
+def run(cfg: Config, run_dir: str | Path, hydra_files: dict[str, str] | None = None) -> dict:
+    """Train (or resume, or report an already completed run) in ``run_dir``; return the final status.
+
+    Every check runs before anything is written: a bad config leaves the run dir as it was.
+    """
+    validate(cfg)
+    device = check_device(cfg.device)
+    env, eval_env = make_env(cfg.env.id), make_env(cfg.env.id)
+    rd = RunDir(run_dir)
+    new_yaml = config_yaml(cfg)
+    stored = rd.stored_config()
+    if stored is not None:
+        check_same_run(stored, new_yaml, rd.path)
+        status = rd.read_status()
+        if status is not None and status.get("state") == "completed":
+            return status
+    elif any((rd.path / f).exists() for f in ("episodes.csv", "evals.csv", "status.json", "checkpoints")):
+        raise ConfigError("hydra.run.dir", str(rd.path),
+                          "an empty directory or a td3lab run dir (this one has run files but no config.yaml)")
+    else:
+        rd.create(new_yaml, hydra_files or {})
+
+    torch.set_num_threads(cfg.threads)
+    trainer = Trainer(cfg, rd, env, eval_env, device)
+    try:
+        return trainer.train()
+    finally:
+        rd.close()
+        env.close()
+        eval_env.close()
+
+
+class Trainer:
+    def __init__(self, cfg: Config, rd: RunDir, env, eval_env, device: torch.device) -> None:
+        self.cfg, self.rd, self.env, self.eval_env, self.device = cfg, rd, env, eval_env, device
+        a = cfg.agent
+        torch.manual_seed(cfg.seed)
+        self.rng = np.random.default_rng([cfg.seed, 0])  # random warm-up actions and exploration noise
+        self.bounds = action_bounds(env)
+        self.expl_std = self.bounds.scale * a.exploration_noise
+        obs_dim, act_dim = dims(env)
+        self.agent = TD3(obs_dim, act_dim, self.bounds.low, self.bounds.high, a, device)
+        self.buffer = ReplayBuffer(obs_dim, act_dim, min(a.buffer_size, cfg.train.total_steps), device)
+
+        # Counters and bookkeeping: everything here is in the checkpoint.
+        self.global_step = 0
+        self.episode = 0
+        self.recent_returns: deque[float] = deque(maxlen=cfg.env.solve_window)
+        self.best_eval: float | None = None
+        self.last_eval: float | None = None
+        self.last_eval_step = 0
+        self.solved_train_episode: int | None = None
+        self.solved_eval_step: int | None = None
+        self.next_checkpoint = cfg.train.checkpoint_every
+        self.wall_offset = 0.0
+        self._reset_loss_window()
+
+        self.t0 = time.monotonic()
+        self.session_step0 = 0
+        self._last_status = 0.0
+
+    # -- checkpoints -------------------------------------------------------------------
+    def state_dict(self, with_buffer: bool) -> dict:
+        return {
+            "version": CHECKPOINT_VERSION,
+            "agent": self.agent.state_dict(),
+            "buffer": self.buffer.state_dict() if with_buffer else None,
+            "rng": {
+                "torch": torch.get_rng_state(),
+                "cuda": torch.cuda.get_rng_state_all() if self.device.type == "cuda" else None,
+                "numpy": self.rng.bit_generator.state,
+            },
+            "loop": {
+                "global_step": self.global_step,
+                "episode": self.episode,
+                "recent_returns": list(self.recent_returns),
+                "best_eval": self.best_eval,
+                "last_eval": self.last_eval,
+                "last_eval_step": self.last_eval_step,
+                "solved_train_episode": self.solved_train_episode,
+                "solved_eval_step": self.solved_eval_step,
+                "next_checkpoint": self.next_checkpoint,
+                "wall_s": self.wall_s(),
+                "loss_window": {k: v.clone() for k, v in self.loss_sums.items()},
+                "loss_counts": dict(self.loss_counts),
+            },
+            "csv_offsets": self.rd.sync_logs(),
+        }
+
+    def load_state_dict(self, state: dict) -> None:
+        if state.get("version") != CHECKPOINT_VERSION or state.get("buffer") is None:
+            raise RuntimeError(f"{self.rd.latest_path} is not a resumable td3lab checkpoint")
+        self.agent.load_state_dict(state["agent"])
+        self.buffer.load_state_dict(state["buffer"])
+        torch.set_rng_state(state["rng"]["torch"])
+        if state["rng"]["cuda"] is not None:
+            torch.cuda.set_rng_state_all(state["rng"]["cuda"])
+        self.rng.bit_generator.state = state["rng"]["numpy"]
+        loop = state["loop"]
+        self.global_step, self.episode = loop["global_step"], loop["episode"]
+        self.recent_returns.extend(loop["recent_returns"])
+        self.best_eval, self.last_eval = loop["best_eval"], loop["last_eval"]
+        self.last_eval_step = loop["last_eval_step"]
+        self.solved_train_episode, self.solved_eval_step = loop["solved_train_episode"], loop["solved_eval_step"]
+        self.next_checkpoint = loop["next_checkpoint"]
+        self.wall_offset = loop["wall_s"]
+        self.loss_sums = {k: v.to(self.device) for k, v in loop["loss_window"].items()}
+        self.loss_counts = dict(loop["loss_counts"])
+
+    def checkpoint(self) -> None:
+        self.rd.save_checkpoint(self.state_dict(with_buffer=True))
+        self.write_status("running", force=True)
+
+    # -- the loop ------------------------------------------------------------------------
+    def train(self) -> dict:
+        cfg, a, t = self.cfg, self.cfg.agent, self.cfg.train
+        state = self.rd.load_checkpoint()
+        if state is not None:
+            self.rd.open_logs(state["csv_offsets"])
+            self.load_state_dict(state)
+        else:
+            self.rd.clear_snapshots()
+            self.rd.open_logs(None)
+        self.t0 = time.monotonic()
+        self.session_step0 = self.global_step
+        self.write_status("running", force=True)
+        progress = Progress(t.total_steps, self.global_step, f"{cfg.name} seed {cfg.seed}", t.progress_every_s)
+        low, high = self.bounds.low, self.bounds.high
+        try:
+            obs, _ = self.env.reset(seed=train_reset_seed(cfg.seed, self.episode))
+            ep_return, ep_length = 0.0, 0
+            while self.global_step < t.total_steps:
+                # Uniform random actions for start_steps, then the policy plus Gaussian exploration noise.
+                if self.global_step < a.start_steps:
+                    action = self.rng.uniform(low, high).astype(np.float32)
+                else:
+                    noise = self.rng.normal(0.0, self.expl_std)
+                    action = np.clip(self.agent.act(obs) + noise, low, high).astype(np.float32)
+
+                next_obs, reward, terminated, truncated, _ = self.env.step(action)
+                # A truncated step (time limit) still bootstraps; only termination stops the target.
+                self.buffer.add(obs, action, float(reward), next_obs, terminated)
+                obs = next_obs
+                ep_return += float(reward)
+                ep_length += 1
+                self.global_step += 1
+
+                # One gradient step per env step once the warm-up is over.
+                if self.global_step > a.start_steps:
+                    self.record_losses(self.agent.update(self.buffer.sample(a.batch_size)))
+
+                if self.global_step % t.eval_every == 0:
+                    self.evaluate()
+                if terminated or truncated:
+                    self.end_episode(ep_return, ep_length, bool(terminated))
+                    progress.update(self.global_step, self.episode, ep_return, self.moving_average(),
+                                    self.last_eval, self.steps_per_s())
+                    obs, _ = self.env.reset(seed=train_reset_seed(cfg.seed, self.episode))
+                    ep_return, ep_length = 0.0, 0
+
+            if self.last_eval_step != self.global_step:
+                self.evaluate()
+            # The final state keeps the networks and drops the replay buffer.
+            self.rd.save_checkpoint(self.state_dict(with_buffer=False))
+            progress.update(self.global_step, self.episode, None, self.moving_average(), self.last_eval,
+                            self.steps_per_s())
+            return self.write_status("completed", force=True)
+        except KeyboardInterrupt:
+            self.write_status("interrupted", force=True, error="interrupted (resume by running the same command)")
+            raise
+        except Exception as e:
+            self.write_status("failed", force=True, error=f"{type(e).__name__}: {e}")
+            raise
+        finally:
+            progress.close()
+
+    def end_episode(self, ep_return: float, ep_length: int, terminated: bool) -> None:
+        cfg, t = self.cfg, self.cfg.train
+        self.episode += 1
+        self.recent_returns.append(ep_return)
+        self.rd.log("episodes", {"episode": self.episode, "global_step": self.global_step, "return": ep_return,
+                                 "length": ep_length, "terminated": int(terminated), "wall_s": self.wall_s()})
+        threshold = cfg.env.solve_threshold
+        if (threshold is not None and self.solved_train_episode is None
+                and len(self.recent_returns) == self.recent_returns.maxlen and self.moving_average() >= threshold):
+            self.solved_train_episode = self.episode
+            self.rd.save_snapshot("solved_train", self.agent.actor.state_dict())
+        if self.episode > t.snapshot_after_episode and self.episode % t.snapshot_every_episodes == 0:
+            self.rd.save_snapshot(f"ep{self.episode}", self.agent.actor.state_dict())
+        # Checkpoints are taken at episode boundaries: no env state is needed to continue exactly.
+        if self.global_step >= self.next_checkpoint:
+            self.next_checkpoint = (self.global_step // t.checkpoint_every + 1) * t.checkpoint_every
+            self.checkpoint()
+        else:
+            self.write_status("running")
+
+    def evaluate(self) -> None:
+        """Deterministic episodes on the eval env, each reset from the run's fixed eval seed sequence."""
+        cfg = self.cfg
+        returns, lengths, q_estimates, mc_returns = [], [], [], []
+        for i in range(cfg.train.eval_episodes):
+            obs, _ = self.eval_env.reset(seed=eval_reset_seed(cfg.seed, i))
+            action = self.agent.act(obs)
+            q_estimates.append(self.agent.q_value(obs, action))
+            total, discounted, discount, length, done = 0.0, 0.0, 1.0, 0, False
+            while not done:
+                obs, reward, terminated, truncated, _ = self.eval_env.step(action)
+                total += float(reward)
+                discounted += discount * float(reward)
+                discount *= cfg.agent.gamma
+                length += 1
+                done = terminated or truncated
+                if not done:
+                    action = self.agent.act(obs)
+            returns.append(total)
+            lengths.append(length)
+            mc_returns.append(discounted)
+        r = np.asarray(returns)
+        mean = float(r.mean())
+        self.rd.log("evals", {
+            "global_step": self.global_step, "episode": self.episode, "eval_mean": mean,
+            "eval_std": float(r.std()), "eval_min": float(r.min()), "eval_max": float(r.max()),
+            "eval_length_mean": float(np.mean(lengths)), "q_estimate": float(np.mean(q_estimates)),
+            "mc_return": float(np.mean(mc_returns)), "wall_s": self.wall_s(),
+        })
+        self.last_eval, self.last_eval_step = mean, self.global_step
+        self.best_eval = mean if self.best_eval is None else max(self.best_eval, mean)
+        threshold = cfg.env.solve_threshold
+        if threshold is not None and self.solved_eval_step is None and mean >= threshold:
+            self.solved_eval_step = self.global_step
+            self.rd.save_snapshot("solved_eval", self.agent.actor.state_dict())
+
+    # -- losses --------------------------------------------------------------------------
+    def _reset_loss_window(self) -> None:
+        zero = torch.zeros((), device=self.device)
+        self.loss_sums = {"critic_loss": zero.clone(), "actor_loss": zero.clone(), "q_mean": zero.clone()}
+        self.loss_counts = {"critic_loss": 0, "actor_loss": 0, "q_mean": 0}
+
+    def record_losses(self, out: dict[str, torch.Tensor]) -> None:
+        """Sum the update's losses on the device; one host sync and one row every log_losses_every updates."""
+        for key, value in out.items():
+            self.loss_sums[key] += value
+            self.loss_counts[key] += 1
+        if self.agent.updates % self.cfg.train.log_losses_every:
+            return
+        means = {k: (float(self.loss_sums[k]) / n if n else None) for k, n in self.loss_counts.items()}
+        self.rd.log("losses", {"global_step": self.global_step, "updates": self.agent.updates, **means})
+        for key, value in means.items():
+            if value is not None and not np.isfinite(value):
+                raise TrainingDiverged(
+                    f"{key} became {value} at global_step {self.global_step} (the mean over updates "
+                    f"{self.agent.updates - self.cfg.train.log_losses_every + 1}..{self.agent.updates})")
+        self._reset_loss_window()
+
+    # -- status ----------------------------------------------------------------------------
+    def moving_average(self) -> float | None:
+        return float(np.mean(self.recent_returns)) if self.recent_returns else None
+
+    def wall_s(self) -> float:
+        return self.wall_offset + time.monotonic() - self.t0
+
+    def steps_per_s(self) -> float | None:
+        elapsed = time.monotonic() - self.t0
+        steps = self.global_step - self.session_step0
+        return steps / elapsed if elapsed > 0 and steps > 0 else None
+
+    def write_status(self, state: str, force: bool = False, error: str | None = None) -> dict:
+        now = time.monotonic()
+        status = {
+            "state": state,
+            "name": self.cfg.name,
+            "study": self.cfg.study,
+            "seed": self.cfg.seed,
+            "env_id": self.cfg.env.id,
+            "global_step": self.global_step,
+            "total_steps": self.cfg.train.total_steps,
+            "episodes": self.episode,
+            "last_return": self.recent_returns[-1] if self.recent_returns else None,
+            "moving_average": self.moving_average(),
+            "last_eval": self.last_eval,
+            "best_eval": self.best_eval,
+            "solve_threshold": self.cfg.env.solve_threshold,
+            "solved_train_episode": self.solved_train_episode,
+            "solved_eval_step": self.solved_eval_step,
+            "error": error,
+            "wall_s": round(self.wall_s(), 3),
+            "steps_per_s": self.steps_per_s(),
+            "updated_at": datetime.now(UTC).isoformat(timespec="seconds"),
+        }
+        if force or now - self._last_status >= STATUS_EVERY_S:
+            self.rd.write_status(status)
+            self._last_status = now
+        return status
+

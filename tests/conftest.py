@@ -1,0 +1,53 @@
+"""Shared helpers: compose configs in-process, run the CLI in a subprocess, compare run dirs."""
+
+from __future__ import annotations
+
+import csv
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+from hydra import compose, initialize_config_dir
+from omegaconf import OmegaConf
+
+from td3lab.cli import CONF_DIR
+from td3lab.config import Config, register_configs
+
+REPO = Path(__file__).resolve().parents[1]
+ABLATIONS = sorted(p.stem for p in (CONF_DIR / "ablation").glob("*.yaml"))
+TRAIN = str(Path(sys.executable).with_name("td3lab-train"))
+# Small networks and budgets: the tests check behaviour, not learning (test_learning.py does that).
+TINY = ["agent.hidden_sizes=[32,32]", "agent.start_steps=200", "agent.batch_size=32",
+        "train.eval_every=500", "train.eval_episodes=2", "train.log_losses_every=100"]
+
+
+def compose_cfg(overrides: list[str]) -> Config:
+    register_configs()
+    with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
+        cfg = compose(config_name="config", overrides=overrides)
+    return OmegaConf.to_object(cfg)
+
+
+def run_cli(args: list[str], cwd: Path, timeout: float = 300, **kwargs) -> subprocess.CompletedProcess:
+    env = {**os.environ, "HYDRA_FULL_ERROR": ""}
+    env.pop("HYDRA_FULL_ERROR")
+    return subprocess.run([TRAIN, *args], cwd=cwd, capture_output=True, text=True, timeout=timeout, env=env,
+                          **kwargs)
+
+
+def read_rows(path: Path, drop: tuple[str, ...] = ("wall_s",)) -> list[dict[str, str]]:
+    """A CSV's rows without the wall-clock columns (the only ones allowed to differ between equal runs)."""
+    with open(path, newline="") as f:
+        return [{k: v for k, v in row.items() if k not in drop} for row in csv.DictReader(f)]
+
+
+def logs_of(run_dir: Path) -> dict[str, list[dict[str, str]]]:
+    return {name: read_rows(run_dir / f"{name}.csv") for name in ("episodes", "evals", "losses")}
+
+
+@pytest.fixture
+def tmp_cwd(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    return tmp_path
