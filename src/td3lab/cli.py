@@ -7,12 +7,14 @@ a crash), 2 bad input (a config value, an override, an unknown group option),
 
 from __future__ import annotations
 
+import os
 import sys
 import traceback
 from pathlib import Path
 
 import hydra
 from hydra.core.hydra_config import HydraConfig
+from hydra.errors import HydraException
 from omegaconf import DictConfig, OmegaConf
 from omegaconf.errors import OmegaConfBaseException
 
@@ -20,10 +22,6 @@ from td3lab.config import ConfigError, register_configs
 
 # conf/ sits at the repository root beside src/; an editable install finds it from any working directory.
 CONF_DIR = Path(__file__).resolve().parents[2] / "conf"
-
-
-class _Exit(SystemExit):
-    """An exit code chosen by td3lab, told apart from Hydra's own exit(1) on a bad override."""
 
 
 def _hydra_files(cfg: DictConfig) -> dict[str, str]:
@@ -47,28 +45,43 @@ def _train_task(cfg: DictConfig) -> None:
 
     run_dir = Path(HydraConfig.get().runtime.output_dir)
     try:
-        status = train.run(OmegaConf.to_object(cfg), run_dir, _hydra_files(cfg))
+        status, already = train.run(OmegaConf.to_object(cfg), run_dir, _hydra_files(cfg))
     except (ConfigError, OmegaConfBaseException) as e:
         print(f"td3lab-train: config error: {e}", file=sys.stderr)
         _remove_if_empty(run_dir)  # Hydra made it for this launch; leave nothing behind
-        raise _Exit(2) from None
+        raise SystemExit(2) from None
     except train.TrainingDiverged as e:
         print(f"td3lab-train: run failed in {run_dir}: {e}", file=sys.stderr)
-        raise _Exit(1) from None
+        raise SystemExit(1) from None
     except KeyboardInterrupt:
         print(f"td3lab-train: interrupted; run the same command to resume {run_dir}", file=sys.stderr)
-        raise _Exit(130) from None
+        raise SystemExit(130) from None
     except Exception:
         traceback.print_exc()
         print(f"td3lab-train: run failed in {run_dir} (status.json has the error)", file=sys.stderr)
-        raise _Exit(1) from None
+        raise SystemExit(1) from None
 
     def fmt(x: float | None) -> str:
         return "-" if x is None else f"{x:.1f}"
 
-    print(f"td3lab-train: {run_dir}: {status['state']} at step {status['global_step']}, "
+    state = "already completed" if already else status["state"]
+    print(f"td3lab-train: {run_dir}: {state} at step {status['global_step']}, "
           f"{status['episodes']} episodes, last eval {fmt(status['last_eval'])}, "
           f"best eval {fmt(status['best_eval'])}, {status['wall_s']:.0f} s")
+
+
+def _one_line(ex: BaseException) -> str:
+    """Hydra's multi-line composition errors, condensed to the lines that name the key and the options."""
+    noise = ("full_key:", "reference_type", "object_type", "Config search path", "provider=",
+             "Set the environment variable")
+    parts: list[str] = []
+    for e in (ex, ex.__cause__):
+        for line in str(e or "").splitlines():
+            line = line.strip()
+            if line and not line.startswith(noise) and line not in parts:
+                parts.append(line)
+    text = "; ".join(parts)
+    return text.replace(":;", ":").replace(".;", ";")
 
 
 def train_main() -> None:
@@ -79,12 +92,13 @@ def train_main() -> None:
         raise SystemExit(2)
     register_configs()
     app = hydra.main(version_base="1.3", config_path=str(CONF_DIR), config_name="config")(_train_task)
+    user_wants_trace = bool(os.environ.get("HYDRA_FULL_ERROR"))
+    # Let Hydra's composition errors reach us as exceptions, to print them as one line.
+    os.environ["HYDRA_FULL_ERROR"] = "1"
     try:
         app()
-    except _Exit:
-        raise
-    except SystemExit as e:
-        # Hydra reports a bad override or an unknown config option itself, then exits 1.
-        if e.code == 1:
-            raise SystemExit(2) from None
-        raise
+    except HydraException as ex:
+        if user_wants_trace:
+            raise
+        print(f"td3lab-train: config error: {_one_line(ex)}", file=sys.stderr)
+        raise SystemExit(2) from None

@@ -221,7 +221,7 @@ def register_configs() -> None:
             "header": header,
             "footer": "Hydra's own options: td3lab-train --hydra-help",
             "template": "${hydra.help.header}\n== Config groups ==\n$APP_CONFIG_GROUPS\n"
-            "== Fields ==\n" + "\n".join(describe()).replace("${", "\\${")
+            "== Fields ==\n" + "\n".join(describe()).replace("${", "$\\${")
             + "\n\n== Composed config ==\n$CONFIG\n${hydra.help.footer}\n",
         },
     )

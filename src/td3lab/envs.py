@@ -51,12 +51,41 @@ def make_env(env_id: str, render_mode: str | None = None) -> gym.Env:
     return env
 
 
-def action_bounds(env: gym.Env) -> ActionBounds:
+class EpisodeEnv:
+    """An env made anew at every reset, so that an episode depends on its reset seed alone.
+
+    Box2D envs (BipedalWalker) keep their physics world across ``reset(seed=...)``;
+    the same seed then gives another trajectory after other episodes than in a fresh
+    env, and a run resumed from a checkpoint would drift from the one never stopped.
+    For BipedalWalker a make costs no more than a reset (about 4 ms).
+    """
+
+    def __init__(self, env_id: str, render_mode: str | None = None) -> None:
+        self.env_id, self.render_mode = env_id, render_mode
+        self.env = make_env(env_id, render_mode)
+        self.action_space, self.observation_space = self.env.action_space, self.env.observation_space
+
+    def reset(self, seed: int) -> tuple[np.ndarray, dict]:
+        self.env.close()
+        self.env = gym.make(self.env_id, render_mode=self.render_mode)
+        return self.env.reset(seed=seed)
+
+    def step(self, action: np.ndarray):
+        return self.env.step(action)
+
+    def render(self):
+        return self.env.render()
+
+    def close(self) -> None:
+        self.env.close()
+
+
+def action_bounds(env: gym.Env | EpisodeEnv) -> ActionBounds:
     space = env.action_space
     return ActionBounds(low=space.low.astype(np.float32), high=space.high.astype(np.float32))
 
 
-def dims(env: gym.Env) -> tuple[int, int]:
+def dims(env: gym.Env | EpisodeEnv) -> tuple[int, int]:
     """(observation size, action size)."""
     return int(env.observation_space.shape[0]), int(env.action_space.shape[0])
 

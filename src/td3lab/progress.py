@@ -45,6 +45,9 @@ class Progress:
         print(f"[{self.label}] step {global_step}/{self.total} | {fields} | {rate} | {eta}",
               file=self.stream, flush=True)
 
+    def note(self, message: str) -> None:
+        print(f"[{self.label}] {message}", file=self.stream, flush=True)
+
     def close(self) -> None:
         if self._bar is not None:
             self._bar.close()

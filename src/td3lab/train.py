@@ -18,7 +18,7 @@ from omegaconf import OmegaConf
 
 from td3lab.buffer import ReplayBuffer
 from td3lab.config import Config, ConfigError, validate
-from td3lab.envs import action_bounds, dims, eval_reset_seed, make_env, train_reset_seed
+from td3lab.envs import EpisodeEnv, action_bounds, dims, eval_reset_seed, train_reset_seed
 from td3lab.progress import Progress
 from td3lab.rundir import RunDir
 from td3lab.td3 import TD3
@@ -67,14 +67,14 @@ def check_device(device: str) -> torch.device:
     return torch.device(device)
 
 
-def run(cfg: Config, run_dir: str | Path, hydra_files: dict[str, str] | None = None) -> dict:
-    """Train (or resume, or report an already completed run) in ``run_dir``; return the final status.
+def run(cfg: Config, run_dir: str | Path, hydra_files: dict[str, str] | None = None) -> tuple[dict, bool]:
+    """Train (or resume) in ``run_dir``; return the final status and whether it had already completed.
 
     Every check runs before anything is written: a bad config leaves the run dir as it was.
     """
     validate(cfg)
     device = check_device(cfg.device)
-    env, eval_env = make_env(cfg.env.id), make_env(cfg.env.id)
+    env, eval_env = EpisodeEnv(cfg.env.id), EpisodeEnv(cfg.env.id)
     rd = RunDir(run_dir)
     new_yaml = config_yaml(cfg)
     stored = rd.stored_config()
@@ -82,7 +82,7 @@ def run(cfg: Config, run_dir: str | Path, hydra_files: dict[str, str] | None = N
         check_same_run(stored, new_yaml, rd.path)
         status = rd.read_status()
         if status is not None and status.get("state") == "completed":
-            return status
+            return status, True
     elif any((rd.path / f).exists() for f in ("episodes.csv", "evals.csv", "status.json", "checkpoints")):
         raise ConfigError("hydra.run.dir", str(rd.path),
                           "an empty directory or a td3lab run dir (this one has run files but no config.yaml)")
@@ -92,7 +92,7 @@ def run(cfg: Config, run_dir: str | Path, hydra_files: dict[str, str] | None = N
     torch.set_num_threads(cfg.threads)
     trainer = Trainer(cfg, rd, env, eval_env, device)
     try:
-        return trainer.train()
+        return trainer.train(), False
     finally:
         rd.close()
         env.close()
@@ -194,6 +194,9 @@ class Trainer:
         self.session_step0 = self.global_step
         self.write_status("running", force=True)
         progress = Progress(t.total_steps, self.global_step, f"{cfg.name} seed {cfg.seed}", t.progress_every_s)
+        if state is not None:
+            progress.note(f"resumed from {self.rd.latest_path} at step {self.global_step}, "
+                          f"episode {self.episode}")
         low, high = self.bounds.low, self.bounds.high
         try:
             obs, _ = self.env.reset(seed=train_reset_seed(cfg.seed, self.episode))

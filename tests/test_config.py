@@ -1,0 +1,103 @@
+"""Bad input: one line naming the field, the value and what is allowed; exit 2; nothing written."""
+
+from __future__ import annotations
+
+import pytest
+from conftest import TINY, compose_cfg, run_cli
+
+from td3lab.config import ConfigError, field_docs, validate
+
+
+@pytest.mark.parametrize("override, field", [
+    ("agent.tau=0", "agent.tau"),
+    ("agent.tau=1.5", "agent.tau"),
+    ("agent.gamma=1.0", "agent.gamma"),
+    ("agent.gamma=-0.1", "agent.gamma"),
+    ("agent.policy_delay=0", "agent.policy_delay"),
+    ("agent.target_policy_noise=-0.1", "agent.target_policy_noise"),
+    ("agent.target_noise_clip=-1", "agent.target_noise_clip"),
+    ("agent.exploration_noise=-0.5", "agent.exploration_noise"),
+    ("agent.batch_size=2000000", "agent.batch_size"),
+    ("agent.start_steps=1000000", "agent.start_steps"),
+    ("agent.actor_lr=0", "agent.actor_lr"),
+    ("agent.hidden_sizes=[]", "agent.hidden_sizes"),
+    ("train.eval_episodes=0", "train.eval_episodes"),
+    ("threads=0", "threads"),
+    ("seed=-3", "seed"),
+    ("device=tpu", "device"),
+    ("name=../escape", "name"),
+])
+def test_validate_names_the_field(override, field):
+    cfg = compose_cfg([override])
+    with pytest.raises(ConfigError) as info:
+        validate(cfg)
+    assert info.value.field == field
+    assert field in str(info.value) and "not allowed" in str(info.value)
+
+
+def test_defaults_are_valid_and_the_papers():
+    cfg = compose_cfg([])
+    validate(cfg)
+    a = cfg.agent
+    assert (a.hidden_sizes, a.actor_lr, a.critic_lr, a.batch_size, a.buffer_size, a.gamma, a.tau) == \
+        ([400, 300], 1e-3, 1e-3, 100, 1_000_000, 0.99, 0.005)
+    assert (a.policy_delay, a.target_policy_noise, a.target_noise_clip, a.exploration_noise, a.start_steps,
+            a.twin_critics) == (2, 0.2, 0.5, 0.1, 1000, True)
+    assert (cfg.env.id, cfg.env.solve_threshold) == ("BipedalWalker-v3", 300.0)
+    t = cfg.train
+    assert (t.total_steps, t.eval_every, t.eval_episodes, t.checkpoint_every) == (1_000_000, 5000, 10, 50_000)
+    assert (cfg.seed, cfg.device, cfg.threads, cfg.name, cfg.study) == (0, "cpu", 1, "baseline", "BipedalWalker-v3")
+
+
+def test_every_field_is_documented():
+    from td3lab.config import AgentConfig, Config, EnvConfig, TrainConfig
+
+    for cls in (AgentConfig, EnvConfig, TrainConfig):
+        assert set(field_docs(cls)) == set(cls.__dataclass_fields__), cls.__name__
+    assert set(field_docs(Config)) == set(Config.__dataclass_fields__) - {"agent", "env", "train"}
+
+
+# -- through the command line: exit code, one line, no traceback, nothing written ----------
+
+BAD = [
+    (["agent.tau=2"], "agent.tau=2.0"),
+    (["agent.gamma=1"], "agent.gamma"),
+    (["agent.policy_delay=0"], "agent.policy_delay"),
+    (["agent.target_policy_noise=-1"], "agent.target_policy_noise"),
+    (["agent.batch_size=10", "agent.buffer_size=5"], "agent.batch_size"),
+    (["agent.start_steps=500", "train.total_steps=500"], "agent.start_steps"),
+    (["env.id=NoSuchEnv-v0"], "env.id='NoSuchEnv-v0'"),
+    (["env.id=CartPole-v1"], "Box action space"),
+    (["ablation=no_such_ablation"], "Available options in 'ablation': baseline"),
+    (["agent.no_such_key=1"], "agent.no_such_key"),
+    (["agent.tau=fast"], "agent.tau=fast"),
+]
+
+
+@pytest.mark.parametrize("overrides, expected", BAD, ids=[" ".join(b[0]) for b in BAD])
+def test_cli_rejects_bad_config(tmp_cwd, overrides, expected):
+    run_dir = tmp_cwd / "run"
+    result = run_cli([*overrides, f"hydra.run.dir={run_dir}"], cwd=tmp_cwd)
+    assert result.returncode == 2, result.stderr
+    lines = result.stderr.strip().splitlines()
+    assert len(lines) == 1, result.stderr
+    assert lines[0].startswith("td3lab-train: config error:") and expected in lines[0]
+    assert "Traceback" not in result.stderr
+    assert not run_dir.exists()
+
+
+def test_cli_refuses_a_changed_config_in_an_existing_run_dir(tmp_cwd):
+    run_dir = tmp_cwd / "run"
+    args = ["env=pendulum", *TINY, "train.total_steps=400", f"hydra.run.dir={run_dir}"]
+    assert run_cli(args, cwd=tmp_cwd).returncode == 0
+    before = {p: p.read_bytes() for p in run_dir.rglob("*") if p.is_file()}
+
+    result = run_cli([*args, "agent.tau=0.01"], cwd=tmp_cwd)
+    assert result.returncode == 2
+    assert "agent.tau=0.01" in result.stderr and "0.005" in result.stderr
+    after = {p: p.read_bytes() for p in run_dir.rglob("*") if p.is_file()}
+    assert after == before
+
+    again = run_cli(args, cwd=tmp_cwd)  # the unchanged command: already completed, nothing rerun
+    assert again.returncode == 0 and "completed" in again.stdout
+    assert {p: p.read_bytes() for p in run_dir.rglob("*") if p.is_file()} == before

@@ -1,0 +1,196 @@
+"""The training loop and its run directory: determinism, resume, failure, the files' contents."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import time
+
+import numpy as np
+import pandas as pd
+import pytest
+import torch
+from conftest import TINY, TRAIN, compose_cfg, logs_of, read_rows
+
+from td3lab import train
+from td3lab.rundir import EPISODE_COLUMNS, EVAL_COLUMNS, LOSS_COLUMNS, RunDir
+
+PENDULUM = ["env=pendulum", *TINY, "train.total_steps=2000", "train.checkpoint_every=400"]
+
+
+def test_run_dir_files_and_their_contents(tmp_path):
+    cfg = compose_cfg(PENDULUM)
+    status, already = train.run(cfg, tmp_path)
+    assert not already and status["state"] == "completed"
+
+    episodes = pd.read_csv(tmp_path / "episodes.csv")
+    assert tuple(episodes.columns) == EPISODE_COLUMNS
+    assert episodes["episode"].tolist() == list(range(1, 11))  # Pendulum: 200 steps an episode
+    assert episodes["global_step"].tolist() == list(range(200, 2001, 200))
+    assert (episodes["length"] == 200).all() and (episodes["terminated"] == 0).all()
+
+    evals = pd.read_csv(tmp_path / "evals.csv")
+    assert tuple(evals.columns) == EVAL_COLUMNS
+    assert evals["global_step"].tolist() == [500, 1000, 1500, 2000]
+    assert (evals["eval_min"] <= evals["eval_mean"]).all() and (evals["eval_mean"] <= evals["eval_max"]).all()
+    assert evals[["q_estimate", "mc_return"]].notna().all().all()
+
+    losses = pd.read_csv(tmp_path / "losses.csv")
+    assert tuple(losses.columns) == LOSS_COLUMNS
+    # Updates start after the 200 warm-up steps: one per env step, a row every 100.
+    assert losses["updates"].tolist() == list(range(100, 1801, 100))
+    assert (losses["global_step"] - losses["updates"] == 200).all()
+
+    saved = json.loads((tmp_path / "status.json").read_text())
+    assert saved["state"] == "completed" and saved["global_step"] == 2000 and saved["episodes"] == 10
+    assert saved["best_eval"] == pytest.approx(evals["eval_mean"].max())
+    assert saved["last_eval"] == pytest.approx(evals["eval_mean"].iloc[-1])
+    assert "agent:" in (tmp_path / "config.yaml").read_text()
+
+    # The completed run's latest checkpoint keeps the networks and drops the replay buffer.
+    final = torch.load(tmp_path / "checkpoints" / "latest.pt", weights_only=False)
+    assert final["buffer"] is None and "actor" in final["agent"]
+
+
+def test_mc_return_and_q_estimate_are_what_they_claim(tmp_path):
+    """mc_return is the discounted return of the evaluation episodes, recomputed here by hand."""
+    cfg = compose_cfg([*PENDULUM, "train.total_steps=600", "train.eval_every=600", "train.eval_episodes=1"])
+    train.run(cfg, tmp_path)
+    row = pd.read_csv(tmp_path / "evals.csv").iloc[-1]
+    # Replay the evaluation episode with the saved final actor.
+    from td3lab.envs import eval_reset_seed, make_env
+    from td3lab.td3 import TD3
+
+    env = make_env("Pendulum-v1")
+    agent = TD3(3, 1, env.action_space.low, env.action_space.high, cfg.agent)
+    agent.load_state_dict(torch.load(tmp_path / "checkpoints" / "latest.pt", weights_only=False)["agent"])
+    obs, _ = env.reset(seed=eval_reset_seed(cfg.seed, 0))
+    q0 = agent.q_value(obs, agent.act(obs))
+    rewards, done = [], False
+    while not done:
+        obs, r, term, trunc, _ = env.step(agent.act(obs))
+        rewards.append(r)
+        done = term or trunc
+    assert row["eval_mean"] == pytest.approx(sum(rewards))
+    assert row["mc_return"] == pytest.approx(sum(0.99 ** k * r for k, r in enumerate(rewards)))
+    assert row["q_estimate"] == pytest.approx(q0, rel=1e-5)
+
+
+def test_same_seed_same_csvs_other_seed_differs(tmp_path):
+    a, b, c = tmp_path / "a", tmp_path / "b", tmp_path / "c"
+    train.run(compose_cfg(PENDULUM), a)
+    train.run(compose_cfg(PENDULUM), b)
+    train.run(compose_cfg([*PENDULUM, "seed=1"]), c)
+    assert logs_of(a) == logs_of(b)
+    assert logs_of(a)["episodes"] != logs_of(c)["episodes"]
+
+
+def test_truncation_bootstraps_termination_does_not(tmp_path):
+    """BipedalWalker falls (terminated, reward -100); Pendulum only ever truncates."""
+    cfg = compose_cfg(["ablation=baseline", *TINY, "agent.start_steps=1000", "train.total_steps=1500",
+                       "train.eval_every=1500", "train.eval_episodes=1"])
+    rd = RunDir(tmp_path)
+    rd.create(train.config_yaml(cfg), {})
+    from td3lab.envs import EpisodeEnv
+
+    trainer = train.Trainer(cfg, rd, EpisodeEnv(cfg.env.id), EpisodeEnv(cfg.env.id), torch.device("cpu"))
+    trainer.train()
+    rd.close()
+    episodes = pd.read_csv(tmp_path / "episodes.csv")
+    buf = trainer.buffer
+    not_done = buf.not_done[: buf.size, 0].numpy()
+    ends = episodes["global_step"].to_numpy() - 1  # buffer row of each episode's last step
+    assert episodes["terminated"].sum() >= 1
+    assert np.array_equal(np.flatnonzero(not_done == 0), ends[episodes["terminated"].to_numpy() == 1])
+    assert np.all(buf.reward[: buf.size, 0].numpy()[not_done == 0] == -100.0)
+
+    pend = compose_cfg(PENDULUM)
+    rd2 = RunDir(tmp_path / "p")
+    rd2.create(train.config_yaml(pend), {})
+    t2 = train.Trainer(pend, rd2, EpisodeEnv("Pendulum-v1"), EpisodeEnv("Pendulum-v1"), torch.device("cpu"))
+    t2.train()
+    rd2.close()
+    assert pd.read_csv(tmp_path / "p" / "episodes.csv")["length"].eq(200).all()
+    assert (t2.buffer.not_done[: t2.buffer.size] == 1).all()
+
+
+def test_non_finite_loss_fails_the_run_with_a_message(tmp_cwd):
+    run_dir = tmp_cwd / "nan"
+    from conftest import run_cli
+
+    result = run_cli(["env=pendulum", *TINY, "train.total_steps=2000", "agent.critic_lr=1e30",
+                      f"hydra.run.dir={run_dir}"], cwd=tmp_cwd)
+    assert result.returncode == 1
+    status = json.loads((run_dir / "status.json").read_text())
+    assert status["state"] == "failed"
+    assert "critic_loss became nan at global_step" in status["error"]
+    assert "critic_loss became nan at global_step" in result.stderr
+    assert "Traceback" not in result.stderr
+
+
+def test_resume_after_crash_in_process_equals_uninterrupted_bipedal_walker(tmp_path, monkeypatch):
+    """A crash mid-run on the real env, then the same call again: identical to a run never interrupted."""
+    overrides = [*TINY, "train.total_steps=2500", "train.checkpoint_every=500", "train.eval_every=700",
+                 "train.eval_episodes=1"]
+    reference = tmp_path / "ref"
+    train.run(compose_cfg(overrides), reference)
+
+    crashed = tmp_path / "crashed"
+    real_update = train.TD3.update
+
+    def update_then_crash(self, batch):
+        if self.updates == 1800:
+            raise RuntimeError("simulated crash")
+        return real_update(self, batch)
+
+    monkeypatch.setattr(train.TD3, "update", update_then_crash)
+    with pytest.raises(RuntimeError, match="simulated crash"):
+        train.run(compose_cfg(overrides), crashed)
+    assert json.loads((crashed / "status.json").read_text())["state"] == "failed"
+    monkeypatch.setattr(train.TD3, "update", real_update)
+
+    status, _ = train.run(compose_cfg(overrides), crashed)
+    assert status["state"] == "completed"
+    assert logs_of(crashed) == logs_of(reference)
+
+
+def _wait_for(predicate, timeout: float) -> None:
+    deadline = time.monotonic() + timeout
+    while not predicate():
+        if time.monotonic() > deadline:
+            raise TimeoutError
+        time.sleep(0.05)
+
+
+def test_sigkill_then_same_command_resumes_identically(tmp_cwd):
+    args = ["env=pendulum", *TINY, "train.total_steps=3000", "train.checkpoint_every=600"]
+    reference, killed = tmp_cwd / "ref", tmp_cwd / "killed"
+    from conftest import run_cli
+
+    assert run_cli([*args, f"hydra.run.dir={reference}"], cwd=tmp_cwd).returncode == 0
+
+    proc = subprocess.Popen([TRAIN, *args, f"hydra.run.dir={killed}"], cwd=tmp_cwd,
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+
+    def past_second_checkpoint() -> bool:
+        status = RunDir(killed).read_status()
+        return status is not None and status["global_step"] >= 1400
+
+    try:
+        _wait_for(past_second_checkpoint, timeout=120)
+    finally:
+        os.kill(proc.pid, signal.SIGKILL)
+        proc.wait()
+    checkpoint_step = torch.load(killed / "checkpoints" / "latest.pt", weights_only=False)["loop"]["global_step"]
+    assert 1200 <= checkpoint_step < 3000
+    # A torn last line, as a kill in the middle of a write leaves it.
+    with open(killed / "episodes.csv", "a") as f:
+        f.write("99,123")
+
+    result = run_cli([*args, f"hydra.run.dir={killed}"], cwd=tmp_cwd)
+    assert result.returncode == 0, result.stderr
+    assert f"resumed from {killed / 'checkpoints' / 'latest.pt'} at step {checkpoint_step}" in result.stderr
+    assert logs_of(killed) == logs_of(reference)
+    assert read_rows(killed / "episodes.csv")[-1]["global_step"] == "3000"
