@@ -84,9 +84,9 @@ BATCH = Batch(obs=torch.zeros(2, 1), action=torch.zeros(2, 1), reward=torch.tens
 ])
 def test_update_critic_loss_uses_min_of_target_twins(twin, expected):
     agent = _agent(twin_critics=twin, target_policy_noise=0.0)
-    for net, value in zip(agent.critic_target.qs, (3.0, 2.0)):
+    for net, value in zip(agent.critic_target.qs, (3.0, 2.0), strict=False):
         _set_constant(net, value)
-    for net, value in zip(agent.critic.qs, (0.5, 1.0)):
+    for net, value in zip(agent.critic.qs, (0.5, 1.0), strict=False):
         _set_constant(net, value)
     out = agent.update(BATCH)
     assert out["critic_loss"].item() == pytest.approx(expected, abs=1e-5)
@@ -142,7 +142,8 @@ def test_target_networks_follow_polyak_after_a_delayed_step():
     batch = Batch(torch.randn(4, 3), torch.zeros(4, 2), torch.ones(4, 1), torch.randn(4, 3), torch.ones(4, 1))
     old_target = [p.detach().clone() for p in agent.critic_target.parameters()]
     agent.update(batch)
-    for t_old, t_new, online in zip(old_target, agent.critic_target.parameters(), agent.critic.parameters()):
+    pairs = zip(old_target, agent.critic_target.parameters(), agent.critic.parameters(), strict=True)
+    for t_old, t_new, online in pairs:
         assert torch.allclose(t_new, 0.25 * online + 0.75 * t_old, atol=1e-7)
 
 
