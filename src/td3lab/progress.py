@@ -36,9 +36,10 @@ class Progress:
             self._bar.set_postfix_str(fields, refresh=False)
             return
         now = time.monotonic()
-        if now - self._last_print < self.every_s and global_step < self.total:
+        due = now - self._last_print >= self.every_s or global_step >= self.total
+        if not due or global_step == self._shown:
             return
-        self._last_print = now
+        self._last_print, self._shown = now, global_step
         rate = f"{steps_per_s:.0f} steps/s" if steps_per_s else "- steps/s"
         eta = (f"ETA {(self.total - global_step) / steps_per_s / 60:.1f} min"
                if steps_per_s else "ETA -")

@@ -157,6 +157,12 @@ class RunDir:
             return None
         return torch.load(path, map_location="cpu", weights_only=False)
 
+    def remove_stale_temp_files(self) -> None:
+        """Temp files a killed process left behind mid-write (the files they were replacing are intact)."""
+        for folder in (self.path, self.checkpoint_dir):
+            for p in folder.glob(".*.tmp*"):
+                p.unlink()
+
     def save_snapshot(self, name: str, actor_state: dict) -> None:
         self.save_checkpoint({"actor": actor_state}, self.checkpoint_dir / f"actor_{name}.pt")
 

@@ -183,6 +183,7 @@ class Trainer:
     # -- the loop ------------------------------------------------------------------------
     def train(self) -> dict:
         cfg, a, t = self.cfg, self.cfg.agent, self.cfg.train
+        self.rd.remove_stale_temp_files()
         state = self.rd.load_checkpoint()
         if state is not None:
             self.rd.open_logs(state["csv_offsets"])

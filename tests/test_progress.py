@@ -1,0 +1,29 @@
+"""Progress off a terminal: a plain status line every N seconds, and always one at the end."""
+
+from __future__ import annotations
+
+import io
+
+from td3lab.progress import Progress
+
+
+def test_plain_status_lines_are_throttled_and_complete():
+    out = io.StringIO()  # not a terminal
+    p = Progress(total=1000, initial=0, label="baseline seed 0", every_s=3600.0, stream=out)
+    p.update(200, 1, -120.0, -120.0, None, 100.0)  # within the interval: nothing printed
+    assert out.getvalue() == ""
+    p.update(1000, 5, -80.5, -95.25, -70.0, 100.0)  # the end is always printed, once
+    p.update(1000, 5, -80.5, -95.25, -70.0, 100.0)
+    lines = out.getvalue().splitlines()
+    assert lines == ["[baseline seed 0] step 1000/1000 | ep 5 | return -80.5 | avg100 -95.2 | eval -70.0 | "
+                     "100 steps/s | ETA 0.0 min"]
+
+
+def test_status_line_every_interval():
+    out = io.StringIO()
+    p = Progress(total=1000, initial=0, label="x", every_s=1e-9, stream=out)
+    p.update(100, 1, -1.0, -1.0, None, 50.0)
+    p.update(200, 2, -2.0, -1.5, None, 50.0)
+    assert [line.split(" | ")[0] for line in out.getvalue().splitlines()] == ["[x] step 100/1000",
+                                                                              "[x] step 200/1000"]
+    assert "ETA 0.3 min" in out.getvalue().splitlines()[-1]  # 800 steps at 50 steps/s
