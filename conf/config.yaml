@@ -18,3 +18,6 @@ hydra:
   output_subdir: null
   job:
     chdir: false
+  callbacks:
+    td3lab_sweep_report:   # a multirun ends with a table of every run, and fails if any run failed
+      _target_: td3lab.sweep.SweepReport

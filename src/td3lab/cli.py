@@ -15,13 +15,17 @@ from pathlib import Path
 import hydra
 from hydra.core.hydra_config import HydraConfig
 from hydra.errors import HydraException
+from hydra.types import RunMode
 from omegaconf import DictConfig, OmegaConf
 from omegaconf.errors import OmegaConfBaseException
 
 from td3lab.config import ConfigError, register_configs
+from td3lab.rundir import RunDir
+from td3lab.sweep import SweepReport, record_job, register_sweeps
 
 # conf/ sits at the repository root beside src/; an editable install finds it from any working directory.
 CONF_DIR = Path(__file__).resolve().parents[2] / "conf"
+SWEEPS_DIR = CONF_DIR.parent / "sweeps"
 
 
 def _hydra_files(cfg: DictConfig) -> dict[str, str]:
@@ -40,34 +44,49 @@ def _remove_if_empty(path: Path) -> None:
         pass
 
 
-def _train_task(cfg: DictConfig) -> None:
+def _fmt(x: float | None) -> str:
+    return "-" if x is None else f"{x:.1f}"
+
+
+def _train_one(cfg: DictConfig, run_dir: Path) -> tuple[int, dict]:
+    """Train one run; return its exit code and the record a sweep's table shows."""
     from td3lab import train
 
-    run_dir = Path(HydraConfig.get().runtime.output_dir)
+    record = {"name": cfg.get("name"), "seed": cfg.get("seed"), "run_dir": str(run_dir), "state": "failed",
+              "global_step": 0, "total_steps": cfg.train.total_steps}
     try:
         status, already = train.run(OmegaConf.to_object(cfg), run_dir, _hydra_files(cfg))
     except (ConfigError, OmegaConfBaseException) as e:
         print(f"td3lab-train: config error: {e}", file=sys.stderr)
         _remove_if_empty(run_dir)  # Hydra made it for this launch; leave nothing behind
-        raise SystemExit(2) from None
+        return 2, {**record, "error": f"config error: {e}"}
     except train.TrainingDiverged as e:
         print(f"td3lab-train: run failed in {run_dir}: {e}", file=sys.stderr)
-        raise SystemExit(1) from None
+        return 1, {**record, **(RunDir(run_dir).read_status() or {}), "error": str(e)}
     except KeyboardInterrupt:
         print(f"td3lab-train: interrupted; run the same command to resume {run_dir}", file=sys.stderr)
         raise SystemExit(130) from None
-    except Exception:
+    except Exception as e:
         traceback.print_exc()
         print(f"td3lab-train: run failed in {run_dir} (status.json has the error)", file=sys.stderr)
-        raise SystemExit(1) from None
-
-    def fmt(x: float | None) -> str:
-        return "-" if x is None else f"{x:.1f}"
+        return 1, {**record, **(RunDir(run_dir).read_status() or {}), "error": f"{type(e).__name__}: {e}"}
 
     state = "already completed" if already else status["state"]
     print(f"td3lab-train: {run_dir}: {state} at step {status['global_step']}, "
-          f"{status['episodes']} episodes, last eval {fmt(status['last_eval'])}, "
-          f"best eval {fmt(status['best_eval'])}, {status['wall_s']:.0f} s")
+          f"{status['episodes']} episodes, last eval {_fmt(status['last_eval'])}, "
+          f"best eval {_fmt(status['best_eval'])}, {status['wall_s']:.0f} s", flush=True)
+    return 0, {**record, **status, "run_dir": str(run_dir)}
+
+
+def _train_task(cfg: DictConfig) -> None:
+    hc = HydraConfig.get()
+    run_dir = Path(hc.runtime.output_dir)
+    code, record = _train_one(cfg, run_dir)
+    if hc.mode == RunMode.MULTIRUN:
+        # One failing run must not stop the others: the sweep's end reports it.
+        record_job(hc.sweep.dir, hc.job.num, record)
+    elif code:
+        raise SystemExit(code)
 
 
 def _one_line(ex: BaseException) -> str:
@@ -91,6 +110,7 @@ def train_main() -> None:
               file=sys.stderr)
         raise SystemExit(2)
     register_configs()
+    register_sweeps(SWEEPS_DIR)
     app = hydra.main(version_base="1.3", config_path=str(CONF_DIR), config_name="config")(_train_task)
     user_wants_trace = bool(os.environ.get("HYDRA_FULL_ERROR"))
     # Let Hydra's composition errors reach us as exceptions, to print them as one line.
@@ -102,3 +122,30 @@ def train_main() -> None:
             raise
         print(f"td3lab-train: config error: {_one_line(ex)}", file=sys.stderr)
         raise SystemExit(2) from None
+    if SweepReport.failure:
+        print(f"td3lab-train: sweep failed: {SweepReport.failure}", file=sys.stderr)
+        raise SystemExit(1)
+
+
+def status_command(args) -> int:
+    from td3lab.sweep import find_statuses, format_table
+
+    rows = find_statuses(args.path)
+    if not rows:
+        print(f"td3lab status: no runs (no status.json) under {args.path}", file=sys.stderr)
+        return 2
+    print(format_table(rows, live=True))
+    return 0
+
+
+def main(argv: list[str] | None = None) -> None:
+    """``td3lab``: tools around the run directories (``td3lab-train`` trains)."""
+    import argparse
+
+    parser = argparse.ArgumentParser(prog="td3lab", description=main.__doc__)
+    sub = parser.add_subparsers(dest="command", required=True)
+    p = sub.add_parser("status", help="a table of every run under a directory, with steps/s and ETA")
+    p.add_argument("path", type=Path, help="a run dir, a study (runs/<study>) or several studies")
+    p.set_defaults(func=status_command)
+    args = parser.parse_args(argv)
+    raise SystemExit(args.func(args))

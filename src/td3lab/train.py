@@ -125,6 +125,7 @@ class Trainer:
         self._reset_loss_window()
 
         self.t0 = time.monotonic()
+        self.started_at = datetime.now(UTC).isoformat()
         self.session_step0 = 0
         self._last_status = 0.0
 
@@ -192,6 +193,7 @@ class Trainer:
             self.rd.clear_snapshots()
             self.rd.open_logs(None)
         self.t0 = time.monotonic()
+        self.started_at = datetime.now(UTC).isoformat()
         self.session_step0 = self.global_step
         self.write_status("running", force=True)
         progress = Progress(t.total_steps, self.global_step, f"{cfg.name} seed {cfg.seed}", t.progress_every_s)
@@ -358,7 +360,8 @@ class Trainer:
             "error": error,
             "wall_s": round(self.wall_s(), 3),
             "steps_per_s": self.steps_per_s(),
-            "updated_at": datetime.now(UTC).isoformat(timespec="seconds"),
+            "started_at": self.started_at,  # this launch's start (a resume starts anew)
+            "updated_at": datetime.now(UTC).isoformat(),
         }
         if force or now - self._last_status >= STATUS_EVERY_S:
             self.rd.write_status(status)

@@ -1,0 +1,13 @@
+# A study on a Slurm cluster: hydra/launcher=slurm (+ hydra.launcher.partition=<yours>).
+# One task of one CPU a run; a run that hits the time limit is requeued and resumes from its
+# checkpoints/latest.pt, up to max_num_timeout times (a 1M-step run is several hours on one core).
+defaults:
+  - submitit_slurm
+
+nodes: 1
+tasks_per_node: 1
+cpus_per_task: 1
+mem_gb: 4
+timeout_min: 240
+max_num_timeout: 20
+array_parallelism: 64

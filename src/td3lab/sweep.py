@@ -1,0 +1,128 @@
+"""Sweep glue: the sweep configs in ConfigStore, one record a job, the table of runs.
+
+A multirun job never raises (a failing run must not stop the others): it writes
+a small record into ``<sweep dir>/.td3lab_jobs/``, and the ``SweepReport``
+callback prints the table of every run at the end and fails the sweep if any
+run did not complete. ``td3lab status`` builds the same kind of table from the
+runs' ``status.json`` at any time.
+"""
+
+from __future__ import annotations
+
+import json
+import shutil
+import time
+from datetime import datetime
+from pathlib import Path
+from typing import Any
+
+from hydra.experimental.callback import Callback
+from omegaconf import DictConfig, OmegaConf
+
+from td3lab.rundir import atomic_write
+
+JOBS_DIR = ".td3lab_jobs"
+# A running run rewrites status.json at least every episode; silence this long means it is not running.
+STALE_AFTER_S = 600
+
+
+def register_sweeps(sweeps_dir: Path) -> None:
+    """Every ``sweeps/*.yaml`` as option of the ``sweep`` group (``+sweep=NAME``), at the global package."""
+    from hydra.core.config_store import ConfigStore
+
+    cs = ConfigStore.instance()
+    for path in sorted(sweeps_dir.glob("*.yaml")):
+        cs.store(group="sweep", name=path.stem, node=OmegaConf.load(path), package="_global_")
+
+
+def record_job(sweep_dir: str | Path, job_num: int, record: dict[str, Any]) -> None:
+    jobs = Path(sweep_dir) / JOBS_DIR
+    jobs.mkdir(parents=True, exist_ok=True)
+    data = json.dumps(record, sort_keys=True).encode()
+    atomic_write(jobs / f"{job_num:05d}.json", lambda f: f.write(data))
+
+
+def read_jobs(sweep_dir: str | Path) -> list[dict[str, Any]]:
+    return [json.loads(p.read_text()) for p in sorted((Path(sweep_dir) / JOBS_DIR).glob("*.json"))]
+
+
+class SweepReport(Callback):
+    """Clears the job records when a sweep starts; prints the table at its end.
+
+    Hydra turns an exception in a callback into a warning, so the verdict is kept
+    in ``failure`` for ``td3lab-train`` to turn into its exit code.
+    """
+
+    failure: str | None = None
+
+    def on_multirun_start(self, config: DictConfig, **kwargs: Any) -> None:
+        shutil.rmtree(Path(config.hydra.sweep.dir) / JOBS_DIR, ignore_errors=True)
+
+    def on_multirun_end(self, config: DictConfig, **kwargs: Any) -> None:
+        jobs = read_jobs(config.hydra.sweep.dir)
+        print(format_table(jobs, live=False), flush=True)
+        bad = [j for j in jobs if j["state"] != "completed"]
+        SweepReport.failure = None if not bad else (
+            f"{len(bad)} of {len(jobs)} runs did not complete: "
+            + "; ".join(f"{j['name']} seed {j['seed']}: {j.get('error')}" for j in bad))
+
+
+def _fmt(x: float | None, digits: int = 1) -> str:
+    return "-" if x is None else f"{x:.{digits}f}"
+
+
+def _duration(seconds: float | None) -> str:
+    if seconds is None:
+        return "-"
+    m, s = divmod(int(seconds), 60)
+    h, m = divmod(m, 60)
+    return f"{h}:{m:02d}:{s:02d}"
+
+
+def _age_s(status: dict[str, Any]) -> float | None:
+    stamp = status.get("updated_at")
+    if not stamp:
+        return None
+    return time.time() - datetime.fromisoformat(stamp).timestamp()
+
+
+def format_table(rows: list[dict[str, Any]], live: bool = True) -> str:
+    """One line a run, sorted by ablation then seed; ``live`` adds steps/s and ETA of running runs."""
+    with_study = len({r.get("study") for r in rows}) > 1
+    header = ["study"] * with_study + ["ablation", "seed", "state", "steps", "final eval", "best eval", "wall"]
+    if live:
+        header += ["steps/s", "ETA"]
+    lines = [header]
+    for r in sorted(rows, key=lambda r: (str(r.get("study")), str(r.get("name")), r.get("seed") or 0)):
+        state = r.get("state", "?")
+        if live and state == "running":
+            age = _age_s(r)
+            if age is not None and age > STALE_AFTER_S:
+                state = f"stopped? (silent {_duration(age)})"
+        steps = f"{r.get('global_step', 0)}/{r.get('total_steps', '?')}"
+        line = [str(r.get("study"))] * with_study
+        line += [str(r.get("name")), str(r.get("seed")), state, steps, _fmt(r.get("last_eval")),
+                 _fmt(r.get("best_eval")), _duration(r.get("wall_s"))]
+        if live:
+            rate = r.get("steps_per_s")
+            running = r.get("state") == "running" and rate
+            eta = (r["total_steps"] - r["global_step"]) / rate if running else None
+            line += [_fmt(rate, 0) if running else "-", _duration(eta)]
+        lines.append(line)
+    widths = [max(len(row[i]) for row in lines) for i in range(len(header))]
+    out = ["  ".join(cell.ljust(w) for cell, w in zip(row, widths, strict=True)).rstrip() for row in lines]
+    done = sum(r.get("state") == "completed" for r in rows)
+    out.append(f"{done} of {len(rows)} runs completed")
+    return "\n".join(out)
+
+
+def find_statuses(path: str | Path) -> list[dict[str, Any]]:
+    """The status.json of every run under ``path`` (a run dir, a study, or several studies)."""
+    rows = []
+    for p in sorted(Path(path).rglob("status.json")):
+        try:
+            status = json.loads(p.read_text())
+        except json.JSONDecodeError:
+            continue
+        rows.append({**status, "run_dir": str(p.parent)})
+    return rows

@@ -1,0 +1,17 @@
+# The study's six configurations on Pendulum-v1, 2 seeds: TD3 learns it within ~10k steps, so the
+# curves and the gaps between ablations mean something. About 15 minutes on 2 cores.
+defaults:
+  - override /env: pendulum
+  - override /hydra/launcher: joblib
+study: quick
+train:
+  total_steps: 12000
+  eval_every: 1000
+  eval_episodes: 5
+  checkpoint_every: 4000
+hydra:
+  mode: MULTIRUN
+  sweeper:
+    params:
+      ablation: baseline,no_target_noise,no_exploration_noise,small_tau,policy_delay_1,policy_delay_3
+      seed: range(2)

@@ -1,0 +1,172 @@
+"""Sweeps: Hydra multirun over joblib (2 jobs) and submitit_local, resumable after a SIGKILL of the whole group."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import time
+from datetime import datetime
+from pathlib import Path
+
+import pytest
+from conftest import TRAIN, compose_cfg, logs_of, run_cli
+
+from td3lab.cli import SWEEPS_DIR
+from td3lab.rundir import RunDir
+
+SWEEPS = sorted(p.stem for p in SWEEPS_DIR.glob("*.yaml"))
+TINY_SWEEP = ["+sweep=quick", "ablation=baseline,policy_delay_3", "seed=0,1", "hydra.launcher.n_jobs=2",
+              "agent.hidden_sizes=[32,32]", "agent.start_steps=200", "agent.batch_size=32",
+              "train.eval_episodes=2", "train.log_losses_every=100"]
+RUNS = [("baseline", 0), ("baseline", 1), ("policy_delay_3", 0), ("policy_delay_3", 1)]
+
+
+def _status(run_dir: Path) -> dict:
+    return json.loads((run_dir / "status.json").read_text())
+
+
+def _interval(run_dir: Path) -> tuple[float, float]:
+    s = _status(run_dir)
+    return datetime.fromisoformat(s["started_at"]).timestamp(), datetime.fromisoformat(s["updated_at"]).timestamp()
+
+
+@pytest.mark.parametrize("sweep", SWEEPS)
+def test_every_sweep_composes(sweep):
+    from hydra import compose, initialize_config_dir
+
+    from td3lab.cli import CONF_DIR
+    from td3lab.config import register_configs
+    from td3lab.sweep import register_sweeps
+
+    register_configs()
+    register_sweeps(SWEEPS_DIR)
+    with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
+        cfg = compose(config_name="config", overrides=[f"+sweep={sweep}"], return_hydra_config=True)
+    assert cfg.study == sweep
+    assert str(cfg.hydra.mode) == "RunMode.MULTIRUN"
+    assert cfg.hydra.launcher._target_.endswith("JoblibLauncher")
+    ablations = cfg.hydra.sweeper.params.ablation.split(",")
+    expected = {"ablation": 6, "td3_paper": 5, "quick": 6, "quick_walker": 6}[sweep]
+    assert len(ablations) == expected
+    for ablation in ablations:  # every named ablation exists and the sweep's budget composes with it
+        compose_cfg([f"+sweep={sweep}", f"ablation={ablation}"])
+
+
+def test_tiny_sweep_runs_two_at_a_time(tmp_cwd):
+    result = run_cli([*TINY_SWEEP, "train.total_steps=1000"], cwd=tmp_cwd)
+    assert result.returncode == 0, result.stderr
+    study = tmp_cwd / "runs" / "quick"
+    for name, seed in RUNS:
+        status = _status(study / name / f"seed_{seed}")
+        assert status["state"] == "completed" and status["global_step"] == 1000
+    assert "4 of 4 runs completed" in result.stdout
+    # Two workers: the first two runs ran at the same time.
+    (a0, a1), (b0, b1) = _interval(study / "baseline" / "seed_0"), _interval(study / "baseline" / "seed_1")
+    assert a0 < b1 and b0 < a1, "runs did not overlap"
+
+    again = run_cli([*TINY_SWEEP, "train.total_steps=1000"], cwd=tmp_cwd)  # everything done: nothing rerun
+    assert again.returncode == 0 and again.stderr.count("already completed") == 0
+    assert again.stdout.count("already completed") == 4
+
+
+def test_sigkill_of_the_whole_sweep_then_rerun_equals_uninterrupted(tmp_path):
+    args = [*TINY_SWEEP, "train.total_steps=3000", "train.checkpoint_every=600"]
+    reference, killed = tmp_path / "reference", tmp_path / "killed"
+    reference.mkdir(), killed.mkdir()
+    assert run_cli(args, cwd=reference).returncode == 0
+
+    study = killed / "runs" / "quick"
+    proc = subprocess.Popen([TRAIN, *args], cwd=killed, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                            start_new_session=True)
+
+    def one_done_one_checkpointed() -> bool:
+        states = [RunDir(study / n / f"seed_{s}").read_status() for n, s in RUNS]
+        done = sum(s is not None and s["state"] == "completed" for s in states)
+        mid = sum(s is not None and s["state"] == "running" and s["global_step"] >= 1300 for s in states)
+        return done >= 1 and mid >= 1
+
+    deadline = time.monotonic() + 240
+    try:
+        while not one_done_one_checkpointed():
+            assert time.monotonic() < deadline and proc.poll() is None, "sweep ended before the kill"
+            time.sleep(0.05)
+    finally:
+        os.killpg(proc.pid, signal.SIGKILL)
+        proc.wait()
+    before = {(n, s): RunDir(study / n / f"seed_{s}").read_status() for n, s in RUNS}
+    completed = [k for k, st in before.items() if st and st["state"] == "completed"]
+    unfinished = [k for k, st in before.items() if st and st["state"] == "running"]
+    assert completed and unfinished
+
+    result = run_cli(args, cwd=killed)
+    assert result.returncode == 0, result.stderr
+    for name, seed in completed:  # not rerun: its status is the one written before the kill
+        assert _status(study / name / f"seed_{seed}") == before[(name, seed)]
+    for name, seed in unfinished:  # resumed from its checkpoint, not from zero
+        assert f"resumed from {study / name / f'seed_{seed}' / 'checkpoints' / 'latest.pt'}" in result.stderr
+    for name, seed in RUNS:
+        run = f"{name}/seed_{seed}"
+        assert logs_of(study / run) == logs_of(reference / "runs" / "quick" / run), run
+
+
+def test_a_failing_run_does_not_stop_the_others(tmp_cwd):
+    result = run_cli(["+sweep=quick", "ablation=baseline", "seed=0,-1,1", "hydra.launcher.n_jobs=2",
+                      "agent.hidden_sizes=[16]", "agent.start_steps=100", "train.total_steps=300",
+                      "train.eval_episodes=1"], cwd=tmp_cwd)
+    assert result.returncode == 1
+    study = tmp_cwd / "runs" / "quick" / "baseline"
+    assert _status(study / "seed_0")["state"] == "completed"
+    assert _status(study / "seed_1")["state"] == "completed"
+    assert not (study / "seed_-1").exists()
+    table = result.stdout[result.stdout.index("ablation "):]
+    assert "baseline  -1    failed" in table and "2 of 3 runs completed" in table
+    assert "sweep failed: 1 of 3 runs did not complete: baseline seed -1: config error: seed=-1" in result.stderr
+
+
+def test_submitit_local_sweep_completes_and_a_killed_run_resumes(tmp_cwd):
+    args = ["+sweep=quick", "hydra/launcher=submitit_local", "ablation=baseline", "seed=0,1",
+            "agent.hidden_sizes=[32,32]", "agent.start_steps=200", "agent.batch_size=32", "train.eval_episodes=2",
+            "train.total_steps=3000", "train.checkpoint_every=600"]
+    study = tmp_cwd / "runs" / "quick" / "baseline"
+    proc = subprocess.Popen([TRAIN, *args], cwd=tmp_cwd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                            start_new_session=True)
+    deadline = time.monotonic() + 240
+    try:
+        while True:
+            s = RunDir(study / "seed_0").read_status()
+            if s is not None and s["global_step"] >= 1300:
+                break
+            assert time.monotonic() < deadline and proc.poll() is None
+            time.sleep(0.05)
+    finally:
+        os.killpg(proc.pid, signal.SIGKILL)
+        proc.wait()
+    # submitit's job processes run in their own sessions: make sure none survived.
+    subprocess.run(["pkill", "-9", "-f", f"submitit.*{tmp_cwd}"], check=False)
+    time.sleep(0.5)
+
+    result = run_cli(args, cwd=tmp_cwd)
+    assert result.returncode == 0, result.stdout + result.stderr
+    for seed in (0, 1):
+        status = _status(study / f"seed_{seed}")
+        assert status["state"] == "completed" and status["global_step"] == 3000
+    assert "2 of 2 runs completed" in result.stdout
+    log = "".join(p.read_text() for p in (tmp_cwd / "runs" / "quick" / ".submitit").rglob("*.err"))
+    assert "resumed from" in log and f"seed_0{os.sep}checkpoints{os.sep}latest.pt" in log
+
+
+def test_status_command_prints_the_table(tmp_cwd):
+    assert run_cli([*TINY_SWEEP, "seed=0", "train.total_steps=400"], cwd=tmp_cwd).returncode == 0
+    status = subprocess.run([str(Path(TRAIN).with_name("td3lab")), "status", "runs/quick"], cwd=tmp_cwd,
+                            capture_output=True, text=True)
+    assert status.returncode == 0
+    lines = status.stdout.splitlines()
+    assert lines[0].split() == ["ablation", "seed", "state", "steps", "final", "eval", "best", "eval", "wall",
+                                "steps/s", "ETA"]
+    assert lines[1].split()[:4] == ["baseline", "0", "completed", "400/400"]
+    assert lines[-1] == "2 of 2 runs completed"
+    empty = subprocess.run([str(Path(TRAIN).with_name("td3lab")), "status", "nowhere"], cwd=tmp_cwd,
+                           capture_output=True, text=True)
+    assert empty.returncode == 2 and "no runs" in empty.stderr
