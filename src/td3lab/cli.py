@@ -138,6 +138,12 @@ def status_command(args) -> int:
     return 0
 
 
+def bench_command(args) -> int:
+    from td3lab.bench import bench_command as run
+
+    return run(args)
+
+
 def main(argv: list[str] | None = None) -> None:
     """``td3lab``: tools around the run directories (``td3lab-train`` trains)."""
     import argparse
@@ -147,5 +153,10 @@ def main(argv: list[str] | None = None) -> None:
     p = sub.add_parser("status", help="a table of every run under a directory, with steps/s and ETA")
     p.add_argument("path", type=Path, help="a run dir, a study (runs/<study>) or several studies")
     p.set_defaults(func=status_command)
+    p = sub.add_parser("bench", help="training speed on this machine: update rate, end to end, two runs at once")
+    p.add_argument("--quick", action="store_true", help="CI-sized: short timings, figures only indicative")
+    p.add_argument("--repeats", type=int, default=3, help="alternating single/pair measurements (median)")
+    p.add_argument("--json", type=Path, help="also write the results here")
+    p.set_defaults(func=bench_command)
     args = parser.parse_args(argv)
     raise SystemExit(args.func(args))
