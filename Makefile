@@ -16,12 +16,11 @@ $(STAMP): pyproject.toml
 	$(BIN)/python -m pip install --quiet -e ".[dev]"
 	touch $(STAMP)
 
-# The main job: TD3 learns Pendulum-v1 in about 2 minutes on one core (eval mean from about -1200 to about -200).
+# The main job: the quick study, the study's six configurations on Pendulum-v1 x 2 seeds, two runs at a
+# time on 2 cores (about 15 minutes), then the table of every run.
 quickstart: $(STAMP)
-	$(BIN)/td3lab-train env=pendulum train.total_steps=15000 train.eval_every=1000 \
-	    hydra.run.dir=runs/quickstart/baseline/seed_0
-	@echo "Run dir: runs/quickstart/baseline/seed_0 (evals.csv has the learning curve)"
-	@cat runs/quickstart/baseline/seed_0/evals.csv | cut -d, -f1,3
+	$(BIN)/td3lab-train +sweep=quick
+	@echo "Runs: runs/quick/<ablation>/seed_<k>/ (watch a running study with: $(BIN)/td3lab status runs/quick)"
 
 lint: $(STAMP)
 	$(BIN)/ruff check .
