@@ -138,6 +138,37 @@ def status_command(args) -> int:
     return 0
 
 
+def report_command(args) -> int:
+    from td3lab.analysis.load import AnalysisError
+    from td3lab.analysis.report import markdown_table, write_report
+
+    try:
+        summary, out, notes = write_report(args.path, args.out)
+    except AnalysisError as e:
+        print(f"td3lab report: {e}", file=sys.stderr)
+        return 2
+    print(markdown_table(summary), end="")
+    for note in notes:
+        print(f"note: {note}")
+    print(f"report written to {out}/ (training_returns, eval_returns, final_scores, value_bias .png/.pdf, "
+          "summary.csv, summary.md)")
+    return 0
+
+
+def enjoy_command(args) -> int:
+    from td3lab.enjoy import EnjoyError, enjoy
+
+    try:
+        results = enjoy(args.run_dir, args.checkpoint, args.episodes, args.out, args.max_steps)
+    except EnjoyError as e:
+        print(f"td3lab enjoy: {e}", file=sys.stderr)
+        return 2
+    for i, (ret, length) in enumerate(results):
+        print(f"episode {i}: return {ret:.1f}, length {length}")
+    print(f"wrote {args.out}")
+    return 0
+
+
 def bench_command(args) -> int:
     from td3lab.bench import bench_command as run
 
@@ -153,6 +184,17 @@ def main(argv: list[str] | None = None) -> None:
     p = sub.add_parser("status", help="a table of every run under a directory, with steps/s and ETA")
     p.add_argument("path", type=Path, help="a run dir, a study (runs/<study>) or several studies")
     p.set_defaults(func=status_command)
+    p = sub.add_parser("report", help="the study's figures, summary.csv and summary.md from its run dirs")
+    p.add_argument("path", type=Path, help="a study (runs/<study>), a run dir or several studies")
+    p.add_argument("--out", type=Path, help="output folder (default reports/<study>)")
+    p.set_defaults(func=report_command)
+    p = sub.add_parser("enjoy", help="render a run's policy into an animated GIF (or MP4)")
+    p.add_argument("run_dir", type=Path)
+    p.add_argument("--checkpoint", default="latest", help="a file stem in checkpoints/: latest, actor_ep400, ...")
+    p.add_argument("--episodes", type=int, default=3)
+    p.add_argument("--max-steps", type=int, default=None, help="cut each episode after this many steps")
+    p.add_argument("--out", type=Path, default=Path("walker.gif"))
+    p.set_defaults(func=enjoy_command)
     p = sub.add_parser("bench", help="training speed on this machine: update rate, end to end, two runs at once")
     p.add_argument("--quick", action="store_true", help="CI-sized: short timings, figures only indicative")
     p.add_argument("--repeats", type=int, default=3, help="alternating single/pair measurements (median)")

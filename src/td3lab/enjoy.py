@@ -1,0 +1,82 @@
+"""``td3lab enjoy``: render a run's policy into an animated GIF (or MP4), headless."""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import numpy as np
+import torch
+import yaml
+
+from td3lab.envs import EpisodeEnv, action_bounds, dims, eval_reset_seed
+from td3lab.networks import Actor
+
+
+class EnjoyError(ValueError):
+    """A run dir or checkpoint that is not there."""
+
+
+def load_actor(run_dir: Path, checkpoint: str) -> tuple[Actor, dict]:
+    config_path = run_dir / "config.yaml"
+    if not config_path.is_file():
+        raise EnjoyError(f"{run_dir} is not a td3lab run dir (no config.yaml)")
+    path = run_dir / "checkpoints" / (checkpoint if checkpoint.endswith(".pt") else f"{checkpoint}.pt")
+    if not path.is_file():
+        have = sorted(p.stem for p in (run_dir / "checkpoints").glob("*.pt"))
+        raise EnjoyError(f"no checkpoint {path.name} in {run_dir / 'checkpoints'}; there are: "
+                         f"{', '.join(have) or 'none'}")
+    cfg = yaml.safe_load(config_path.read_text())
+    state = torch.load(path, map_location="cpu", weights_only=False)
+    actor_state = state["agent"]["actor"] if "agent" in state else state["actor"]
+    env = EpisodeEnv(cfg["env"]["id"])
+    b = action_bounds(env)
+    actor = Actor(*dims(env), cfg["agent"]["hidden_sizes"], torch.as_tensor(b.center), torch.as_tensor(b.scale))
+    actor.load_state_dict(actor_state)
+    env.close()
+    return actor.eval(), cfg
+
+
+def enjoy(run_dir: str | Path, checkpoint: str = "latest", episodes: int = 3, out: str | Path = "walker.gif",
+          max_steps: int | None = None, fps: int = 50) -> list[tuple[float, int]]:
+    """Play ``episodes`` deterministic episodes (the run's evaluation seeds) and write every frame to ``out``."""
+    run_dir, out = Path(run_dir), Path(out)
+    if out.suffix.lower() not in (".gif", ".mp4"):
+        raise EnjoyError(f"--out {out}: allowed endings are .gif and .mp4")
+    actor, cfg = load_actor(run_dir, checkpoint)
+    os.environ.setdefault("SDL_VIDEODRIVER", "dummy")  # rgb_array rendering needs no screen
+    os.environ.setdefault("SDL_AUDIODRIVER", "dummy")
+    env = EpisodeEnv(cfg["env"]["id"], render_mode="rgb_array")
+    frames, results = [], []
+    for i in range(episodes):
+        obs, _ = env.reset(seed=eval_reset_seed(cfg["seed"], i))
+        frames.append(env.render())
+        total, length, done = 0.0, 0, False
+        while not done and (max_steps is None or length < max_steps):
+            with torch.no_grad():
+                action = actor(torch.as_tensor(obs, dtype=torch.float32).unsqueeze(0))[0].numpy()
+            obs, reward, terminated, truncated, _ = env.step(action)
+            frames.append(env.render())
+            total += float(reward)
+            length += 1
+            done = terminated or truncated
+        results.append((total, length))
+    env.close()
+    _write(frames, out, fps)
+    return results
+
+
+def _write(frames: list[np.ndarray], out: Path, fps: int) -> None:
+    out.parent.mkdir(parents=True, exist_ok=True)
+    if out.suffix.lower() == ".mp4":
+        try:
+            import imageio.v3 as iio
+        except ImportError:
+            raise EnjoyError("writing .mp4 needs imageio with ffmpeg (pip install 'imageio[ffmpeg]'); "
+                             "or use --out walker.gif") from None
+        iio.imwrite(out, np.stack(frames), fps=fps)
+        return
+    from PIL import Image
+
+    images = [Image.fromarray(f) for f in frames]
+    images[0].save(out, save_all=True, append_images=images[1:], duration=max(1, round(1000 / fps)), loop=0)
