@@ -16,11 +16,12 @@ $(STAMP): pyproject.toml
 	$(BIN)/python -m pip install --quiet -e ".[dev]"
 	touch $(STAMP)
 
-# The main job: the quick study, the study's six configurations on Pendulum-v1 x 2 seeds, two runs at a
-# time on 2 cores (about 15 minutes), then the table of every run.
+# The main job: the quick study (the study's six configurations on Pendulum-v1 x 2 seeds, two runs at a
+# time on 2 cores, about 15 minutes), then its report: figures, summary.csv and summary.md.
 quickstart: $(STAMP)
 	$(BIN)/td3lab-train +sweep=quick
-	@echo "Runs: runs/quick/<ablation>/seed_<k>/ (watch a running study with: $(BIN)/td3lab status runs/quick)"
+	$(BIN)/td3lab report runs/quick --out reports/quick
+	@echo "Open reports/quick/*.png; the table is reports/quick/summary.md. Watch a study: $(BIN)/td3lab status runs/quick"
 
 lint: $(STAMP)
 	$(BIN)/ruff check .
