@@ -19,9 +19,9 @@ def test_td_target_takes_min_of_twins_and_stops_at_termination():
     not_done = torch.tensor([[1.0], [0.0]])
     q1, q2 = torch.tensor([[10.0], [5.0]]), torch.tensor([[8.0], [7.0]])
     # min(10, 8) = 8: 1 + 0.5 * 8 = 5; the second transition terminated: y = r = 2.
-    assert td_target(reward, not_done, [q1, q2], 0.5).tolist() == [[5.0], [2.0]]
+    assert td_target(reward, not_done, torch.stack([q1, q2]), 0.5).tolist() == [[5.0], [2.0]]
     # One critic: its own value, 1 + 0.5 * 10 = 6.
-    assert td_target(reward, not_done, [q1], 0.5).tolist() == [[6.0], [2.0]]
+    assert td_target(reward, not_done, q1[None], 0.5).tolist() == [[6.0], [2.0]]
 
 
 def test_smoothing_noise_is_clipped_then_action_clipped_to_bounds():
@@ -55,15 +55,22 @@ def _set_constant(mlp: nn.Sequential, value: float) -> None:
         mlp[-1].bias.fill_(value)
 
 
-def _set_q_equals_action(mlp: nn.Sequential, obs_dim: int) -> None:
-    """A 1-unit critic with Q(s, a) = relu(a + 10) - 10 = a for a in [-1, 1]."""
+def _set_critic_constant(critic, k: int, value: float) -> None:
+    """Make critic member ``k`` output ``value`` whatever its input."""
     with torch.no_grad():
-        for p in mlp.parameters():
-            p.zero_()
-        mlp[0].weight[0, obs_dim] = 1.0
-        mlp[0].bias[0] = 10.0
-        mlp[2].weight[0, 0] = 1.0
-        mlp[2].bias[0] = -10.0
+        for w, b in zip(critic.weights, critic.biases, strict=True):
+            w[k].zero_(), b[k].zero_()
+        critic.biases[-1][k].fill_(value)
+
+
+def _set_critic_q_equals_action(critic, k: int, obs_dim: int) -> None:
+    """A 1-unit critic member with Q(s, a) = relu(a + 10) - 10 = a for a in [-1, 1]."""
+    _set_critic_constant(critic, k, 0.0)
+    with torch.no_grad():
+        critic.weights[0][k][obs_dim, 0] = 1.0
+        critic.biases[0][k][0, 0] = 10.0
+        critic.weights[1][k][0, 0] = 1.0
+        critic.biases[1][k][0, 0] = -10.0
 
 
 def _agent(**overrides) -> TD3:
@@ -84,10 +91,10 @@ BATCH = Batch(obs=torch.zeros(2, 1), action=torch.zeros(2, 1), reward=torch.tens
 ])
 def test_update_critic_loss_uses_min_of_target_twins(twin, expected):
     agent = _agent(twin_critics=twin, target_policy_noise=0.0)
-    for net, value in zip(agent.critic_target.qs, (3.0, 2.0), strict=False):
-        _set_constant(net, value)
-    for net, value in zip(agent.critic.qs, (0.5, 1.0), strict=False):
-        _set_constant(net, value)
+    for k, value in zip(range(agent.critic.n), (3.0, 2.0), strict=False):
+        _set_critic_constant(agent.critic_target, k, value)
+    for k, value in zip(range(agent.critic.n), (0.5, 1.0), strict=False):
+        _set_critic_constant(agent.critic, k, value)
     out = agent.update(BATCH)
     assert out["critic_loss"].item() == pytest.approx(expected, abs=1e-5)
     assert out["q_mean"].item() == pytest.approx(0.5)
@@ -97,8 +104,8 @@ def test_update_target_uses_clipped_smoothing_noise():
     # Noise std 1.0 (x max_action 1), clip 0.5; the target actor outputs 0.9; Q' = a' exactly.
     agent = _agent(twin_critics=False, target_policy_noise=1.0, target_noise_clip=0.5)
     _set_constant(agent.actor_target.net, math.atanh(0.9))
-    _set_q_equals_action(agent.critic_target.qs[0], obs_dim=1)
-    _set_constant(agent.critic.qs[0], 0.0)
+    _set_critic_q_equals_action(agent.critic_target, 0, obs_dim=1)
+    _set_critic_constant(agent.critic, 0, 0.0)
     batch = Batch(obs=torch.zeros(6, 1), action=torch.zeros(6, 1), reward=torch.arange(6.0).unsqueeze(1),
                   next_obs=torch.zeros(6, 1), not_done=torch.ones(6, 1))
     torch.manual_seed(3)

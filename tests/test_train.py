@@ -100,11 +100,11 @@ def test_truncation_bootstraps_termination_does_not(tmp_path):
     rd.close()
     episodes = pd.read_csv(tmp_path / "episodes.csv")
     buf = trainer.buffer
-    not_done = buf.not_done[: buf.size, 0].numpy()
+    not_done = buf.column(4)[:, 0].numpy()
     ends = episodes["global_step"].to_numpy() - 1  # buffer row of each episode's last step
     assert episodes["terminated"].sum() >= 1
     assert np.array_equal(np.flatnonzero(not_done == 0), ends[episodes["terminated"].to_numpy() == 1])
-    assert np.all(buf.reward[: buf.size, 0].numpy()[not_done == 0] == -100.0)
+    assert np.all(buf.column(2)[:, 0].numpy()[not_done == 0] == -100.0)
 
     pend = compose_cfg(PENDULUM)
     rd2 = RunDir(tmp_path / "p")
@@ -113,7 +113,7 @@ def test_truncation_bootstraps_termination_does_not(tmp_path):
     t2.train()
     rd2.close()
     assert pd.read_csv(tmp_path / "p" / "episodes.csv")["length"].eq(200).all()
-    assert (t2.buffer.not_done[: t2.buffer.size] == 1).all()
+    assert (t2.buffer.column(4) == 1).all()
 
 
 def test_non_finite_loss_fails_the_run_with_a_message(tmp_cwd):

@@ -9,11 +9,9 @@ No files, no logging, no env here.
 from __future__ import annotations
 
 import copy
-from collections.abc import Sequence
 
 import numpy as np
 import torch
-import torch.nn.functional as F
 from torch import nn
 
 from td3lab.buffer import Batch
@@ -28,20 +26,24 @@ def smoothed_target_action(target_action: torch.Tensor, noise: torch.Tensor, noi
     return torch.maximum(torch.minimum(target_action + eps, high), low)
 
 
-def td_target(reward: torch.Tensor, not_done: torch.Tensor, next_qs: Sequence[torch.Tensor],
-              gamma: float) -> torch.Tensor:
-    """y = r + gamma * (1 - terminated) * min_i Q_i'(s', a'): clipped double Q with two critics."""
-    next_q = next_qs[0]
-    for q in next_qs[1:]:
-        next_q = torch.minimum(next_q, q)
-    return reward + not_done * gamma * next_q
+def td_target(reward: torch.Tensor, not_done: torch.Tensor, next_qs: torch.Tensor, gamma: float) -> torch.Tensor:
+    """y = r + gamma * (1 - terminated) * min_k Q_k'(s', a'): clipped double Q over the (n, B, 1) critics."""
+    return reward + not_done * gamma * next_qs.amin(dim=0)
 
 
 @torch.no_grad()
 def polyak_update(target: nn.Module, online: nn.Module, tau: float) -> None:
-    """target <- tau * online + (1 - tau) * target, parameter by parameter."""
-    for tp, p in zip(target.parameters(), online.parameters(), strict=False):
-        tp.lerp_(p, tau)
+    """target <- tau * online + (1 - tau) * target, all parameters in one fused call."""
+    torch._foreach_lerp_(list(target.parameters()), list(online.parameters()), tau)
+
+
+def make_adam(params, lr: float) -> torch.optim.Adam:
+    """Adam with PyTorch's fused kernel (one pass over all parameters); foreach where fusing is not built."""
+    params = list(params)
+    try:
+        return torch.optim.Adam(params, lr=lr, fused=True)
+    except (RuntimeError, ValueError):
+        return torch.optim.Adam(params, lr=lr, foreach=True)
 
 
 class TD3:
@@ -69,8 +71,8 @@ class TD3:
         self.critic = Critic(obs_dim, act_dim, cfg.hidden_sizes, n=2 if cfg.twin_critics else 1).to(self.device)
         self.actor_target = copy.deepcopy(self.actor).requires_grad_(False)
         self.critic_target = copy.deepcopy(self.critic).requires_grad_(False)
-        self.actor_opt = torch.optim.Adam(self.actor.parameters(), lr=cfg.actor_lr)
-        self.critic_opt = torch.optim.Adam(self.critic.parameters(), lr=cfg.critic_lr)
+        self.actor_opt = make_adam(self.actor.parameters(), cfg.actor_lr)
+        self.critic_opt = make_adam(self.critic.parameters(), cfg.critic_lr)
         self.updates = 0
 
     @torch.no_grad()
@@ -105,9 +107,9 @@ class TD3:
             target_q = td_target(batch.reward, batch.not_done,
                                  self.critic_target(batch.next_obs, next_action), self.gamma)
 
-        # Regress every critic onto the shared target.
+        # Regress every critic onto the shared target: the sum of the critics' mean squared errors.
         current_qs = self.critic(batch.obs, batch.action)
-        critic_loss = sum(F.mse_loss(q, target_q) for q in current_qs)
+        critic_loss = (current_qs - target_q).square().mean(dim=(1, 2)).sum()
         self.critic_opt.zero_grad(set_to_none=True)
         critic_loss.backward()
         self.critic_opt.step()
@@ -115,7 +117,8 @@ class TD3:
 
         # Delayed policy updates: the actor and all target networks move once every d critic updates.
         if self.updates % self.policy_delay == 0:
-            actor_loss = -self.critic.q1(batch.obs, self.actor(batch.obs)).mean()
+            # Maximise Q1(s, pi(s)); the critic's weights are constants here (no gradient computed for them).
+            actor_loss = -self.critic.q1(batch.obs, self.actor(batch.obs), detach_weights=True).mean()
             self.actor_opt.zero_grad(set_to_none=True)
             actor_loss.backward()
             self.actor_opt.step()

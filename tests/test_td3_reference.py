@@ -1,0 +1,66 @@
+"""The optimized update (batched twin critics, fused Adam, foreach Polyak, no critic weight gradients in
+the actor step) gives the plain reference's numbers on fixed batches, for every ablation's switches."""
+
+from __future__ import annotations
+
+import itertools
+
+import numpy as np
+import pytest
+import torch
+from reference_td3 import ReferenceTD3
+
+from td3lab.buffer import Batch
+from td3lab.config import AgentConfig
+from td3lab.td3 import TD3
+
+OBS, ACT, B = 5, 3, 32
+SWITCHES = list(itertools.product([True, False], [0.2, 0.0], [1, 2, 3]))
+
+
+def _critic_params_as_reference(agent: TD3, k: int) -> list[torch.Tensor]:
+    out = []
+    for w, b in zip(agent.critic.weights, agent.critic.biases, strict=True):
+        out += [w[k].T, b[k, 0]]
+    return out
+
+
+@pytest.mark.parametrize("twin, smoothing, delay", SWITCHES,
+                         ids=[f"twin={t}-noise={s}-d={d}" for t, s, d in SWITCHES])
+def test_optimized_update_matches_reference(twin, smoothing, delay):
+    cfg = AgentConfig(hidden_sizes=[16, 12], twin_critics=twin, target_policy_noise=smoothing, policy_delay=delay,
+                      tau=0.05, actor_lr=3e-3, critic_lr=3e-3)
+    low, high = np.array([-1.0, -2.0, 0.0]), np.array([1.0, 2.0, 1.0])
+    torch.manual_seed(0)
+    ref = ReferenceTD3(OBS, ACT, low, high, cfg)
+    torch.manual_seed(0)
+    opt = TD3(OBS, ACT, low, high, cfg)
+    # Same seed, same networks: the batched critic initialises its members as separate MLPs would.
+    for k in range(opt.critic.n):
+        for a, b in zip(_critic_params_as_reference(opt, k), ref.critic.qs[k].parameters(), strict=True):
+            assert torch.equal(a, b)
+
+    g = torch.Generator().manual_seed(1)
+    for step in range(9):
+        batch = Batch(torch.randn(B, OBS, generator=g), torch.rand(B, ACT, generator=g) * 2 - 1,
+                      torch.randn(B, 1, generator=g), torch.randn(B, OBS, generator=g),
+                      (torch.rand(B, 1, generator=g) > 0.2).float())
+        torch.manual_seed(100 + step)
+        out_ref = ref.update(batch)
+        torch.manual_seed(100 + step)
+        out_opt = opt.update(batch)
+        assert out_opt.keys() == out_ref.keys(), step
+        for key in out_ref:
+            torch.testing.assert_close(out_opt[key], out_ref[key], rtol=1e-5, atol=1e-6, msg=f"{key} step {step}")
+
+    for name in ("actor", "actor_target"):
+        for a, b in zip(getattr(opt, name).parameters(), getattr(ref, name).parameters(), strict=True):
+            torch.testing.assert_close(a, b, rtol=1e-5, atol=1e-6)
+    ref_targets = ref.critic_target.qs
+    for k in range(opt.critic.n):
+        for a, b in zip(_critic_params_as_reference(opt, k), ref.critic.qs[k].parameters(), strict=True):
+            torch.testing.assert_close(a, b, rtol=1e-5, atol=1e-6)
+        targets = [t for w, bb in zip(opt.critic_target.weights, opt.critic_target.biases, strict=True)
+                   for t in (w[k].T, bb[k, 0])]
+        for a, b in zip(targets, ref_targets[k].parameters(), strict=True):
+            torch.testing.assert_close(a, b, rtol=1e-5, atol=1e-6)
