@@ -103,16 +103,23 @@ def training_returns(runs: Runs, window: int = 100) -> plt.Figure:
     return fig
 
 
-def eval_returns(runs: Runs) -> plt.Figure:
-    """The study's figure 2: the deterministic test return during training."""
+def _evals_over_steps(runs: Runs, column: str) -> tuple[plt.Figure, plt.Axes]:
+    """One band an ablation of an evals.csv column against env steps (mean over seeds, 95% CI)."""
     fig, ax = plt.subplots(figsize=(5.0, 3.2), constrained_layout=True)
     palette = colors(runs.ablations)
+    evals = runs.evals.assign(bias=runs.evals["q_estimate"] - runs.evals["mc_return"])
     for name in ordered(runs.ablations):
-        ev = runs.evals[runs.evals["ablation"] == name]
+        ev = evals[evals["ablation"] == name]
         if ev.empty:
             continue
-        wide = ev.pivot_table(index="run_dir", columns="global_step", values="eval_mean")
+        wide = ev.pivot_table(index="run_dir", columns="global_step", values=column)
         _band(ax, wide.columns.to_numpy(float), wide.to_numpy(float), palette[name], name)
+    return fig, ax
+
+
+def eval_returns(runs: Runs) -> plt.Figure:
+    """The study's figure 2: the deterministic test return during training."""
+    fig, ax = _evals_over_steps(runs, "eval_mean")
     ax.set(title="Evaluation return during training (mean over seeds, 95% CI)", xlabel="env steps",
            ylabel="mean return of the evaluation episodes")
     _legend(ax)
@@ -144,14 +151,7 @@ def final_scores(summary: pd.DataFrame) -> plt.Figure:
 
 def value_bias(runs: Runs) -> plt.Figure:
     """Value-estimation bias over training: the critic's Q estimate minus the discounted return obtained."""
-    fig, ax = plt.subplots(figsize=(5.0, 3.2), constrained_layout=True)
-    palette = colors(runs.ablations)
-    for name in ordered(runs.ablations):
-        ev = runs.evals[runs.evals["ablation"] == name].assign(bias=lambda d: d["q_estimate"] - d["mc_return"])
-        if ev.empty:
-            continue
-        wide = ev.pivot_table(index="run_dir", columns="global_step", values="bias")
-        _band(ax, wide.columns.to_numpy(float), wide.to_numpy(float), palette[name], name)
+    fig, ax = _evals_over_steps(runs, "bias")
     ax.axhline(0.0, color="#999999", lw=0.8, ls="--")
     ax.set(title="Value-estimation bias (Q estimate - discounted return)", xlabel="env steps",
            ylabel="bias (return units)")
