@@ -230,3 +230,13 @@ def test_enjoy_writes_a_gif_with_one_frame_a_step(study, tmp_path):
     missing = subprocess.run([TD3LAB, "enjoy", str(study / "baseline" / "seed_0"), "--checkpoint", "actor_ep9"],
                              capture_output=True, text=True)
     assert missing.returncode == 2 and "no checkpoint actor_ep9.pt" in missing.stderr and "latest" in missing.stderr
+
+
+def test_curve_band_is_a_bootstrap_interval_over_seeds():
+    from td3lab.analysis.plots import mean_band
+
+    m = np.array([[0.0, 1.0, 5.0], [2.0, 3.0, np.nan]])
+    mean, lo, hi = mean_band(m)
+    # Two seeds: a resample's mean is one seed, the other, or their mean; the 95% interval spans the two.
+    assert mean.tolist() == [1.0, 2.0, 5.0]
+    assert lo.tolist() == [0.0, 1.0, 5.0] and hi.tolist() == [2.0, 3.0, 5.0]  # one seed: no band

@@ -10,7 +10,6 @@ matplotlib.use("Agg")  # headless: figures are written to files (a notebook show
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
-from scipy import stats  # noqa: E402
 
 from td3lab.analysis.load import Runs  # noqa: E402
 from td3lab.analysis.stats import moving_average  # noqa: E402
@@ -44,17 +43,24 @@ def colors(ablations) -> dict[str, str]:
     return out
 
 
-def mean_band(matrix: np.ndarray, confidence: float = 0.95) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Column-wise mean across seeds (rows) and its t interval; NaN where a seed has no value yet."""
-    with warnings.catch_warnings(), np.errstate(invalid="ignore", divide="ignore"):
-        warnings.simplefilter("ignore", RuntimeWarning)  # columns where fewer than two seeds have a value
-        n = np.sum(~np.isnan(matrix), axis=0)
-        mean = np.nanmean(np.where(n > 0, matrix, 0.0), axis=0) if matrix.size else np.array([])
-        sd = np.nanstd(matrix, axis=0, ddof=1) if matrix.shape[0] > 1 else np.zeros(matrix.shape[1])
-        half = stats.t.ppf(0.5 + confidence / 2, np.maximum(n - 1, 1)) * sd / np.sqrt(np.maximum(n, 1))
-    half = np.where(n > 1, half, 0.0)
-    mean = np.where(n > 0, mean, np.nan)
-    return mean, mean - half, mean + half
+def mean_band(matrix: np.ndarray, confidence: float = 0.95, n_boot: int = 500,
+              seed: int = 0) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Column-wise mean across seeds (rows) and its percentile-bootstrap interval over seeds (seeded).
+
+    NaN marks a seed with no value at that column yet; a column with one seed has no band.
+    """
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)  # all-NaN columns and resamples
+        mean = np.nanmean(matrix, axis=0)
+        n = matrix.shape[0]
+        if n < 2:
+            return mean, mean, mean
+        idx = np.random.default_rng(seed).integers(0, n, size=(n_boot, n))
+        boot = np.nanmean(matrix[idx], axis=1)
+        tail = (1 - confidence) / 2 * 100
+        lo, hi = np.nanpercentile(boot, [tail, 100 - tail], axis=0)
+    single = np.sum(~np.isnan(matrix), axis=0) < 2
+    return mean, np.where(single, mean, lo), np.where(single, mean, hi)
 
 
 def _stack(series: list[np.ndarray]) -> np.ndarray:
