@@ -1,14 +1,15 @@
 # The study's six configurations on Pendulum-v1, 2 seeds: TD3 learns it within ~10k steps, so the
-# curves and the gaps between ablations mean something. About 15 minutes on 2 cores.
+# curves and the gaps between ablations mean something; evaluated every 500 steps, so the final score
+# (the mean of the last 10 evaluations) covers the last 5k steps. About 15 minutes on 2 cores.
 defaults:
   - override /env: pendulum
   - override /hydra/launcher: joblib
 study: quick
 train:
-  total_steps: 12000
-  eval_every: 1000
+  total_steps: 15000
+  eval_every: 500
   eval_episodes: 5
-  checkpoint_every: 4000
+  checkpoint_every: 5000
 hydra:
   mode: MULTIRUN
   sweeper:

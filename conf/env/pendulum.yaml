@@ -2,3 +2,5 @@
 # gymnasium sets no threshold for it; -200 is the usual mark of a swung-up, balanced pendulum.
 id: Pendulum-v1
 solve_threshold: -200.0
+# Episodes are 200 steps: a 15k-step run has 75 of them, so the solved average runs over 10.
+solve_window: 10
