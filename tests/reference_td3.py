@@ -50,6 +50,7 @@ def polyak_update(target: nn.Module, online: nn.Module, tau: float) -> None:
 
 
 class ReferenceTD3:
+    polyak = staticmethod(polyak_update)  # an attribute, so tests/speed_levers.py can swap in one lever
     """The agent: networks, optimizers and the update; acting is deterministic (noise is the caller's)."""
 
     def __init__(self, obs_dim: int, act_dim: int, low: np.ndarray, high: np.ndarray,
@@ -125,8 +126,8 @@ class ReferenceTD3:
             self.actor_opt.zero_grad(set_to_none=True)
             actor_loss.backward()
             self.actor_opt.step()
-            polyak_update(self.critic_target, self.critic, self.tau)
-            polyak_update(self.actor_target, self.actor, self.tau)
+            self.polyak(self.critic_target, self.critic, self.tau)
+            self.polyak(self.actor_target, self.actor, self.tau)
             out["actor_loss"] = actor_loss.detach()
         return out
 
