@@ -5,7 +5,6 @@ from __future__ import annotations
 import pytest
 import torch
 
-from td3lab import rundir
 from td3lab.rundir import RunDir
 
 
@@ -17,7 +16,7 @@ def test_crash_during_checkpoint_save_keeps_the_previous_one(tmp_path, monkeypat
         f.write(b"half a checkpoint")
         raise OSError("disk full")
 
-    monkeypatch.setattr(rundir.torch, "save", torn_save)
+    monkeypatch.setattr(torch, "save", torn_save)
     with pytest.raises(OSError, match="disk full"):
         rd.save_checkpoint({"global_step": 200})
     monkeypatch.undo()

@@ -21,8 +21,6 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import IO, Any
 
-import torch
-
 EPISODE_COLUMNS = ("episode", "global_step", "return", "length", "terminated", "wall_s")
 EVAL_COLUMNS = ("global_step", "episode", "eval_mean", "eval_std", "eval_min", "eval_max",
                 "eval_length_mean", "q_estimate", "mc_return", "wall_s")
@@ -147,11 +145,16 @@ class RunDir:
         self.logs.clear()
 
     # -- checkpoints -----------------------------------------------------------------
+    # torch is imported where checkpoints are written, so `td3lab status` and `td3lab report` start fast.
     def save_checkpoint(self, state: dict, path: Path | None = None) -> None:
+        import torch
+
         self.checkpoint_dir.mkdir(exist_ok=True)
         atomic_write(path or self.latest_path, lambda f: torch.save(state, f))
 
     def load_checkpoint(self, path: Path | None = None) -> dict | None:
+        import torch
+
         path = path or self.latest_path
         if not path.exists():
             return None
