@@ -10,20 +10,24 @@ from scipy import stats
 from td3lab.analysis.load import Runs
 
 
-def iqm(x) -> float:
+def iqm(x, axis: int | None = None):
     """Interquartile mean: the 25% trimmed mean (scipy cuts int(0.25 n) scores from each end)."""
-    return float(stats.trim_mean(np.asarray(x, dtype=float), 0.25))
+    out = stats.trim_mean(np.asarray(x, dtype=float), 0.25, axis=axis)
+    return float(out) if axis is None else out
 
 
 def bootstrap_ci(x, statistic=iqm, n_boot: int = 2000, confidence: float = 0.95,
                  seed: int = 0) -> tuple[float, float]:
-    """Percentile bootstrap over runs: resample the runs with replacement, take the statistic's quantiles."""
+    """Percentile bootstrap over runs: resample the runs with replacement, take the statistic's quantiles.
+
+    ``statistic(samples, axis=1)`` is evaluated on all resamples at once (numpy's reductions and ``iqm`` do).
+    """
     x = np.asarray(x, dtype=float)
     if len(x) == 0:
         return (np.nan, np.nan)
     rng = np.random.default_rng(seed)
     samples = x[rng.integers(0, len(x), size=(n_boot, len(x)))]
-    values = np.array([statistic(s) for s in samples])
+    values = statistic(samples, axis=1)
     tail = (1 - confidence) / 2 * 100
     lo, hi = np.percentile(values, [tail, 100 - tail])
     return float(lo), float(hi)
