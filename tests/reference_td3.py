@@ -1,7 +1,9 @@
-"""The plain TD3 update, kept as the reference the optimized one in td3lab.td3 is tested against.
+"""The plain TD3 update, kept as the oracle td3lab's updates (td3.TD3, td3_fast.FastTD3) are tested against.
 
 Straight from the paper and sfujim/TD3: nn.Linear modules, one MLP a critic, PyTorch's default
-Adam, a parameter loop for the Polyak update. Slow, and obviously right.
+Adam, a parameter loop for the Polyak update. Slow, and obviously right. It imports nothing from
+td3lab: a bug in the code under test cannot leak into the oracle. Its networks are built in the
+same order as td3lab's, so one seed gives both the same initial weights.
 """
 
 from __future__ import annotations
@@ -14,10 +16,33 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
-from td3lab.buffer import Batch
-from td3lab.config import AgentConfig
-from td3lab.networks import Actor, mlp
-from td3lab.td3 import smoothed_target_action
+
+def mlp(in_dim: int, hidden_sizes: Sequence[int], out_dim: int) -> nn.Sequential:
+    layers: list[nn.Module] = []
+    for width in hidden_sizes:
+        layers += [nn.Linear(in_dim, width), nn.ReLU()]
+        in_dim = width
+    layers.append(nn.Linear(in_dim, out_dim))
+    return nn.Sequential(*layers)
+
+
+class Actor(nn.Module):
+    """pi(s) = center + scale * tanh(MLP(s))."""
+
+    def __init__(self, obs_dim: int, act_dim: int, hidden_sizes: Sequence[int],
+                 center: torch.Tensor, scale: torch.Tensor) -> None:
+        super().__init__()
+        self.net = mlp(obs_dim, hidden_sizes, act_dim)
+        self.register_buffer("center", center.clone())
+        self.register_buffer("scale", scale.clone())
+
+    def forward(self, obs: torch.Tensor) -> torch.Tensor:
+        return self.center + self.scale * torch.tanh(self.net(obs))
+
+
+def smoothed_target_action(target_action, noise, noise_clip, low, high):
+    """a' = clip(pi'(s') + clip(eps, -c, c), low, high), elementwise with torch.clamp."""
+    return torch.clamp(target_action + torch.clamp(noise, -noise_clip, noise_clip), low, high)
 
 
 def td_target(reward, not_done, next_qs, gamma):
@@ -54,7 +79,7 @@ class ReferenceTD3:
     """The agent: networks, optimizers and the update; acting is deterministic (noise is the caller's)."""
 
     def __init__(self, obs_dim: int, act_dim: int, low: np.ndarray, high: np.ndarray,
-                 cfg: AgentConfig, device: torch.device | str = "cpu") -> None:
+                 cfg, device: torch.device | str = "cpu") -> None:
         self.device = torch.device(device)
         self.gamma = float(cfg.gamma)
         self.tau = float(cfg.tau)
@@ -93,7 +118,7 @@ class ReferenceTD3:
         a = torch.as_tensor(action, dtype=torch.float32, device=self.device).unsqueeze(0)
         return float(self.critic.q1(o, a))
 
-    def update(self, batch: Batch) -> dict[str, torch.Tensor]:
+    def update(self, batch) -> dict[str, torch.Tensor]:
         """One critic step, and every ``policy_delay``-th call one actor step and the target updates.
 
         Returns detached scalar tensors (no host sync): ``critic_loss``, ``q_mean``,

@@ -22,6 +22,7 @@ from reference_td3 import ReferenceTD3  # noqa: E402
 from td3lab.buffer import Batch  # noqa: E402
 from td3lab.config import AgentConfig  # noqa: E402
 from td3lab.td3 import TD3, make_adam, polyak_update  # noqa: E402
+from td3lab.td3_fast import FastTD3  # noqa: E402
 
 OBS, ACT = 24, 4
 
@@ -58,8 +59,10 @@ def main(seconds: float = 3.0) -> None:
         "+ fused Adam": lambda: reference(fused=True),
         "+ foreach lerp Polyak": lambda: reference(fused=True, foreach_polyak=True),
         "+ no critic weight grads in the actor step": lambda: reference(True, True, True),
-        "+ twin critics as one batched network (td3lab)": lambda: TD3(OBS, ACT, -np.ones(ACT), np.ones(ACT),
-                                                                       AgentConfig()),
+        "+ twin critics as one batched network (td3.TD3, readable)": lambda: TD3(OBS, ACT, -np.ones(ACT),
+                                                                                 np.ones(ACT), AgentConfig()),
+        "+ flat parameters, hand-written backward (td3_fast, trains)": lambda: FastTD3(
+            OBS, ACT, -np.ones(ACT), np.ones(ACT), AgentConfig()),
     }
     agents = {name: make() for name, make in variants.items()}
     rates: dict[str, list[float]] = {name: [] for name in agents}

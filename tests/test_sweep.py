@@ -98,13 +98,15 @@ def test_sigkill_of_the_whole_sweep_then_rerun_equals_uninterrupted(tmp_path):
     before = {(n, s): RunDir(study / n / f"seed_{s}").read_status() for n, s in RUNS}
     completed = [k for k, st in before.items() if st and st["state"] == "completed"]
     unfinished = [k for k, st in before.items() if st and st["state"] == "running"]
-    assert completed and unfinished
+    # A run killed before its first checkpoint starts again from zero; one past it must resume.
+    checkpointed = [(n, s) for n, s in unfinished if (study / n / f"seed_{s}" / "checkpoints" / "latest.pt").exists()]
+    assert completed and checkpointed
 
     result = run_cli(args, cwd=killed)
     assert result.returncode == 0, result.stderr
     for name, seed in completed:  # not rerun: its status is the one written before the kill
         assert _status(study / name / f"seed_{seed}") == before[(name, seed)]
-    for name, seed in unfinished:  # resumed from its checkpoint, not from zero
+    for name, seed in checkpointed:  # resumed from its checkpoint, not from zero
         assert f"resumed from {study / name / f'seed_{seed}' / 'checkpoints' / 'latest.pt'}" in result.stderr
     for name, seed in RUNS:
         run = f"{name}/seed_{seed}"

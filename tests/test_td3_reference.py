@@ -1,5 +1,6 @@
-"""The optimized update (batched twin critics, fused Adam, foreach Polyak, no critic weight gradients in
-the actor step) gives the plain reference's numbers on fixed batches, for every ablation's switches."""
+"""Both of td3lab's updates give the plain oracle's numbers on fixed batches, for every ablation's switches:
+the readable one (td3.TD3: batched twin critics, fused Adam, foreach Polyak, autograd) and the fast one
+(td3_fast.FastTD3: flat parameters, hand-written backward passes)."""
 
 from __future__ import annotations
 
@@ -13,6 +14,7 @@ from reference_td3 import ReferenceTD3
 from td3lab.buffer import Batch
 from td3lab.config import AgentConfig
 from td3lab.td3 import TD3
+from td3lab.td3_fast import FastTD3
 
 OBS, ACT, B = 5, 3, 32
 SWITCHES = list(itertools.product([True, False], [0.2, 0.0], [1, 2, 3]))
@@ -25,16 +27,17 @@ def _critic_params_as_reference(agent: TD3, k: int) -> list[torch.Tensor]:
     return out
 
 
+@pytest.mark.parametrize("impl", [TD3, FastTD3], ids=["readable", "fast"])
 @pytest.mark.parametrize("twin, smoothing, delay", SWITCHES,
                          ids=[f"twin={t}-noise={s}-d={d}" for t, s, d in SWITCHES])
-def test_optimized_update_matches_reference(twin, smoothing, delay):
+def test_update_matches_reference(impl, twin, smoothing, delay):
     cfg = AgentConfig(hidden_sizes=[16, 12], twin_critics=twin, target_policy_noise=smoothing, policy_delay=delay,
                       tau=0.05, actor_lr=3e-3, critic_lr=3e-3)
     low, high = np.array([-1.0, -2.0, 0.0]), np.array([1.0, 2.0, 1.0])
     torch.manual_seed(0)
     ref = ReferenceTD3(OBS, ACT, low, high, cfg)
     torch.manual_seed(0)
-    opt = TD3(OBS, ACT, low, high, cfg)
+    opt = impl(OBS, ACT, low, high, cfg)
     # Same seed, same networks: the batched critic initialises its members as separate MLPs would.
     for k in range(opt.critic.n):
         for a, b in zip(_critic_params_as_reference(opt, k), ref.critic.qs[k].parameters(), strict=True):

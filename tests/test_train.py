@@ -138,18 +138,18 @@ def test_resume_after_crash_in_process_equals_uninterrupted_bipedal_walker(tmp_p
     train.run(compose_cfg(overrides), reference)
 
     crashed = tmp_path / "crashed"
-    real_update = train.TD3.update
+    real_update = train.FastTD3.update
 
     def update_then_crash(self, batch):
         if self.updates == 1800:
             raise RuntimeError("simulated crash")
         return real_update(self, batch)
 
-    monkeypatch.setattr(train.TD3, "update", update_then_crash)
+    monkeypatch.setattr(train.FastTD3, "update", update_then_crash)
     with pytest.raises(RuntimeError, match="simulated crash"):
         train.run(compose_cfg(overrides), crashed)
     assert json.loads((crashed / "status.json").read_text())["state"] == "failed"
-    monkeypatch.setattr(train.TD3, "update", real_update)
+    monkeypatch.setattr(train.FastTD3, "update", real_update)
 
     status, _ = train.run(compose_cfg(overrides), crashed)
     assert status["state"] == "completed"
@@ -194,3 +194,44 @@ def test_sigkill_then_same_command_resumes_identically(tmp_cwd):
     assert f"resumed from {killed / 'checkpoints' / 'latest.pt'} at step {checkpoint_step}" in result.stderr
     assert logs_of(killed) == logs_of(reference)
     assert read_rows(killed / "episodes.csv")[-1]["global_step"] == "3000"
+
+
+def test_completed_run_extends_to_a_larger_budget_exactly(tmp_path):
+    """keep_buffer=true, then the same run with a larger total_steps: the CSVs equal a run that had it from the start.
+
+    Pendulum's 200-step episodes end exactly at the first budget, so nothing is cut mid-episode.
+    """
+    short = compose_cfg([*PENDULUM, "train.total_steps=1000", "train.keep_buffer=true"])
+    status, _ = train.run(short, tmp_path / "extended")
+    assert status["state"] == "completed" and status["global_step"] == 1000
+    assert torch.load(tmp_path / "extended" / "checkpoints" / "latest.pt", weights_only=False)["buffer"] is not None
+    long = compose_cfg([*PENDULUM, "train.total_steps=2000", "train.keep_buffer=true"])
+    status, already = train.run(long, tmp_path / "extended")
+    assert not already and status["state"] == "completed" and status["global_step"] == 2000
+    assert "total_steps: 2000" in (tmp_path / "extended" / "config.yaml").read_text()
+    train.run(compose_cfg([*PENDULUM, "train.total_steps=2000"]), tmp_path / "straight")
+    assert logs_of(tmp_path / "extended") == logs_of(tmp_path / "straight")
+    launches = json.loads((tmp_path / "extended" / "provenance.json").read_text())["launches"]
+    assert [launch["from_step"] for launch in launches] == [0, 1000]
+
+
+def test_completed_run_without_its_buffer_cannot_be_extended(tmp_path):
+    train.run(compose_cfg([*PENDULUM, "train.total_steps=600"]), tmp_path)
+    before = {p.name: p.read_bytes() for p in tmp_path.iterdir() if p.is_file()}
+    with pytest.raises(train.ConfigError, match="train.keep_buffer=true"):
+        train.run(compose_cfg([*PENDULUM, "train.total_steps=1200"]), tmp_path)
+    assert {p.name: p.read_bytes() for p in tmp_path.iterdir() if p.is_file()} == before
+    with pytest.raises(train.ConfigError, match="train.total_steps"):  # a smaller budget is another run
+        train.run(compose_cfg([*PENDULUM, "train.total_steps=400"]), tmp_path)
+
+
+def test_provenance_names_the_commit_libraries_and_machine(tmp_path):
+    from conftest import REPO
+
+    train.run(compose_cfg([*PENDULUM, "train.total_steps=400"]), tmp_path)
+    (launch,) = json.loads((tmp_path / "provenance.json").read_text())["launches"]
+    head = subprocess.run(["git", "-C", str(REPO), "rev-parse", "HEAD"], capture_output=True, text=True).stdout
+    if head.strip():
+        assert launch["commit"] == head.strip() and isinstance(launch["dirty"], bool)
+    assert launch["torch"] == torch.__version__.split("+")[0] or launch["torch"] == torch.__version__
+    assert launch["gymnasium"] and launch["cpu"] and launch["from_step"] == 0

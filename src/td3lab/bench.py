@@ -30,6 +30,7 @@ import torch
 
 from td3lab.buffer import Batch, ReplayBuffer
 from td3lab.config import AgentConfig
+from td3lab.provenance import cpu_model, source_commit
 from td3lab.td3 import TD3, polyak_update
 
 TRAIN = str(Path(sys.executable).with_name("td3lab-train"))
@@ -233,20 +234,12 @@ def step_breakdown(cfg: AgentConfig, steps: int) -> dict[str, float]:
 # -- the whole benchmark ------------------------------------------------------------------------------
 
 def machine() -> dict:
-    cpu = platform.processor()
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                cpu = line.split(":", 1)[1].strip()
-                break
-    except OSError:
-        pass
     versions = {"python": platform.python_version(), "torch": torch.__version__, "numpy": np.__version__}
     if sb3_available():
         import stable_baselines3
 
         versions["stable_baselines3"] = stable_baselines3.__version__
-    return {"cpu": cpu, "cores": os.cpu_count(), **versions}
+    return {"cpu": cpu_model(), "cores": os.cpu_count(), **versions, **source_commit()}
 
 
 def run_bench(quick: bool, repeats: int, threads: int) -> dict:

@@ -89,6 +89,9 @@ class TrainConfig:
     """Policy snapshots start after this many training episodes (episodes)."""
     snapshot_every_episodes: int = 50
     """Then one policy snapshot every this many training episodes (episodes)."""
+    keep_buffer: bool = False
+    """Keep the replay buffer in the final checkpoint (about 200 bytes a step on disk), so a completed run can be
+    extended: the same command with a larger train.total_steps continues it."""
     log_losses_every: int = 1000
     """One losses.csv row, the mean over the window, every this many gradient updates (updates)."""
     progress_every_s: float = 30.0

@@ -5,6 +5,7 @@ Layout::
     config.yaml      the resolved config          .hydra/      Hydra's config, overrides, hydra.yaml
     episodes.csv     one row a training episode    evals.csv    one row an evaluation
     losses.csv       one row every N updates       status.json  state, counters, solved bookkeeping
+    provenance.json  one record a launch: the td3lab commit (dirty or not), library versions, CPU, host
     checkpoints/     latest.pt (resumable state), actor_*.pt (policy snapshots)
 
 Every write that must survive a crash is atomic here, once: a temp file in the
@@ -90,6 +91,7 @@ class RunDir:
         self.path = Path(path)
         self.config_path = self.path / "config.yaml"
         self.status_path = self.path / "status.json"
+        self.provenance_path = self.path / "provenance.json"
         self.checkpoint_dir = self.path / "checkpoints"
         self.latest_path = self.checkpoint_dir / "latest.pt"
         self.logs: dict[str, CsvLog] = {}
@@ -108,6 +110,21 @@ class RunDir:
             for name, text in hydra_files.items():
                 atomic_write(hydra_dir / name, lambda f, t=text: f.write(t.encode()))
         atomic_write(self.config_path, lambda f: f.write(config_yaml.encode()))
+
+    def update_config(self, config_yaml: str) -> None:
+        """The run's resolved config after an extension (a larger train.total_steps)."""
+        atomic_write(self.config_path, lambda f: f.write(config_yaml.encode()))
+
+    def record_launch(self, launch: dict) -> None:
+        """Append this launch's provenance (code, libraries, machine) to provenance.json."""
+        launches = []
+        if self.provenance_path.exists():
+            try:
+                launches = json.loads(self.provenance_path.read_text(encoding="utf-8"))["launches"]
+            except (json.JSONDecodeError, KeyError, TypeError):
+                launches = []
+        data = (json.dumps({"launches": [*launches, launch]}, indent=2) + "\n").encode()
+        atomic_write(self.provenance_path, lambda f: f.write(data))
 
     def read_status(self) -> dict | None:
         try:

@@ -20,12 +20,15 @@ from td3lab.buffer import ReplayBuffer
 from td3lab.config import Config, ConfigError, validate
 from td3lab.envs import EpisodeEnv, action_bounds, dims, eval_reset_seed, train_reset_seed
 from td3lab.progress import Progress
+from td3lab.provenance import provenance
 from td3lab.rundir import RunDir
-from td3lab.td3 import TD3
+from td3lab.td3_fast import FastTD3
 
 CHECKPOINT_VERSION = 1
 # Keys that may change between a run and its resume: they do not change what is computed on the CPU.
-RESUMABLE_KEYS = {"threads", "train.progress_every_s"}
+RESUMABLE_KEYS = {"threads", "train.progress_every_s", "train.checkpoint_every", "train.keep_buffer"}
+# A resume may raise the step budget: nothing computed before the old budget depends on it.
+EXTENDABLE_KEY = "train.total_steps"
 STATUS_EVERY_S = 10.0
 
 
@@ -47,14 +50,22 @@ def _flatten(d: dict, prefix: str = "") -> dict:
     return out
 
 
-def check_same_run(stored_yaml: str, new_yaml: str, run_dir: Path) -> None:
-    """A run dir resumes only the run it holds: any other differing key is a ConfigError."""
+def check_same_run(stored_yaml: str, new_yaml: str, run_dir: Path) -> bool:
+    """A run dir resumes only the run it holds: any other differing key is a ConfigError.
+
+    Returns whether the new config extends the run (a larger train.total_steps, the only key that may grow).
+    """
     old, new = _flatten(yaml.safe_load(stored_yaml)), _flatten(yaml.safe_load(new_yaml))
+    extends = False
     for key in sorted(set(old) | set(new)):
+        if key == EXTENDABLE_KEY and isinstance(new.get(key), int) and new[key] > old.get(key, 0):
+            extends = True
+            continue
         if key not in RESUMABLE_KEYS and old.get(key) != new.get(key):
             raise ConfigError(key, new.get(key),
                               f"{old.get(key)!r}, the value of the run already in {run_dir} "
                               "(resume it unchanged, or choose another hydra.run.dir)")
+    return extends
 
 
 def check_device(device: str) -> torch.device:
@@ -79,10 +90,18 @@ def run(cfg: Config, run_dir: str | Path, hydra_files: dict[str, str] | None = N
     new_yaml = config_yaml(cfg)
     stored = rd.stored_config()
     if stored is not None:
-        check_same_run(stored, new_yaml, rd.path)
+        extends = check_same_run(stored, new_yaml, rd.path)
         status = rd.read_status()
-        if status is not None and status.get("state") == "completed":
+        if status is not None and status.get("state") == "completed" and not extends:
             return status, True
+        if extends:
+            if status is not None and status.get("state") == "completed" and not _flatten(
+                    yaml.safe_load(stored)).get("train.keep_buffer", False):
+                raise ConfigError("train.total_steps", cfg.train.total_steps,
+                                  f"{status.get('total_steps')}, the budget of the completed run in {rd.path}: it "
+                                  "was not started with train.keep_buffer=true, so it kept no replay buffer to "
+                                  "continue from")
+            rd.update_config(new_yaml)
     elif any((rd.path / f).exists() for f in ("episodes.csv", "evals.csv", "status.json", "checkpoints")):
         raise ConfigError("hydra.run.dir", str(rd.path),
                           "an empty directory or a td3lab run dir (this one has run files but no config.yaml)")
@@ -108,8 +127,10 @@ class Trainer:
         self.bounds = action_bounds(env)
         self.expl_std = self.bounds.scale * a.exploration_noise
         obs_dim, act_dim = dims(env)
-        self.agent = TD3(obs_dim, act_dim, self.bounds.low, self.bounds.high, a, device)
-        self.buffer = ReplayBuffer(obs_dim, act_dim, min(a.buffer_size, cfg.train.total_steps), device)
+        self.agent = FastTD3(obs_dim, act_dim, self.bounds.low, self.bounds.high, a, device)
+        # The capacity is the configured one, whatever total_steps is, so a run can be extended; memory is
+        # only touched as rows are written.
+        self.buffer = ReplayBuffer(obs_dim, act_dim, a.buffer_size, device)
 
         # Counters and bookkeeping: everything here is in the checkpoint.
         self.global_step = 0
@@ -158,8 +179,13 @@ class Trainer:
         }
 
     def load_state_dict(self, state: dict) -> None:
-        if state.get("version") != CHECKPOINT_VERSION or state.get("buffer") is None:
+        if state.get("version") != CHECKPOINT_VERSION:
             raise RuntimeError(f"{self.rd.latest_path} is not a resumable td3lab checkpoint")
+        if state.get("buffer") is None:
+            raise ConfigError("train.total_steps", self.cfg.train.total_steps,
+                              f"at most {state['loop']['global_step']}: the run in {self.rd.path} completed "
+                              "without its replay buffer (only a run started with train.keep_buffer=true can be "
+                              "extended)")
         self.agent.load_state_dict(state["agent"])
         self.buffer.load_state_dict(state["buffer"])
         torch.set_rng_state(state["rng"]["torch"])
@@ -195,6 +221,7 @@ class Trainer:
         self.t0 = time.monotonic()
         self.started_at = datetime.now(UTC).isoformat()
         self.session_step0 = self.global_step
+        self.rd.record_launch({**provenance(), "from_step": self.global_step})
         self.write_status("running", force=True)
         progress = Progress(t.total_steps, self.global_step, f"{cfg.name} seed {cfg.seed}", t.progress_every_s)
         if state is not None:
@@ -235,8 +262,8 @@ class Trainer:
 
             if self.last_eval_step != self.global_step:
                 self.evaluate()
-            # The final state keeps the networks and drops the replay buffer.
-            self.rd.save_checkpoint(self.state_dict(with_buffer=False))
+            # The final state keeps the networks; the replay buffer only where the run may be extended.
+            self.rd.save_checkpoint(self.state_dict(with_buffer=t.keep_buffer))
             progress.update(self.global_step, self.episode, None, self.moving_average(), self.last_eval,
                             self.steps_per_s())
             return self.write_status("completed", force=True)
