@@ -199,6 +199,10 @@ def main(argv: list[str] | None = None) -> None:
     p.add_argument("--quick", action="store_true", help="CI-sized: short timings, figures only indicative")
     p.add_argument("--repeats", type=int, default=3, help="alternating td3lab/SB3/pair measurements (median)")
     p.add_argument("--threads", type=int, default=1, help="torch threads of every process measured")
+    p.add_argument("--prefill", type=int, default=300_000,
+                   help="rows already in the replay buffer of every run measured (a real run's state)")
+    p.add_argument("--run-dir", type=Path, action="append",
+                   help="a real run to compare: its steps/s between evaluations past 100k steps (repeatable)")
     p.add_argument("--json", type=Path, help="also write the results here")
     p.set_defaults(func=bench_command)
     args = parser.parse_args(argv)

@@ -96,6 +96,8 @@ class TrainConfig:
     """One losses.csv row, the mean over the window, every this many gradient updates (updates)."""
     progress_every_s: float = 30.0
     """Seconds between plain status lines when stderr is not a terminal (seconds)."""
+    time_phases: bool = False
+    """Time each phase of the loop (acting, env step, buffer, update, logging, ...) into phase_times.json."""
 
 
 @dataclass

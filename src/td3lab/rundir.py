@@ -6,6 +6,7 @@ Layout::
     episodes.csv     one row a training episode    evals.csv    one row an evaluation
     losses.csv       one row every N updates       status.json  state, counters, solved bookkeeping
     provenance.json  one record a launch: the td3lab commit (dirty or not), library versions, CPU, host
+    phase_times.json where the last launch's loop time went (with train.time_phases=true)
     checkpoints/     latest.pt (resumable state), actor_*.pt (policy snapshots)
 
 Every write that must survive a crash is atomic here, once: a temp file in the
@@ -133,8 +134,12 @@ class RunDir:
             return None
 
     def write_status(self, status: dict) -> None:
-        data = (json.dumps(status, indent=2, sort_keys=True) + "\n").encode()
-        atomic_write(self.status_path, lambda f: f.write(data))
+        self.write_json("status", status)
+
+    def write_json(self, name: str, data: dict) -> None:
+        """``<name>.json`` in the run dir, atomically."""
+        text = (json.dumps(data, indent=2, sort_keys=True) + "\n").encode()
+        atomic_write(self.path / f"{name}.json", lambda f: f.write(text))
 
     # -- the CSV logs ----------------------------------------------------------------
     def open_logs(self, offsets: dict[str, int] | None) -> None:

@@ -26,7 +26,8 @@ from td3lab.td3_fast import FastTD3
 
 CHECKPOINT_VERSION = 1
 # Keys that may change between a run and its resume: they do not change what is computed on the CPU.
-RESUMABLE_KEYS = {"threads", "train.progress_every_s", "train.checkpoint_every", "train.keep_buffer"}
+RESUMABLE_KEYS = {"threads", "train.progress_every_s", "train.checkpoint_every", "train.keep_buffer",
+                  "train.time_phases"}
 # A resume may raise the step budget: nothing computed before the old budget depends on it.
 EXTENDABLE_KEY = "train.total_steps"
 STATUS_EVERY_S = 10.0
@@ -34,6 +35,35 @@ STATUS_EVERY_S = 10.0
 
 class TrainingDiverged(RuntimeError):
     """A loss became non-finite."""
+
+
+class PhaseClock:
+    """Where the loop's time goes: ``lap(phase)`` charges the time since the previous lap to ``phase``.
+
+    Laps are contiguous, so the phases add up to the loop's whole wall time; one lap costs a
+    ``perf_counter`` call (well under a microsecond against a step of milliseconds).
+    """
+
+    def __init__(self) -> None:
+        self.seconds: dict[str, float] = {}
+        self.start = self._last = time.perf_counter()
+
+    def lap(self, phase: str) -> None:
+        now = time.perf_counter()
+        self.seconds[phase] = self.seconds.get(phase, 0.0) + now - self._last
+        self._last = now
+
+    def summary(self, steps: int) -> dict:
+        wall = self._last - self.start
+        return {"steps": steps, "wall_s": wall, "seconds": dict(self.seconds),
+                "us_per_step": {k: v / steps * 1e6 for k, v in self.seconds.items()} if steps else {}}
+
+
+class NoClock:
+    """The clock when phases are not timed: every lap is a no-op."""
+
+    def lap(self, phase: str) -> None:
+        pass
 
 
 def config_yaml(cfg: Config) -> str:
@@ -228,9 +258,11 @@ class Trainer:
             progress.note(f"resumed from {self.rd.latest_path} at step {self.global_step}, "
                           f"episode {self.episode}")
         low, high = self.bounds.low, self.bounds.high
+        clock = PhaseClock() if t.time_phases else NoClock()
         try:
             obs, _ = self.env.reset(seed=train_reset_seed(cfg.seed, self.episode))
             ep_return, ep_length = 0.0, 0
+            clock.lap("episode end and reset")
             while self.global_step < t.total_steps:
                 # Uniform random actions for start_steps, then the policy plus Gaussian exploration noise.
                 if self.global_step < a.start_steps:
@@ -238,27 +270,39 @@ class Trainer:
                 else:
                     noise = self.rng.normal(0.0, self.expl_std)
                     action = np.clip(self.agent.act(obs) + noise, low, high).astype(np.float32)
+                clock.lap("acting")
 
                 next_obs, reward, terminated, truncated, _ = self.env.step(action)
+                clock.lap("env step")
                 # A truncated step (time limit) still bootstraps; only termination stops the target.
                 self.buffer.add(obs, action, float(reward), next_obs, terminated)
                 obs = next_obs
                 ep_return += float(reward)
                 ep_length += 1
                 self.global_step += 1
+                clock.lap("buffer add")
 
                 # One gradient step per env step once the warm-up is over.
                 if self.global_step > a.start_steps:
-                    self.record_losses(self.agent.update(self.buffer.sample(a.batch_size)))
+                    batch = self.buffer.sample(a.batch_size)
+                    clock.lap("batch sampling")
+                    out = self.agent.update(batch)
+                    clock.lap("update: critic, actor, targets" if "actor_loss" in out else "update: critic only")
+                    self.record_losses(out)
+                    clock.lap("loss logging")
 
                 if self.global_step % t.eval_every == 0:
                     self.evaluate()
+                    clock.lap("evaluation")
                 if terminated or truncated:
                     self.end_episode(ep_return, ep_length, bool(terminated))
                     progress.update(self.global_step, self.episode, ep_return, self.moving_average(),
                                     self.last_eval, self.steps_per_s())
                     obs, _ = self.env.reset(seed=train_reset_seed(cfg.seed, self.episode))
                     ep_return, ep_length = 0.0, 0
+                    clock.lap("episode end and reset")
+            if t.time_phases:
+                self.rd.write_json("phase_times", clock.summary(self.global_step - self.session_step0))
 
             if self.last_eval_step != self.global_step:
                 self.evaluate()
