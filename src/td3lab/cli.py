@@ -20,7 +20,7 @@ from omegaconf import DictConfig, OmegaConf
 from omegaconf.errors import OmegaConfBaseException
 
 from td3lab.config import ConfigError, register_configs
-from td3lab.rundir import RunDir
+from td3lab.rundir import NoLoadableCheckpoint, RunDir, RunDirBusy, io_error_message
 from td3lab.sweep import SweepReport, record_job, register_sweeps
 
 # conf/ sits at the repository root beside src/; an editable install finds it from any working directory.
@@ -56,6 +56,20 @@ def _train_one(cfg: DictConfig, run_dir: Path) -> tuple[int, dict]:
               "global_step": 0, "total_steps": cfg.train.total_steps}
     try:
         status, already = train.run(OmegaConf.to_object(cfg), run_dir, _hydra_files(cfg))
+    except RunDirBusy as e:
+        print(f"td3lab-train: {e}", file=sys.stderr)
+        return 2, {**record, "state": "held elsewhere", "error": str(e)}
+    except train.Stopped as e:
+        print(f"td3lab-train: {run_dir}: {e}", file=sys.stderr, flush=True)
+        e.hand_over()
+        return 128 + e.signum, {**record, **(RunDir(run_dir).read_status() or {}), "error": str(e)}
+    except NoLoadableCheckpoint as e:
+        print(f"td3lab-train: run failed in {run_dir}: {e}", file=sys.stderr)
+        return 1, {**record, **(RunDir(run_dir).read_status() or {}), "error": str(e)}
+    except OSError as e:
+        message = io_error_message(e, run_dir)
+        print(f"td3lab-train: {message}", file=sys.stderr)
+        return 1, {**record, **(RunDir(run_dir).read_status() or {}), "error": message}
     except (ConfigError, OmegaConfBaseException) as e:
         print(f"td3lab-train: config error: {e}", file=sys.stderr)
         _remove_if_empty(run_dir)  # Hydra made it for this launch; leave nothing behind
@@ -122,6 +136,12 @@ def train_main() -> None:
             raise
         print(f"td3lab-train: config error: {_one_line(ex)}", file=sys.stderr)
         raise SystemExit(2) from None
+    except OSError as ex:  # Hydra's own mkdir of the run dir, before td3lab runs
+        if user_wants_trace:
+            raise
+        print(f"td3lab-train: cannot create the run dir: {io_error_message(ex, Path(ex.filename or '.'))}",
+              file=sys.stderr)
+        raise SystemExit(1) from None
     if SweepReport.failure:
         print(f"td3lab-train: sweep failed: {SweepReport.failure}", file=sys.stderr)
         raise SystemExit(1)

@@ -116,6 +116,9 @@ class Config:
     """Torch device: cpu, or cuda / cuda:N when present."""
     threads: int = 1
     """Torch intra-op threads of this run (one per run keeps parallel runs from oversubscribing cores)."""
+    flush_denormal: bool = True
+    """Flush denormal floats (below 1.2e-38) to zero on the CPU: Adam's moments of dead units decay into that
+    range, where every operation on them is ~15x slower (the fused Adam step, 0.2 ms -> 3-4 ms)."""
     agent: AgentConfig = field(default_factory=AgentConfig)
     env: EnvConfig = field(default_factory=EnvConfig)
     train: TrainConfig = field(default_factory=TrainConfig)

@@ -7,7 +7,8 @@ Layout::
     losses.csv       one row every N updates       status.json  state, counters, solved bookkeeping
     provenance.json  one record a launch: the td3lab commit (dirty or not), library versions, CPU, host
     phase_times.json where the last launch's loop time went (with train.time_phases=true)
-    checkpoints/     latest.pt (resumable state), actor_*.pt (policy snapshots)
+    checkpoints/     latest.pt (resumable state), previous.pt (the one before), actor_*.pt (policy snapshots)
+    .lock            held (flock) by the one process training here; names it (pid, host, start)
 
 Every write that must survive a crash is atomic here, once: a temp file in the
 same directory, fsync, rename, fsync of the directory. CSVs are appended; a
@@ -16,9 +17,14 @@ checkpoint records their byte lengths, and a resume cuts them back to those.
 
 from __future__ import annotations
 
+import errno
+import fcntl
+import io
 import json
 import math
 import os
+import socket
+import time
 from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import IO, Any
@@ -28,6 +34,13 @@ EVAL_COLUMNS = ("global_step", "episode", "eval_mean", "eval_std", "eval_min", "
                 "eval_length_mean", "q_estimate", "mc_return", "wall_s")
 LOSS_COLUMNS = ("global_step", "updates", "critic_loss", "actor_loss", "q_mean")
 CSV_FILES = {"episodes": EPISODE_COLUMNS, "evals": EVAL_COLUMNS, "losses": LOSS_COLUMNS}
+
+
+def _name_path(e: OSError, path: Path) -> OSError:
+    """Errors from write() and fsync() carry no file name: add the one being written."""
+    if e.filename is None:
+        e.filename = str(path)
+    return e
 
 
 def _fsync_dir(path: Path) -> None:
@@ -47,6 +60,8 @@ def atomic_write(path: Path, write: Callable[[IO[bytes]], None]) -> None:
             f.flush()
             os.fsync(f.fileno())
         os.replace(tmp, path)
+    except OSError as e:
+        raise _name_path(e, path) from None
     finally:
         if tmp.exists():
             tmp.unlink()
@@ -74,8 +89,11 @@ class CsvLog:
             self._f.flush()
 
     def append(self, row: dict[str, Any]) -> None:
-        self._f.write(",".join(_cell(row.get(c)) for c in self.columns) + "\n")
-        self._f.flush()
+        try:
+            self._f.write(",".join(_cell(row.get(c)) for c in self.columns) + "\n")
+            self._f.flush()
+        except OSError as e:
+            raise _name_path(e, self.path) from None
 
     def sync(self) -> int:
         """fsync and return the file's length in bytes."""
@@ -87,6 +105,29 @@ class CsvLog:
         self._f.close()
 
 
+class RunDirBusy(RuntimeError):
+    """Another process holds the run dir's lock: it is training this run now."""
+
+
+class NoLoadableCheckpoint(RuntimeError):
+    """Checkpoints exist but none of them loads."""
+
+
+def io_error_message(e: OSError, run_dir: Path) -> str:
+    """An OS error as one line: the path, the error and what to do."""
+    path = e.filename or run_dir
+    what = {
+        errno.ENOSPC: f"free space on the filesystem of {run_dir} and run the same command to resume",
+        errno.EDQUOT: f"free space within your quota for {run_dir} and run the same command to resume",
+        errno.EACCES: "make it writable for this user (or choose another hydra.run.dir) and run the same command",
+        errno.EPERM: "make it writable for this user (or choose another hydra.run.dir) and run the same command",
+        errno.EROFS: "the filesystem is read-only: choose another hydra.run.dir (or remount it) and run again",
+        errno.ENOTDIR: "a part of that path is a file, not a directory: choose another hydra.run.dir",
+        errno.EEXIST: "a file is in the way: choose another hydra.run.dir",
+    }.get(e.errno, "fix the cause and run the same command to resume")
+    return f"{path}: {e.strerror or e}; {what}"
+
+
 class RunDir:
     def __init__(self, path: str | Path) -> None:
         self.path = Path(path)
@@ -95,7 +136,41 @@ class RunDir:
         self.provenance_path = self.path / "provenance.json"
         self.checkpoint_dir = self.path / "checkpoints"
         self.latest_path = self.checkpoint_dir / "latest.pt"
+        self.previous_path = self.checkpoint_dir / "previous.pt"
+        self.lock_path = self.path / ".lock"
         self.logs: dict[str, CsvLog] = {}
+        self._lock_fd: int | None = None
+
+    # -- one owner ---------------------------------------------------------------------
+    def acquire(self) -> None:
+        """Take the run dir's lock (flock: the kernel drops it when the process dies, even by SIGKILL).
+
+        Raises RunDirBusy naming the holder if another process has it. Creates the run dir if needed.
+        """
+        self.path.mkdir(parents=True, exist_ok=True)
+        fd = os.open(self.lock_path, os.O_RDWR | os.O_CREAT, 0o644)
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            holder = os.read(fd, 4096).decode(errors="replace").strip()
+            os.close(fd)
+            try:
+                h = json.loads(holder)
+                who = f"pid {h['pid']} on {h['host']}, started {h['started_at']}"
+            except (json.JSONDecodeError, KeyError, TypeError):
+                who = "another process"
+            raise RunDirBusy(f"{self.path} is being trained by {who}; wait for it or stop it "
+                             "(a run dir has one owner at a time)") from None
+        holder = json.dumps({"pid": os.getpid(), "host": socket.gethostname(),
+                             "started_at": time.strftime("%Y-%m-%dT%H:%M:%S%z")})
+        os.ftruncate(fd, 0)
+        os.pwrite(fd, holder.encode() + b"\n", 0)
+        self._lock_fd = fd
+
+    def release(self) -> None:
+        if self._lock_fd is not None:
+            os.close(self._lock_fd)  # closing the descriptor drops the flock
+            self._lock_fd = None
 
     # -- the config and the status -------------------------------------------------
     def stored_config(self) -> str | None:
@@ -163,16 +238,49 @@ class RunDir:
 
     def close(self) -> None:
         for log in self.logs.values():
-            log.close()
+            try:
+                log.close()
+            except OSError:
+                pass  # the rows that could not be flushed are past the checkpoint: a resume cuts them anyway
         self.logs.clear()
 
     # -- checkpoints -----------------------------------------------------------------
     # torch is imported where checkpoints are written, so `td3lab status` and `td3lab report` start fast.
+    # The state is serialized in memory first, so a full disk raises OSError (ENOSPC) from our own write,
+    # not an opaque error from inside torch's writer; the file it would replace is untouched.
     def save_checkpoint(self, state: dict, path: Path | None = None) -> None:
+        """Write a checkpoint atomically; the latest one rotates: the old latest becomes previous.pt."""
         import torch
 
+        buf = io.BytesIO()
+        torch.save(state, buf)
+        data = buf.getbuffer()
         self.checkpoint_dir.mkdir(exist_ok=True)
-        atomic_write(path or self.latest_path, lambda f: torch.save(state, f))
+        target = path or self.latest_path
+        if target != self.latest_path:
+            atomic_write(target, lambda f: f.write(data))
+            return
+        tmp = self.checkpoint_dir / f".{target.name}.tmp{os.getpid()}"
+        try:
+            with open(tmp, "wb") as f:
+                f.write(data)
+                f.flush()
+                os.fsync(f.fileno())
+            # A crash between the two renames leaves previous.pt and no latest.pt: the load takes previous.
+            if self.latest_path.exists():
+                os.replace(self.latest_path, self.previous_path)
+            os.replace(tmp, self.latest_path)
+        except OSError as e:
+            raise _name_path(e, target) from None
+        finally:
+            if tmp.exists():
+                tmp.unlink()
+        _fsync_dir(self.checkpoint_dir)
+
+    def drop_previous_checkpoint(self) -> None:
+        """A completed run keeps only its final checkpoint (the previous one holds a replay buffer)."""
+        if self.previous_path.exists():
+            self.previous_path.unlink()
 
     def load_checkpoint(self, path: Path | None = None) -> dict | None:
         import torch
@@ -181,6 +289,40 @@ class RunDir:
         if not path.exists():
             return None
         return torch.load(path, map_location="cpu", weights_only=False)
+
+    def load_resumable(self, check) -> tuple[dict | None, str | None]:
+        """The newest checkpoint that loads and passes ``check``: latest.pt, else previous.pt.
+
+        A latest.pt that does not load is set aside (renamed ``latest.pt.bad-<time>``, never deleted)
+        and the returned note names both files. No checkpoint at all: (None, None). Checkpoints that all
+        fail: NoLoadableCheckpoint with one line naming every file tried.
+        """
+        tried: list[str] = []
+        note = None
+        if not self.latest_path.exists() and self.previous_path.exists():
+            note = f"no {self.latest_path.name} (stopped between two renames)"
+        for path in (self.latest_path, self.previous_path):
+            if not path.exists():
+                continue
+            try:
+                state = self.load_checkpoint(path)
+                check(state)
+            except Exception as e:  # torch raises many kinds for a torn or foreign file
+                tried.append(f"{path} ({type(e).__name__}: {str(e).splitlines()[0][:120] if str(e) else ''})")
+                if path == self.latest_path:
+                    aside = path.with_name(f"{path.name}.bad-{time.strftime('%Y%m%dT%H%M%S')}")
+                    os.replace(path, aside)
+                    note = f"{path} does not load ({type(e).__name__}); set aside as {aside.name}"
+                    tried[-1] += f", set aside as {aside.name}"
+                continue
+            if note is not None:
+                note += f"; resumed from {path}"
+            return state, note
+        if tried:
+            raise NoLoadableCheckpoint(
+                "no checkpoint loads: tried " + "; ".join(tried) + ". Copy a good checkpoint to "
+                f"{self.latest_path}, or remove {self.checkpoint_dir} and the CSVs to start the run again")
+        return None, None
 
     def remove_stale_temp_files(self) -> None:
         """Temp files a killed process left behind mid-write (the files they were replacing are intact)."""

@@ -6,6 +6,7 @@ checkpoints, policy snapshots). Per env step: act, step, store, one TD3 update.
 
 from __future__ import annotations
 
+import signal
 import time
 from collections import deque
 from datetime import UTC, datetime
@@ -21,13 +22,13 @@ from td3lab.config import Config, ConfigError, validate
 from td3lab.envs import EpisodeEnv, action_bounds, dims, eval_reset_seed, train_reset_seed
 from td3lab.progress import Progress
 from td3lab.provenance import provenance
-from td3lab.rundir import RunDir
+from td3lab.rundir import NoLoadableCheckpoint, RunDir, io_error_message
 from td3lab.td3_fast import FastTD3
 
 CHECKPOINT_VERSION = 1
 # Keys that may change between a run and its resume: they do not change what is computed on the CPU.
 RESUMABLE_KEYS = {"threads", "train.progress_every_s", "train.checkpoint_every", "train.keep_buffer",
-                  "train.time_phases"}
+                  "train.time_phases", "flush_denormal"}
 # A resume may raise the step budget: nothing computed before the old budget depends on it.
 EXTENDABLE_KEY = "train.total_steps"
 STATUS_EVERY_S = 10.0
@@ -35,6 +36,48 @@ STATUS_EVERY_S = 10.0
 
 class TrainingDiverged(RuntimeError):
     """A loss became non-finite."""
+
+
+class Stopped(Exception):
+    """The run checkpointed and stopped on a signal (SIGTERM, SIGUSR1, SIGUSR2)."""
+
+    def __init__(self, signum: int, message: str, previous_handler) -> None:
+        super().__init__(message)
+        self.signum, self.previous_handler = signum, previous_handler
+
+    def hand_over(self) -> None:
+        """Call the handler that was installed before td3lab's (submitit's requeue), now that the state is saved."""
+        h = self.previous_handler
+        if callable(h) and h not in (signal.SIG_DFL, signal.SIG_IGN, signal.default_int_handler):
+            h(self.signum, None)
+
+
+class StopSignals:
+    """SIGTERM, SIGUSR1 and SIGUSR2 ask the loop to stop at the end of the current episode, checkpointed.
+
+    A second signal stops at once (from the last checkpoint). The handlers that were there (Slurm's
+    submitit installs its own) are kept, restored on exit, and called once the state is saved.
+    """
+
+    SIGNALS = (signal.SIGTERM, signal.SIGUSR1, signal.SIGUSR2)
+
+    def __init__(self) -> None:
+        self.signum: int | None = None
+        self.previous: dict[int, object] = {}
+        try:
+            for sig in self.SIGNALS:
+                self.previous[sig] = signal.signal(sig, self._handle)
+        except ValueError:  # not the main thread: no handlers, the process stops as it would have
+            self.restore()
+
+    def _handle(self, signum: int, frame) -> None:
+        if self.signum is not None:
+            raise KeyboardInterrupt
+        self.signum = signum
+
+    def restore(self) -> None:
+        for sig, handler in self.previous.items():
+            signal.signal(sig, handler)
 
 
 class PhaseClock:
@@ -86,6 +129,9 @@ def check_same_run(stored_yaml: str, new_yaml: str, run_dir: Path) -> bool:
     Returns whether the new config extends the run (a larger train.total_steps, the only key that may grow).
     """
     old, new = _flatten(yaml.safe_load(stored_yaml)), _flatten(yaml.safe_load(new_yaml))
+    # A key this td3lab version added, at its default, is the behaviour the run had before the key existed.
+    defaults = _flatten(OmegaConf.to_container(OmegaConf.structured(Config)))
+    old.update({k: v for k, v in new.items() if k not in old and k in defaults and defaults[k] == v})
     extends = False
     for key in sorted(set(old) | set(new)):
         if key == EXTENDABLE_KEY and isinstance(new.get(key), int) and new[key] > old.get(key, 0):
@@ -111,41 +157,48 @@ def check_device(device: str) -> torch.device:
 def run(cfg: Config, run_dir: str | Path, hydra_files: dict[str, str] | None = None) -> tuple[dict, bool]:
     """Train (or resume) in ``run_dir``; return the final status and whether it had already completed.
 
-    Every check runs before anything is written: a bad config leaves the run dir as it was.
+    Every check runs before anything is written: a bad config leaves the run dir as it was. The run dir's
+    lock is held from before the first write to the end: a second launch into it raises RunDirBusy.
     """
     validate(cfg)
     device = check_device(cfg.device)
-    env, eval_env = EpisodeEnv(cfg.env.id), EpisodeEnv(cfg.env.id)
     rd = RunDir(run_dir)
     new_yaml = config_yaml(cfg)
     stored = rd.stored_config()
+    extends = False
     if stored is not None:
         extends = check_same_run(stored, new_yaml, rd.path)
         status = rd.read_status()
-        if status is not None and status.get("state") == "completed" and not extends:
-            return status, True
-        if extends:
-            if status is not None and status.get("state") == "completed" and not _flatten(
-                    yaml.safe_load(stored)).get("train.keep_buffer", False):
-                raise ConfigError("train.total_steps", cfg.train.total_steps,
-                                  f"{status.get('total_steps')}, the budget of the completed run in {rd.path}: it "
-                                  "was not started with train.keep_buffer=true, so it kept no replay buffer to "
-                                  "continue from")
-            rd.update_config(new_yaml)
+        completed = status is not None and status.get("state") == "completed"
+        if completed and not extends:
+            return status, True  # nothing to do, nothing written (not even the lock's holder)
+        if completed and not _flatten(yaml.safe_load(stored)).get("train.keep_buffer", False):
+            raise ConfigError("train.total_steps", cfg.train.total_steps,
+                              f"{status.get('total_steps')}, the budget of the completed run in {rd.path}: it was "
+                              "not started with train.keep_buffer=true, so it kept no replay buffer to continue from")
     elif any((rd.path / f).exists() for f in ("episodes.csv", "evals.csv", "status.json", "checkpoints")):
         raise ConfigError("hydra.run.dir", str(rd.path),
                           "an empty directory or a td3lab run dir (this one has run files but no config.yaml)")
-    else:
-        rd.create(new_yaml, hydra_files or {})
-
-    torch.set_num_threads(cfg.threads)
-    trainer = Trainer(cfg, rd, env, eval_env, device)
+    envs: list[EpisodeEnv] = []
     try:
-        return trainer.train(), False
+        envs += [EpisodeEnv(cfg.env.id), EpisodeEnv(cfg.env.id)]
+        rd.acquire()
+        if stored is not None:
+            status = rd.read_status()  # again, under the lock: another launch may have completed it meanwhile
+            if status is not None and status.get("state") == "completed" and not extends:
+                return status, True
+            if extends:
+                rd.update_config(new_yaml)
+        else:
+            rd.create(new_yaml, hydra_files or {})
+        torch.set_num_threads(cfg.threads)
+        torch.set_flush_denormal(cfg.flush_denormal)
+        return Trainer(cfg, rd, envs[0], envs[1], device).train(), False
     finally:
         rd.close()
-        env.close()
-        eval_env.close()
+        rd.release()
+        for env in envs:
+            env.close()
 
 
 class Trainer:
@@ -208,9 +261,17 @@ class Trainer:
             "csv_offsets": self.rd.sync_logs(),
         }
 
+    @staticmethod
+    def check_checkpoint(state: dict) -> None:
+        """A checkpoint this version can resume from (its buffer may be absent: a completed run's)."""
+        if not isinstance(state, dict) or state.get("version") != CHECKPOINT_VERSION:
+            raise ValueError(f"not a td3lab checkpoint of version {CHECKPOINT_VERSION}")
+        missing = {"agent", "buffer", "rng", "loop", "csv_offsets"} - set(state)
+        if missing:
+            raise ValueError(f"checkpoint lacks {sorted(missing)}")
+
     def load_state_dict(self, state: dict) -> None:
-        if state.get("version") != CHECKPOINT_VERSION:
-            raise RuntimeError(f"{self.rd.latest_path} is not a resumable td3lab checkpoint")
+        self.check_checkpoint(state)
         if state.get("buffer") is None:
             raise ConfigError("train.total_steps", self.cfg.train.total_steps,
                               f"at most {state['loop']['global_step']}: the run in {self.rd.path} completed "
@@ -241,7 +302,11 @@ class Trainer:
     def train(self) -> dict:
         cfg, a, t = self.cfg, self.cfg.agent, self.cfg.train
         self.rd.remove_stale_temp_files()
-        state = self.rd.load_checkpoint()
+        try:
+            state, note = self.rd.load_resumable(self.check_checkpoint)
+        except NoLoadableCheckpoint as e:
+            self.write_status("failed", force=True, error=str(e))
+            raise
         if state is not None:
             self.rd.open_logs(state["csv_offsets"])
             self.load_state_dict(state)
@@ -254,11 +319,14 @@ class Trainer:
         self.rd.record_launch({**provenance(), "from_step": self.global_step})
         self.write_status("running", force=True)
         progress = Progress(t.total_steps, self.global_step, f"{cfg.name} seed {cfg.seed}", t.progress_every_s)
+        if note is not None:
+            progress.note(note)
         if state is not None:
-            progress.note(f"resumed from {self.rd.latest_path} at step {self.global_step}, "
-                          f"episode {self.episode}")
+            progress.note(f"resumed from {self.rd.latest_path if note is None else self.rd.previous_path} "
+                          f"at step {self.global_step}, episode {self.episode}")
         low, high = self.bounds.low, self.bounds.high
         clock = PhaseClock() if t.time_phases else NoClock()
+        stop = StopSignals()
         try:
             obs, _ = self.env.reset(seed=train_reset_seed(cfg.seed, self.episode))
             ep_return, ep_length = 0.0, 0
@@ -298,6 +366,12 @@ class Trainer:
                     self.end_episode(ep_return, ep_length, bool(terminated))
                     progress.update(self.global_step, self.episode, ep_return, self.moving_average(),
                                     self.last_eval, self.steps_per_s())
+                    if stop.signum is not None:  # at an episode's end: resuming from here is exact
+                        self.checkpoint()
+                        message = (f"stopped by {signal.Signals(stop.signum).name} at step {self.global_step} "
+                                   f"(checkpoint saved); run the same command to resume")
+                        self.write_status("interrupted", force=True, error=message)
+                        raise Stopped(stop.signum, message, stop.previous.get(stop.signum))
                     obs, _ = self.env.reset(seed=train_reset_seed(cfg.seed, self.episode))
                     ep_return, ep_length = 0.0, 0
                     clock.lap("episode end and reset")
@@ -308,17 +382,31 @@ class Trainer:
                 self.evaluate()
             # The final state keeps the networks; the replay buffer only where the run may be extended.
             self.rd.save_checkpoint(self.state_dict(with_buffer=t.keep_buffer))
+            self.rd.drop_previous_checkpoint()
             progress.update(self.global_step, self.episode, None, self.moving_average(), self.last_eval,
                             self.steps_per_s())
             return self.write_status("completed", force=True)
+        except Stopped:
+            raise
         except KeyboardInterrupt:
-            self.write_status("interrupted", force=True, error="interrupted (resume by running the same command)")
+            self._try_status("interrupted", "interrupted (resume by running the same command)")
+            raise
+        except OSError as e:
+            self._try_status("failed", io_error_message(e, self.rd.path))
             raise
         except Exception as e:
-            self.write_status("failed", force=True, error=f"{type(e).__name__}: {e}")
+            self._try_status("failed", f"{type(e).__name__}: {e}")
             raise
         finally:
+            stop.restore()
             progress.close()
+
+    def _try_status(self, state: str, error: str) -> None:
+        """The final status where the disk still takes it (after ENOSPC it may not: the old one stays)."""
+        try:
+            self.write_status(state, force=True, error=error)
+        except OSError:
+            pass
 
     def end_episode(self, ep_return: float, ep_length: int, terminated: bool) -> None:
         cfg, t = self.cfg, self.cfg.train
