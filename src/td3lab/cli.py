@@ -23,9 +23,15 @@ from td3lab.config import ConfigError, register_configs
 from td3lab.rundir import NoLoadableCheckpoint, RunDir, RunDirBusy, io_error_message
 from td3lab.sweep import SweepReport, record_job, register_sweeps
 
-# conf/ sits at the repository root beside src/; an editable install finds it from any working directory.
-CONF_DIR = Path(__file__).resolve().parents[2] / "conf"
-SWEEPS_DIR = CONF_DIR.parent / "sweeps"
+
+def _shipped(name: str) -> Path:
+    """conf/ or sweeps/: inside the package when installed from a wheel, else at the repository root (editable)."""
+    here = Path(__file__).resolve().parent
+    return here / name if (here / name).is_dir() else here.parents[1] / name
+
+
+CONF_DIR = _shipped("conf")
+SWEEPS_DIR = _shipped("sweeps")
 
 
 def _hydra_files(cfg: DictConfig) -> dict[str, str]:
@@ -120,7 +126,7 @@ def _one_line(ex: BaseException) -> str:
 def train_main() -> None:
     """``td3lab-train``: the Hydra app over conf/."""
     if not CONF_DIR.is_dir():
-        print(f"td3lab-train: no config directory at {CONF_DIR} (install with 'pip install -e .')",
+        print(f"td3lab-train: no config directory at {CONF_DIR} (reinstall td3lab: pip install . or -e .)",
               file=sys.stderr)
         raise SystemExit(2)
     register_configs()

@@ -11,3 +11,6 @@ mem_gb: 4
 timeout_min: 240
 max_num_timeout: 20
 array_parallelism: 64
+# Slurm signals the job (USR2) this long before its time limit: td3lab finishes the episode (at most 1,600
+# steps, a few minutes at worst), checkpoints, and hands over to submitit, which requeues the job.
+signal_delay_s: 300

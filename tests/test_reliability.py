@@ -1,0 +1,191 @@
+"""Faults a run dir must survive: a second launch, a torn or unloadable checkpoint, a full disk, SIGTERM,
+and a run dir that cannot be created. Each ends in one line, an exit code, and a run that resumes exactly."""
+
+from __future__ import annotations
+
+import errno
+import json
+import os
+import shutil
+import signal
+import subprocess
+import time
+import uuid
+from pathlib import Path
+
+import pytest
+from conftest import TINY, TRAIN, compose_cfg, logs_of, run_cli
+
+from td3lab import train
+from td3lab.rundir import RunDir
+
+ARGS = ["env=pendulum", *TINY, "train.total_steps=3000"]
+
+
+def _status(run_dir: Path) -> dict:
+    return json.loads((run_dir / "status.json").read_text())
+
+
+def _wait(predicate, proc: subprocess.Popen, timeout: float = 120) -> None:
+    deadline = time.monotonic() + timeout
+    while not predicate():
+        assert proc.poll() is None, "the run ended before the test could act"
+        assert time.monotonic() < deadline, "timed out"
+        time.sleep(0.02)
+
+
+@pytest.fixture(scope="module")
+def reference(tmp_path_factory) -> Path:
+    """The uninterrupted run every faulted run must equal, with the checkpoint schedule the faulted ones use."""
+    run_dir = tmp_path_factory.mktemp("reference") / "run"
+    assert run_cli([*ARGS, "train.checkpoint_every=400", f"hydra.run.dir={run_dir}"], cwd=run_dir.parent,
+                   ).returncode == 0
+    return run_dir
+
+
+def test_a_second_launch_into_a_running_run_dir_is_refused(tmp_cwd, reference):
+    run_dir = tmp_cwd / "run"
+    args = [*ARGS, "train.checkpoint_every=400", f"hydra.run.dir={run_dir}"]
+    first = subprocess.Popen([TRAIN, *args], cwd=tmp_cwd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    _wait(lambda: (run_dir / "status.json").exists(), first)
+    second = run_cli(args, cwd=tmp_cwd)
+    assert second.returncode == 2
+    (line,) = second.stderr.strip().splitlines()
+    assert str(run_dir) in line and f"pid {first.pid}" in line and "started" in line
+    first.communicate(timeout=300)
+    assert first.returncode == 0
+    assert logs_of(run_dir) == logs_of(reference)  # the first run's files are its own, untouched
+    assert _status(run_dir)["state"] == "completed"
+
+
+def test_a_sigkilled_owner_leaves_no_stale_lock(tmp_cwd, reference):
+    run_dir = tmp_cwd / "run"
+    args = [*ARGS, "train.checkpoint_every=400", f"hydra.run.dir={run_dir}"]
+    proc = subprocess.Popen([TRAIN, *args], cwd=tmp_cwd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    _wait(lambda: (run_dir / "checkpoints" / "latest.pt").exists(), proc)
+    proc.kill()
+    proc.wait()
+    result = run_cli(args, cwd=tmp_cwd)
+    assert result.returncode == 0, result.stderr
+    assert logs_of(run_dir) == logs_of(reference)
+
+
+def test_a_torn_latest_checkpoint_resumes_from_the_previous_one(tmp_cwd, reference):
+    run_dir = tmp_cwd / "run"
+    args = [*ARGS, "train.checkpoint_every=400", f"hydra.run.dir={run_dir}"]
+    proc = subprocess.Popen([TRAIN, *args], cwd=tmp_cwd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    ckpt = run_dir / "checkpoints"
+    _wait(lambda: (ckpt / "previous.pt").exists() and _status(run_dir)["global_step"] >= 1300, proc)
+    proc.kill()
+    proc.wait()
+    with open(ckpt / "latest.pt", "r+b") as f:
+        f.truncate(1000)
+    result = run_cli(args, cwd=tmp_cwd)
+    assert result.returncode == 0, result.stderr
+    assert "latest.pt does not load" in result.stderr and "resumed from" in result.stderr
+    assert f"resumed from {ckpt / 'previous.pt'}" in result.stderr
+    aside = list(ckpt.glob("latest.pt.bad-*"))
+    assert len(aside) == 1 and aside[0].stat().st_size == 1000  # set aside, not deleted
+    assert logs_of(run_dir) == logs_of(reference)
+    assert not (ckpt / "previous.pt").exists()  # completed: no second copy of a buffer left behind
+
+
+def test_no_loadable_checkpoint_is_one_line_exit_1_and_status_failed(tmp_cwd):
+    run_dir = tmp_cwd / "run"
+    args = [*ARGS, "train.total_steps=1000", "train.checkpoint_every=400", f"hydra.run.dir={run_dir}"]
+    proc = subprocess.Popen([TRAIN, *args], cwd=tmp_cwd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    _wait(lambda: (run_dir / "checkpoints" / "previous.pt").exists(), proc)
+    proc.kill()
+    proc.wait()
+    for name in ("latest.pt", "previous.pt"):
+        (run_dir / "checkpoints" / name).write_bytes(b"not a checkpoint")
+    result = run_cli(args, cwd=tmp_cwd)
+    assert result.returncode == 1
+    assert "Traceback" not in result.stderr
+    (line,) = [ln for ln in result.stderr.splitlines() if "td3lab-train" in ln]
+    assert "latest.pt" in line and "previous.pt" in line and "Copy a good checkpoint" in line
+    status = _status(run_dir)
+    assert status["state"] == "failed" and "no checkpoint loads" in status["error"]
+
+
+def test_a_full_disk_is_one_line_and_the_run_resumes_when_space_returns(tmp_path, monkeypatch, reference):
+    """ENOSPC on the third checkpoint (simulated at the write, where a full disk raises it)."""
+    run_dir = tmp_path / "run"
+    cfg = compose_cfg([*ARGS, "train.checkpoint_every=400"])
+    real_save = RunDir.save_checkpoint
+    calls = []
+
+    def save_until_full(self, state, path=None):
+        if path is None:
+            calls.append(state["loop"]["global_step"])
+            if len(calls) == 3:
+                raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC), str(self.latest_path))
+        return real_save(self, state, path)
+
+    monkeypatch.setattr(RunDir, "save_checkpoint", save_until_full)
+    with pytest.raises(OSError) as info:
+        train.run(cfg, run_dir)
+    message = _status(run_dir)["error"]
+    assert message == train.io_error_message(info.value, run_dir)
+    assert "No space left on device" in message and "free space" in message and str(run_dir) in message
+    monkeypatch.setattr(RunDir, "save_checkpoint", real_save)
+    status, _ = train.run(cfg, run_dir)
+    assert status["state"] == "completed"
+    assert logs_of(run_dir) == logs_of(reference)
+
+
+def test_a_real_full_disk_through_the_cli(tmp_path):
+    """A 2 MB tmpfs as the run dir's filesystem, where the machine lets the test mount one (root)."""
+    mnt = tmp_path / "small"
+    mnt.mkdir()
+    if os.geteuid() != 0 or subprocess.run(["mount", "-t", "tmpfs", "-o", "size=2m", "tmpfs", str(mnt)],
+                                           capture_output=True).returncode != 0:
+        pytest.skip("mounting a tmpfs needs root")
+    try:
+        run_dir = mnt / "run"
+        result = run_cli(["env=pendulum", "train.total_steps=1000", "agent.start_steps=200",
+                          "train.checkpoint_every=400", "train.eval_every=500", "train.eval_episodes=1",
+                          f"hydra.run.dir={run_dir}"], cwd=tmp_path)
+        assert result.returncode == 1
+        assert "Traceback" not in result.stderr
+        (line,) = [ln for ln in result.stderr.splitlines() if ln.startswith("td3lab-train")]
+        assert "No space left on device" in line and "free space" in line and str(run_dir) in line
+        assert json.loads((run_dir / "config.yaml").with_name("status.json").read_text())["state"] in (
+            "failed", "running")
+        # Space returns (the run dir moves to a roomy disk): the same command resumes and completes.
+        roomy = tmp_path / "roomy"
+        shutil.copytree(run_dir, roomy)
+        result = run_cli(["env=pendulum", "train.total_steps=1000", "agent.start_steps=200",
+                          "train.checkpoint_every=400", "train.eval_every=500", "train.eval_episodes=1",
+                          f"hydra.run.dir={roomy}"], cwd=tmp_path)
+        assert result.returncode == 0, result.stderr
+    finally:
+        subprocess.run(["umount", str(mnt)], capture_output=True)
+
+
+def test_sigterm_checkpoints_at_the_episode_end_and_the_resume_repeats_nothing(tmp_cwd, reference):
+    run_dir = tmp_cwd / "run"
+    args = [*ARGS, "train.checkpoint_every=400", f"hydra.run.dir={run_dir}"]
+    proc = subprocess.Popen([TRAIN, *args], cwd=tmp_cwd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    _wait(lambda: (run_dir / "status.json").exists() and _status(run_dir)["global_step"] >= 700, proc)
+    proc.send_signal(signal.SIGTERM)
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 128 + signal.SIGTERM
+    status = _status(run_dir)
+    assert status["state"] == "interrupted" and "SIGTERM" in status["error"]
+    stopped_at = status["global_step"]
+    assert stopped_at % 200 == 0  # an episode's end (Pendulum: 200 steps)
+    assert f"stopped by SIGTERM at step {stopped_at}" in err
+    result = run_cli(args, cwd=tmp_cwd)
+    assert result.returncode == 0, result.stderr
+    # Resumed from the very step it stopped at: no step is trained twice (a SIGKILL loses back to the checkpoint).
+    assert f"at step {stopped_at}," in result.stderr
+    assert logs_of(run_dir) == logs_of(reference)
+
+
+def test_a_run_dir_that_cannot_be_created_is_one_line(tmp_cwd):
+    result = run_cli(["env=pendulum", f"hydra.run.dir=/dev/null/{uuid.uuid4().hex}"], cwd=tmp_cwd)
+    assert result.returncode == 1
+    assert "Traceback" not in result.stderr
+    (line,) = result.stderr.strip().splitlines()
+    assert "/dev/null" in line and "Not a directory" in line and "choose another hydra.run.dir" in line
