@@ -156,9 +156,9 @@ def make_state(run_dir: Path, prefill: int, train_steps: int, threads: int) -> N
     env, eval_env = EpisodeEnv(cfg.env.id), EpisodeEnv(cfg.env.id)
     trainer = Trainer(cfg, rd, env, eval_env, torch.device("cpu"))
     trainer.buffer.load_state_dict(filled_buffer(prefill).state_dict())
-    trainer.global_step, trainer.episode = prefill, prefill // 1600
+    trainer.loop.global_step, trainer.loop.episode = prefill, prefill // 1600
     trainer.agent.updates = max(prefill - cfg.agent.start_steps, 0)
-    trainer.next_checkpoint = 10 * (prefill + train_steps)
+    trainer.loop.next_checkpoint = 10 * (prefill + train_steps)
     rd.open_logs(None)
     trainer.checkpoint()
     rd.close()

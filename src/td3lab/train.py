@@ -9,6 +9,7 @@ from __future__ import annotations
 import signal
 import time
 from collections import deque
+from dataclasses import dataclass, fields
 from datetime import UTC, datetime
 from pathlib import Path
 
@@ -201,6 +202,37 @@ def run(cfg: Config, run_dir: str | Path, hydra_files: dict[str, str] | None = N
             env.close()
 
 
+@dataclass
+class LoopState:
+    """The loop's counters and bookkeeping: the checkpoint saves and restores these fields, nobody lists them again."""
+
+    next_checkpoint: int
+    recent_returns: deque[float]
+    global_step: int = 0
+    episode: int = 0
+    best_eval: float | None = None
+    last_eval: float | None = None
+    last_eval_step: int = 0
+    solved_train_episode: int | None = None
+    solved_eval_step: int | None = None
+    wall_offset: float = 0.0  # wall seconds of earlier launches (saved as the checkpoint's wall_s)
+
+    def checkpoint(self) -> dict:
+        out = {f.name: getattr(self, f.name) for f in fields(self) if f.name != "wall_offset"}
+        out["recent_returns"] = list(self.recent_returns)
+        return out
+
+    def restore(self, loop: dict) -> None:
+        for f in fields(self):
+            if f.name == "recent_returns":
+                self.recent_returns.clear()
+                self.recent_returns.extend(loop["recent_returns"])
+            elif f.name == "wall_offset":
+                self.wall_offset = loop["wall_s"]
+            else:
+                setattr(self, f.name, loop[f.name])
+
+
 class Trainer:
     def __init__(self, cfg: Config, rd: RunDir, env, eval_env, device: torch.device) -> None:
         self.cfg, self.rd, self.env, self.eval_env, self.device = cfg, rd, env, eval_env, device
@@ -215,17 +247,8 @@ class Trainer:
         # only touched as rows are written.
         self.buffer = ReplayBuffer(obs_dim, act_dim, a.buffer_size, device)
 
-        # Counters and bookkeeping: everything here is in the checkpoint.
-        self.global_step = 0
-        self.episode = 0
-        self.recent_returns: deque[float] = deque(maxlen=cfg.env.solve_window)
-        self.best_eval: float | None = None
-        self.last_eval: float | None = None
-        self.last_eval_step = 0
-        self.solved_train_episode: int | None = None
-        self.solved_eval_step: int | None = None
-        self.next_checkpoint = cfg.train.checkpoint_every
-        self.wall_offset = 0.0
+        self.loop = LoopState(next_checkpoint=cfg.train.checkpoint_every,
+                              recent_returns=deque(maxlen=cfg.env.solve_window))
         self._reset_loss_window()
 
         self.t0 = time.monotonic()
@@ -245,15 +268,7 @@ class Trainer:
                 "numpy": self.rng.bit_generator.state,
             },
             "loop": {
-                "global_step": self.global_step,
-                "episode": self.episode,
-                "recent_returns": list(self.recent_returns),
-                "best_eval": self.best_eval,
-                "last_eval": self.last_eval,
-                "last_eval_step": self.last_eval_step,
-                "solved_train_episode": self.solved_train_episode,
-                "solved_eval_step": self.solved_eval_step,
-                "next_checkpoint": self.next_checkpoint,
+                **self.loop.checkpoint(),
                 "wall_s": self.wall_s(),
                 "loss_window": {k: v.clone() for k, v in self.loss_sums.items()},
                 "loss_counts": dict(self.loss_counts),
@@ -284,13 +299,7 @@ class Trainer:
             torch.cuda.set_rng_state_all(state["rng"]["cuda"])
         self.rng.bit_generator.state = state["rng"]["numpy"]
         loop = state["loop"]
-        self.global_step, self.episode = loop["global_step"], loop["episode"]
-        self.recent_returns.extend(loop["recent_returns"])
-        self.best_eval, self.last_eval = loop["best_eval"], loop["last_eval"]
-        self.last_eval_step = loop["last_eval_step"]
-        self.solved_train_episode, self.solved_eval_step = loop["solved_train_episode"], loop["solved_eval_step"]
-        self.next_checkpoint = loop["next_checkpoint"]
-        self.wall_offset = loop["wall_s"]
+        self.loop.restore(loop)
         self.loss_sums = {k: v.to(self.device) for k, v in loop["loss_window"].items()}
         self.loss_counts = dict(loop["loss_counts"])
 
@@ -315,25 +324,25 @@ class Trainer:
             self.rd.open_logs(None)
         self.t0 = time.monotonic()
         self.started_at = datetime.now(UTC).isoformat()
-        self.session_step0 = self.global_step
-        self.rd.record_launch({**provenance(), "from_step": self.global_step})
+        self.session_step0 = self.loop.global_step
+        self.rd.record_launch({**provenance(), "from_step": self.loop.global_step})
         self.write_status("running", force=True)
-        progress = Progress(t.total_steps, self.global_step, f"{cfg.name} seed {cfg.seed}", t.progress_every_s)
+        progress = Progress(t.total_steps, self.loop.global_step, f"{cfg.name} seed {cfg.seed}", t.progress_every_s)
         if note is not None:
             progress.note(note)
         if state is not None:
             progress.note(f"resumed from {self.rd.latest_path if note is None else self.rd.previous_path} "
-                          f"at step {self.global_step}, episode {self.episode}")
+                          f"at step {self.loop.global_step}, episode {self.loop.episode}")
         low, high = self.bounds.low, self.bounds.high
         clock = PhaseClock() if t.time_phases else NoClock()
         stop = StopSignals()
         try:
-            obs, _ = self.env.reset(seed=train_reset_seed(cfg.seed, self.episode))
+            obs, _ = self.env.reset(seed=train_reset_seed(cfg.seed, self.loop.episode))
             ep_return, ep_length = 0.0, 0
             clock.lap("episode end and reset")
-            while self.global_step < t.total_steps:
+            while self.loop.global_step < t.total_steps:
                 # Uniform random actions for start_steps, then the policy plus Gaussian exploration noise.
-                if self.global_step < a.start_steps:
+                if self.loop.global_step < a.start_steps:
                     action = self.rng.uniform(low, high).astype(np.float32)
                 else:
                     noise = self.rng.normal(0.0, self.expl_std)
@@ -347,11 +356,11 @@ class Trainer:
                 obs = next_obs
                 ep_return += float(reward)
                 ep_length += 1
-                self.global_step += 1
+                self.loop.global_step += 1
                 clock.lap("buffer add")
 
                 # One gradient step per env step once the warm-up is over.
-                if self.global_step > a.start_steps:
+                if self.loop.global_step > a.start_steps:
                     batch = self.buffer.sample(a.batch_size)
                     clock.lap("batch sampling")
                     out = self.agent.update(batch)
@@ -359,31 +368,31 @@ class Trainer:
                     self.record_losses(out)
                     clock.lap("loss logging")
 
-                if self.global_step % t.eval_every == 0:
+                if self.loop.global_step % t.eval_every == 0:
                     self.evaluate()
                     clock.lap("evaluation")
                 if terminated or truncated:
                     self.end_episode(ep_return, ep_length, bool(terminated))
-                    progress.update(self.global_step, self.episode, ep_return, self.moving_average(),
-                                    self.last_eval, self.steps_per_s())
+                    progress.update(self.loop.global_step, self.loop.episode, ep_return, self.moving_average(),
+                                    self.loop.last_eval, self.steps_per_s())
                     if stop.signum is not None:  # at an episode's end: resuming from here is exact
                         self.checkpoint()
-                        message = (f"stopped by {signal.Signals(stop.signum).name} at step {self.global_step} "
+                        message = (f"stopped by {signal.Signals(stop.signum).name} at step {self.loop.global_step} "
                                    f"(checkpoint saved); run the same command to resume")
                         self.write_status("interrupted", force=True, error=message)
                         raise Stopped(stop.signum, message, stop.previous.get(stop.signum))
-                    obs, _ = self.env.reset(seed=train_reset_seed(cfg.seed, self.episode))
+                    obs, _ = self.env.reset(seed=train_reset_seed(cfg.seed, self.loop.episode))
                     ep_return, ep_length = 0.0, 0
                     clock.lap("episode end and reset")
             if t.time_phases:
-                self.rd.write_json("phase_times", clock.summary(self.global_step - self.session_step0))
+                self.rd.write_json("phase_times", clock.summary(self.loop.global_step - self.session_step0))
 
-            if self.last_eval_step != self.global_step:
+            if self.loop.last_eval_step != self.loop.global_step:
                 self.evaluate()
             # The final state keeps the networks; the replay buffer only where the run may be extended.
             self.rd.save_checkpoint(self.state_dict(with_buffer=t.keep_buffer))
             self.rd.drop_previous_checkpoint()
-            progress.update(self.global_step, self.episode, None, self.moving_average(), self.last_eval,
+            progress.update(self.loop.global_step, self.loop.episode, None, self.moving_average(), self.loop.last_eval,
                             self.steps_per_s())
             return self.write_status("completed", force=True)
         except Stopped:
@@ -410,20 +419,21 @@ class Trainer:
 
     def end_episode(self, ep_return: float, ep_length: int, terminated: bool) -> None:
         cfg, t = self.cfg, self.cfg.train
-        self.episode += 1
-        self.recent_returns.append(ep_return)
-        self.rd.log("episodes", {"episode": self.episode, "global_step": self.global_step, "return": ep_return,
+        s = self.loop
+        s.episode += 1
+        s.recent_returns.append(ep_return)
+        self.rd.log("episodes", {"episode": s.episode, "global_step": s.global_step, "return": ep_return,
                                  "length": ep_length, "terminated": int(terminated), "wall_s": self.wall_s()})
         threshold = cfg.env.solve_threshold
-        if (threshold is not None and self.solved_train_episode is None
-                and len(self.recent_returns) == self.recent_returns.maxlen and self.moving_average() >= threshold):
-            self.solved_train_episode = self.episode
+        if (threshold is not None and s.solved_train_episode is None
+                and len(s.recent_returns) == s.recent_returns.maxlen and self.moving_average() >= threshold):
+            self.loop.solved_train_episode = self.loop.episode
             self.rd.save_snapshot("solved_train", self.agent.actor.state_dict())
-        if self.episode > t.snapshot_after_episode and self.episode % t.snapshot_every_episodes == 0:
-            self.rd.save_snapshot(f"ep{self.episode}", self.agent.actor.state_dict())
+        if self.loop.episode > t.snapshot_after_episode and self.loop.episode % t.snapshot_every_episodes == 0:
+            self.rd.save_snapshot(f"ep{self.loop.episode}", self.agent.actor.state_dict())
         # Checkpoints are taken at episode boundaries: no env state is needed to continue exactly.
-        if self.global_step >= self.next_checkpoint:
-            self.next_checkpoint = (self.global_step // t.checkpoint_every + 1) * t.checkpoint_every
+        if self.loop.global_step >= self.loop.next_checkpoint:
+            self.loop.next_checkpoint = (self.loop.global_step // t.checkpoint_every + 1) * t.checkpoint_every
             self.checkpoint()
         else:
             self.write_status("running")
@@ -452,16 +462,16 @@ class Trainer:
         r = np.asarray(returns)
         mean = float(r.mean())
         self.rd.log("evals", {
-            "global_step": self.global_step, "episode": self.episode, "eval_mean": mean,
+            "global_step": self.loop.global_step, "episode": self.loop.episode, "eval_mean": mean,
             "eval_std": float(r.std()), "eval_min": float(r.min()), "eval_max": float(r.max()),
             "eval_length_mean": float(np.mean(lengths)), "q_estimate": float(np.mean(q_estimates)),
             "mc_return": float(np.mean(mc_returns)), "wall_s": self.wall_s(),
         })
-        self.last_eval, self.last_eval_step = mean, self.global_step
-        self.best_eval = mean if self.best_eval is None else max(self.best_eval, mean)
+        self.loop.last_eval, self.loop.last_eval_step = mean, self.loop.global_step
+        self.loop.best_eval = mean if self.loop.best_eval is None else max(self.loop.best_eval, mean)
         threshold = cfg.env.solve_threshold
-        if threshold is not None and self.solved_eval_step is None and mean >= threshold:
-            self.solved_eval_step = self.global_step
+        if threshold is not None and self.loop.solved_eval_step is None and mean >= threshold:
+            self.loop.solved_eval_step = self.loop.global_step
             self.rd.save_snapshot("solved_eval", self.agent.actor.state_dict())
 
     # -- losses --------------------------------------------------------------------------
@@ -478,24 +488,24 @@ class Trainer:
         if self.agent.updates % self.cfg.train.log_losses_every:
             return
         means = {k: (float(self.loss_sums[k]) / n if n else None) for k, n in self.loss_counts.items()}
-        self.rd.log("losses", {"global_step": self.global_step, "updates": self.agent.updates, **means})
+        self.rd.log("losses", {"global_step": self.loop.global_step, "updates": self.agent.updates, **means})
         for key, value in means.items():
             if value is not None and not np.isfinite(value):
                 raise TrainingDiverged(
-                    f"{key} became {value} at global_step {self.global_step} (the mean over updates "
+                    f"{key} became {value} at global_step {self.loop.global_step} (the mean over updates "
                     f"{self.agent.updates - self.cfg.train.log_losses_every + 1}..{self.agent.updates})")
         self._reset_loss_window()
 
     # -- status ----------------------------------------------------------------------------
     def moving_average(self) -> float | None:
-        return float(np.mean(self.recent_returns)) if self.recent_returns else None
+        return float(np.mean(self.loop.recent_returns)) if self.loop.recent_returns else None
 
     def wall_s(self) -> float:
-        return self.wall_offset + time.monotonic() - self.t0
+        return self.loop.wall_offset + time.monotonic() - self.t0
 
     def steps_per_s(self) -> float | None:
         elapsed = time.monotonic() - self.t0
-        steps = self.global_step - self.session_step0
+        steps = self.loop.global_step - self.session_step0
         return steps / elapsed if elapsed > 0 and steps > 0 else None
 
     def write_status(self, state: str, force: bool = False, error: str | None = None) -> dict:
@@ -506,16 +516,16 @@ class Trainer:
             "study": self.cfg.study,
             "seed": self.cfg.seed,
             "env_id": self.cfg.env.id,
-            "global_step": self.global_step,
+            "global_step": self.loop.global_step,
             "total_steps": self.cfg.train.total_steps,
-            "episodes": self.episode,
-            "last_return": self.recent_returns[-1] if self.recent_returns else None,
+            "episodes": self.loop.episode,
+            "last_return": self.loop.recent_returns[-1] if self.loop.recent_returns else None,
             "moving_average": self.moving_average(),
-            "last_eval": self.last_eval,
-            "best_eval": self.best_eval,
+            "last_eval": self.loop.last_eval,
+            "best_eval": self.loop.best_eval,
             "solve_threshold": self.cfg.env.solve_threshold,
-            "solved_train_episode": self.solved_train_episode,
-            "solved_eval_step": self.solved_eval_step,
+            "solved_train_episode": self.loop.solved_train_episode,
+            "solved_eval_step": self.loop.solved_eval_step,
             "error": error,
             "wall_s": round(self.wall_s(), 3),
             "steps_per_s": self.steps_per_s(),
