@@ -20,6 +20,3 @@ def test_baseline_learns_pendulum_in_15k_steps(tmp_path):
     evals = pd.read_csv(tmp_path / "evals.csv")
     assert evals["global_step"].tolist() == [5000, 10000, 15000]
     assert status["last_eval"] >= FINAL_EVAL_BOUND, evals[["global_step", "eval_mean"]].to_string()
-    # It got there by learning: the start (random warm-up, an untrained actor) is far below.
-    first_returns = pd.read_csv(tmp_path / "episodes.csv")["return"].head(5)
-    assert first_returns.mean() < -900

@@ -12,6 +12,10 @@ from torch import nn
 from td3lab.buffer import Batch
 from td3lab.config import AgentConfig
 from td3lab.td3 import TD3, polyak_update, smoothed_target_action, td_target
+from td3lab.td3_fast import FastTD3
+
+# Every hand-computed update runs on both updates: the readable one and the fast one that trains.
+IMPLS = pytest.mark.parametrize("impl", [TD3, FastTD3], ids=["readable", "fast"])
 
 
 def test_td_target_takes_min_of_twins_and_stops_at_termination():
@@ -73,9 +77,9 @@ def _set_critic_q_equals_action(critic, k: int, obs_dim: int) -> None:
         critic.biases[1][k][0, 0] = -10.0
 
 
-def _agent(**overrides) -> TD3:
+def _agent(impl=TD3, low=-1.0, high=1.0, **overrides) -> TD3:
     cfg = AgentConfig(hidden_sizes=[1], gamma=0.9, **overrides)
-    return TD3(obs_dim=1, act_dim=1, low=np.array([-1.0]), high=np.array([1.0]), cfg=cfg)
+    return impl(obs_dim=1, act_dim=1, low=np.array([low]), high=np.array([high]), cfg=cfg)
 
 
 BATCH = Batch(obs=torch.zeros(2, 1), action=torch.zeros(2, 1), reward=torch.tensor([[1.0], [-1.0]]),
@@ -89,8 +93,9 @@ BATCH = Batch(obs=torch.zeros(2, 1), action=torch.zeros(2, 1), reward=torch.tens
     # One critic: y = [1 + 0.9 * 3, -1] = [3.7, -1]; loss = ((0.5-3.7)^2 + (0.5+1)^2)/2 = 6.245.
     (False, 6.245),
 ])
-def test_update_critic_loss_uses_min_of_target_twins(twin, expected):
-    agent = _agent(twin_critics=twin, target_policy_noise=0.0)
+@IMPLS
+def test_update_critic_loss_uses_min_of_target_twins(impl, twin, expected):
+    agent = _agent(impl, twin_critics=twin, target_policy_noise=0.0)
     for k, value in zip(range(agent.critic.n), (3.0, 2.0), strict=False):
         _set_critic_constant(agent.critic_target, k, value)
     for k, value in zip(range(agent.critic.n), (0.5, 1.0), strict=False):
@@ -100,9 +105,10 @@ def test_update_critic_loss_uses_min_of_target_twins(twin, expected):
     assert out["q_mean"].item() == pytest.approx(0.5)
 
 
-def test_update_target_uses_clipped_smoothing_noise():
+@IMPLS
+def test_update_target_uses_clipped_smoothing_noise(impl):
     # Noise std 1.0 (x max_action 1), clip 0.5; the target actor outputs 0.9; Q' = a' exactly.
-    agent = _agent(twin_critics=False, target_policy_noise=1.0, target_noise_clip=0.5)
+    agent = _agent(impl, twin_critics=False, target_policy_noise=1.0, target_noise_clip=0.5)
     _set_constant(agent.actor_target.net, math.atanh(0.9))
     _set_critic_q_equals_action(agent.critic_target, 0, obs_dim=1)
     _set_critic_constant(agent.critic, 0, 0.0)
@@ -122,10 +128,11 @@ def test_update_target_uses_clipped_smoothing_noise():
 
 
 @pytest.mark.parametrize("delay", [1, 2, 3])
-def test_actor_and_all_targets_move_only_every_policy_delay_updates(delay):
+@IMPLS
+def test_actor_and_all_targets_move_only_every_policy_delay_updates(impl, delay):
     torch.manual_seed(0)
     cfg = AgentConfig(hidden_sizes=[8], policy_delay=delay)
-    agent = TD3(obs_dim=3, act_dim=2, low=-np.ones(2), high=np.ones(2), cfg=cfg)
+    agent = impl(obs_dim=3, act_dim=2, low=-np.ones(2), high=np.ones(2), cfg=cfg)
     batch = Batch(torch.randn(16, 3), torch.rand(16, 2) * 2 - 1, torch.randn(16, 1), torch.randn(16, 3),
                   torch.ones(16, 1))
 
@@ -142,9 +149,10 @@ def test_actor_and_all_targets_move_only_every_policy_delay_updates(delay):
         assert ("actor_loss" in out) == delayed_step
 
 
-def test_target_networks_follow_polyak_after_a_delayed_step():
+@IMPLS
+def test_target_networks_follow_polyak_after_a_delayed_step(impl):
     torch.manual_seed(0)
-    agent = TD3(obs_dim=3, act_dim=2, low=-np.ones(2), high=np.ones(2),
+    agent = impl(obs_dim=3, act_dim=2, low=-np.ones(2), high=np.ones(2),
                 cfg=AgentConfig(hidden_sizes=[8], policy_delay=1, tau=0.25))
     batch = Batch(torch.randn(4, 3), torch.zeros(4, 2), torch.ones(4, 1), torch.randn(4, 3), torch.ones(4, 1))
     old_target = [p.detach().clone() for p in agent.critic_target.parameters()]
@@ -154,12 +162,53 @@ def test_target_networks_follow_polyak_after_a_delayed_step():
         assert torch.allclose(t_new, 0.25 * online + 0.75 * t_old, atol=1e-7)
 
 
-def test_actor_output_stays_in_asymmetric_bounds():
+@IMPLS
+def test_actor_output_stays_in_asymmetric_bounds(impl):
     cfg = AgentConfig(hidden_sizes=[4])
-    agent = TD3(obs_dim=2, act_dim=2, low=np.array([0.0, -3.0]), high=np.array([2.0, 1.0]), cfg=cfg)
+    agent = impl(obs_dim=2, act_dim=2, low=np.array([0.0, -3.0]), high=np.array([2.0, 1.0]), cfg=cfg)
     _set_constant(agent.actor.net, 100.0)
     assert np.allclose(agent.act(np.zeros(2)), [2.0, 1.0])
     _set_constant(agent.actor.net, 0.0)
     assert np.allclose(agent.act(np.zeros(2)), [1.0, -1.0])  # the centre of each range
     # Noise scales are fractions of the half-range: 0.2 x [1, 2].
     assert torch.allclose(agent.target_noise_std, torch.tensor([0.2, 0.4]))
+
+
+@IMPLS
+def test_actor_target_follows_polyak_after_a_delayed_step(impl):
+    torch.manual_seed(0)
+    agent = impl(obs_dim=3, act_dim=2, low=-np.ones(2), high=np.ones(2),
+                 cfg=AgentConfig(hidden_sizes=[8], policy_delay=1, tau=0.25))
+    batch = Batch(torch.randn(4, 3), torch.zeros(4, 2), torch.ones(4, 1), torch.randn(4, 3), torch.ones(4, 1))
+    old_target = [p.detach().clone() for p in agent.actor_target.parameters()]
+    agent.update(batch)
+    for t_old, t_new, online in zip(old_target, agent.actor_target.parameters(), agent.actor.parameters(),
+                                    strict=True):
+        assert torch.allclose(t_new, 0.25 * online + 0.75 * t_old, atol=1e-7)
+    assert not torch.equal(old_target[0], agent.actor_target.net[0].weight)  # it did move
+
+
+@IMPLS
+def test_target_noise_clip_is_scaled_by_the_half_range(impl):
+    """Bounds [-2, 2] (Pendulum's): the clip is 0.5 x 2 = 1.0 and the std 1.0 x 2 = 2.0.
+
+    The target actor outputs 0; Q' = a' (the critic is set up for actions of [-1, 1] only by relu(a+10)-10,
+    which is exact on [-10, 10]), so y = r + 0.9 * clip(2 eps, -1, 1).
+    """
+    agent = _agent(impl, low=-2.0, high=2.0, twin_critics=False, target_policy_noise=1.0, target_noise_clip=0.5)
+    assert float(agent.target_noise_clip) == 1.0 and float(agent.target_noise_std) == 2.0
+    _set_constant(agent.actor_target.net, 0.0)
+    _set_critic_q_equals_action(agent.critic_target, 0, obs_dim=1)
+    _set_critic_constant(agent.critic, 0, 0.0)
+    batch = Batch(obs=torch.zeros(8, 1), action=torch.zeros(8, 1), reward=torch.zeros(8, 1),
+                  next_obs=torch.zeros(8, 1), not_done=torch.ones(8, 1))
+    torch.manual_seed(5)
+    eps = torch.randn(8, 1)
+    assert (2 * eps).abs().max() > 1.0 and (2 * eps).abs().min() < 1.0, "the seed exercises the clip"
+    y = 0.9 * (2 * eps).clamp(-1.0, 1.0)
+    torch.manual_seed(5)
+    out = agent.update(batch)
+    assert out["critic_loss"].item() == pytest.approx(float((y ** 2).mean()), abs=1e-6)
+    # A clip left at 0.5 (unscaled) would give another loss.
+    y_unscaled = 0.9 * (2 * eps).clamp(-0.5, 0.5)
+    assert abs(float((y_unscaled ** 2).mean()) - out["critic_loss"].item()) > 1e-2

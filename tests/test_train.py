@@ -130,8 +130,27 @@ def test_non_finite_loss_fails_the_run_with_a_message(tmp_cwd):
     assert "Traceback" not in result.stderr
 
 
-def test_resume_after_crash_in_process_equals_uninterrupted_bipedal_walker(tmp_path, monkeypatch):
-    """A crash mid-run on the real env, then the same call again: identical to a run never interrupted."""
+def _final_tensors(run_dir) -> dict[str, torch.Tensor]:
+    """Every tensor of the final agent: networks, targets and both optimizers' state."""
+    agent = torch.load(run_dir / "checkpoints" / "latest.pt", weights_only=False)["agent"]
+    out = {}
+    for key, sd in agent.items():
+        if key.endswith("_opt"):
+            for i, st in sd["state"].items():
+                out.update({f"{key}.{i}.{k}": v for k, v in st.items()})
+        elif isinstance(sd, dict):
+            out.update({f"{key}.{k}": v for k, v in sd.items()})
+    return out
+
+
+def _status_less_times(run_dir) -> dict:
+    status = json.loads((run_dir / "status.json").read_text())
+    return {k: v for k, v in status.items() if k not in ("wall_s", "steps_per_s", "started_at", "updated_at")}
+
+
+def test_resume_after_crash_in_process_equals_uninterrupted_bipedal_walker(tmp_path, monkeypatch, capfd):
+    """A crash mid-run on the real env, then the same call again: identical to a run never interrupted,
+    down to status.json and every tensor of the final agent (Adam's state included)."""
     overrides = [*TINY, "train.total_steps=2500", "train.checkpoint_every=500", "train.eval_every=700",
                  "train.eval_episodes=1"]
     reference = tmp_path / "ref"
@@ -149,11 +168,20 @@ def test_resume_after_crash_in_process_equals_uninterrupted_bipedal_walker(tmp_p
     with pytest.raises(RuntimeError, match="simulated crash"):
         train.run(compose_cfg(overrides), crashed)
     assert json.loads((crashed / "status.json").read_text())["state"] == "failed"
+    step = torch.load(crashed / "checkpoints" / "latest.pt", weights_only=False)["loop"]["global_step"]
+    assert 500 <= step < 2000  # a checkpoint was taken before the crash at step 2000: the rerun resumes
     monkeypatch.setattr(train.FastTD3, "update", real_update)
+    capfd.readouterr()
 
     status, _ = train.run(compose_cfg(overrides), crashed)
+    assert f"resumed from {crashed / 'checkpoints' / 'latest.pt'} at step {step}," in capfd.readouterr().err
     assert status["state"] == "completed"
     assert logs_of(crashed) == logs_of(reference)
+    assert _status_less_times(crashed) == _status_less_times(reference)
+    ref_t, got_t = _final_tensors(reference), _final_tensors(crashed)
+    assert ref_t.keys() == got_t.keys() and len(ref_t) > 20
+    for k in ref_t:
+        assert torch.equal(got_t[k], ref_t[k]), k
 
 
 def _wait_for(predicate, timeout: float) -> None:

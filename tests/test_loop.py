@@ -1,0 +1,138 @@
+"""The loop's behaviour, by what it writes: exploration noise, fixed evaluation seeds, snapshots and the solved
+bookkeeping, a replay buffer that wraps around across a resume, and the agent each ablation builds."""
+
+from __future__ import annotations
+
+import numpy as np
+import pandas as pd
+import pytest
+import torch
+from conftest import ABLATIONS, TINY, compose_cfg, logs_of
+
+from td3lab import train
+from td3lab.envs import EpisodeEnv
+from td3lab.rundir import RunDir
+from td3lab.td3_fast import FastTD3
+
+PENDULUM = ["env=pendulum", *TINY]
+
+
+def _trainer(cfg, run_dir) -> train.Trainer:
+    rd = RunDir(run_dir)
+    rd.create(train.config_yaml(cfg), {})
+    return train.Trainer(cfg, rd, EpisodeEnv(cfg.env.id), EpisodeEnv(cfg.env.id), torch.device("cpu"))
+
+
+@pytest.mark.parametrize("ablation, std", [("baseline", 0.2), ("no_exploration_noise", 0.0)])
+def test_exploration_is_uniform_then_policy_plus_scaled_clipped_noise(tmp_path, monkeypatch, ablation, std):
+    """Pendulum's torque is in [-2, 2] (half-range 2): the noise std is 0.1 x 2 = 0.2, after start_steps only.
+
+    The policy is pinned to 1.7 so that the noise alone is seen, and the clip at 2.0 bites.
+    """
+    cfg = compose_cfg([*PENDULUM, f"ablation={ablation}", "train.total_steps=3000", "agent.start_steps=1000"])
+    trainer = _trainer(cfg, tmp_path)
+    monkeypatch.setattr(FastTD3, "act", lambda self, obs: np.array([1.7], dtype=np.float32))
+    trainer.train()
+    trainer.rd.close()
+    actions = trainer.buffer.column(1)[:, 0].numpy()
+    warm, policy = actions[:1000], actions[1000:3000]
+    assert warm.min() >= -2.0 and warm.max() <= 2.0
+    assert warm.std() == pytest.approx(4 / np.sqrt(12), rel=0.08)  # uniform on [-2, 2]
+    assert warm.min() < -1.8 and warm.max() > 1.8
+    assert policy.max() <= 2.0
+    if std == 0.0:
+        assert np.all(policy == np.float32(1.7))  # the pure policy
+    else:
+        below = policy[policy < 2.0]
+        # clip(1.7 + N(0, 0.2), -2, 2): P(clipped) = P(z > 1.5) = 6.7%.
+        assert np.mean(policy == 2.0) == pytest.approx(0.0668, abs=0.02)
+        assert np.median(policy - 1.7) == pytest.approx(0.0, abs=0.02)
+        assert np.percentile(below - 1.7, 16) == pytest.approx(-0.2, abs=0.03)  # one std below
+
+
+def test_evaluation_is_fixed_and_does_not_touch_training(tmp_path):
+    """Two evaluations of an unchanged actor are equal; the training CSVs do not depend on eval_episodes."""
+    cfg = compose_cfg([*PENDULUM, "train.total_steps=600", "train.eval_every=600"])
+    trainer = _trainer(cfg, tmp_path / "a")
+    trainer.train()
+    first = pd.read_csv(tmp_path / "a" / "evals.csv").iloc[-1]
+    trainer.evaluate()
+    trainer.rd.close()
+    again = pd.read_csv(tmp_path / "a" / "evals.csv").iloc[-1]
+    for col in ("eval_mean", "eval_std", "eval_min", "eval_max", "q_estimate", "mc_return"):
+        assert again[col] == first[col], col
+
+    runs = {}
+    for n in (1, 4):
+        run_dir = tmp_path / f"eval{n}"
+        train.run(compose_cfg([*PENDULUM, "train.total_steps=1200", "train.eval_every=400",
+                               f"train.eval_episodes={n}"]), run_dir)
+        runs[n] = logs_of(run_dir)
+    assert runs[1]["episodes"] == runs[4]["episodes"] and runs[1]["losses"] == runs[4]["losses"]
+    assert runs[1]["evals"] != runs[4]["evals"]
+
+
+def test_snapshots_and_solved_bookkeeping(tmp_path):
+    """A threshold every return passes: solved in training at the solve_window-th episode, in evaluation at the
+    first one; snapshots every 3 episodes after episode 2."""
+    cfg = compose_cfg([*PENDULUM, "train.total_steps=2000", "env.solve_threshold=-100000", "env.solve_window=4",
+                       "train.snapshot_after_episode=2", "train.snapshot_every_episodes=3"])
+    status, _ = train.run(cfg, tmp_path)
+    assert status["solved_train_episode"] == 4 and status["solved_eval_step"] == 500
+    names = sorted(p.name for p in (tmp_path / "checkpoints").glob("actor_*.pt"))
+    assert names == ["actor_ep3.pt", "actor_ep6.pt", "actor_ep9.pt", "actor_solved_eval.pt", "actor_solved_train.pt"]
+    snap = torch.load(tmp_path / "checkpoints" / "actor_ep3.pt", weights_only=False)
+    assert set(snap["actor"]) >= {"net.0.weight", "net.0.bias", "center", "scale"}
+
+    never = compose_cfg([*PENDULUM, "train.total_steps=1000", "env.solve_threshold=100000"])
+    status, _ = train.run(never, tmp_path / "never")
+    assert status["solved_train_episode"] is None and status["solved_eval_step"] is None
+    assert not list((tmp_path / "never" / "checkpoints").glob("actor_solved*"))
+
+
+def test_a_buffer_that_wraps_around_resumes_exactly(tmp_path, monkeypatch):
+    """A 500-row buffer over 2,000 steps wraps three times; a crash after the wrap, then a resume."""
+    overrides = [*PENDULUM, "agent.buffer_size=500", "train.total_steps=2000", "train.checkpoint_every=600"]
+    train.run(compose_cfg(overrides), tmp_path / "ref")
+    real_update = FastTD3.update
+
+    def crash_at_1500(self, batch):
+        if self.updates == 1300:
+            raise RuntimeError("simulated crash")
+        return real_update(self, batch)
+
+    monkeypatch.setattr(FastTD3, "update", crash_at_1500)
+    with pytest.raises(RuntimeError):
+        train.run(compose_cfg(overrides), tmp_path / "crashed")
+    ckpt = torch.load(tmp_path / "crashed" / "checkpoints" / "latest.pt", weights_only=False)
+    assert ckpt["loop"]["global_step"] == 1200 and ckpt["buffer"]["size"] == 500 and ckpt["buffer"]["ptr"] == 200
+    monkeypatch.setattr(FastTD3, "update", real_update)
+    train.run(compose_cfg(overrides), tmp_path / "crashed")
+    assert logs_of(tmp_path / "crashed") == logs_of(tmp_path / "ref")
+
+
+STRUCTURE = {  # critics, policy delay, smoothing, exploration std (x half-range 1), tau
+    "baseline": (2, 2, True, 0.1, 0.005),
+    "no_target_noise": (2, 2, False, 0.1, 0.005),
+    "no_exploration_noise": (2, 2, True, 0.0, 0.005),
+    "small_tau": (2, 2, True, 0.1, 0.0005),
+    "policy_delay_1": (2, 1, True, 0.1, 0.005),
+    "policy_delay_3": (2, 3, True, 0.1, 0.005),
+    "single_critic": (1, 2, True, 0.1, 0.005),
+    "ddpg_like": (1, 1, False, 0.1, 0.005),
+}
+
+
+@pytest.mark.parametrize("ablation", ABLATIONS)
+def test_each_ablation_builds_the_agent_it_names(tmp_path, ablation):
+    cfg = compose_cfg([f"ablation={ablation}", "agent.hidden_sizes=[8]"])
+    trainer = _trainer(cfg, tmp_path)
+    critics, delay, smoothing, expl, tau = STRUCTURE[ablation]
+    agent = trainer.agent
+    assert agent.critic.n == critics and agent.critic_target.n == critics
+    assert agent.policy_delay == delay and agent.smoothing == smoothing and agent.tau == tau
+    assert np.allclose(trainer.expl_std, expl)  # BipedalWalker: half-range 1
+    if smoothing:
+        assert torch.allclose(agent.target_noise_std, torch.full((4,), 0.2))
+        assert torch.allclose(agent.target_noise_clip, torch.full((4,), 0.5))
+    assert isinstance(agent, FastTD3)
