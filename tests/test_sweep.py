@@ -172,3 +172,20 @@ def test_status_command_prints_the_table(tmp_cwd):
     empty = subprocess.run([str(Path(TRAIN).with_name("td3lab")), "status", "nowhere"], cwd=tmp_cwd,
                            capture_output=True, text=True)
     assert empty.returncode == 2 and "no runs" in empty.stderr
+
+
+def test_a_run_held_elsewhere_is_reported_never_run_twice(tmp_cwd):
+    """One run dir of the sweep is being trained by another process (here: its lock is held by the test)."""
+    held = tmp_cwd / "runs" / "quick" / "baseline" / "seed_1"
+    owner = RunDir(held)
+    owner.acquire()
+    try:
+        result = run_cli([*TINY_SWEEP, "ablation=baseline", "train.total_steps=400"], cwd=tmp_cwd)
+    finally:
+        owner.release()
+    assert result.returncode == 1
+    table = result.stdout
+    assert "held elsewhere" in table and "1 of 2 runs completed" in table
+    assert f"pid {os.getpid()}" in result.stderr
+    assert sorted(p.name for p in held.iterdir()) == [".lock"]  # nothing written into the held run dir
+    assert _status(tmp_cwd / "runs" / "quick" / "baseline" / "seed_0")["state"] == "completed"
