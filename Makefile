@@ -4,7 +4,7 @@ VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.td3lab-installed
 
-.PHONY: setup quickstart test lint clean
+.PHONY: setup quickstart test lint clean study ship report
 
 setup: $(STAMP)
 
@@ -22,6 +22,19 @@ quickstart: $(STAMP)
 	$(BIN)/td3lab-train +sweep=quick
 	$(BIN)/td3lab report runs/quick --out reports/quick
 	@echo "Open reports/quick/*.png; the table is reports/quick/summary.md. Watch a study: $(BIN)/td3lab status runs/quick"
+
+# The study of STUDY.md, Stage 1 (issue 11): six configurations x 3 seeds x 300k steps on BipedalWalker-v3,
+# two runs at a time; rerun to resume. keep_buffer lets a finished run be extended (train.total_steps=1000000).
+study: $(STAMP)
+	$(BIN)/td3lab-train +sweep=ablation 'seed=range(3)' train.total_steps=300000 \
+	  train.checkpoint_every=25000 train.keep_buffer=true
+
+# Copy the study's completed runs into results/ (to commit), then regenerate the shipped report from them.
+ship: $(STAMP)
+	$(BIN)/td3lab ship runs/ablation --to results/ablation
+
+report: $(STAMP)
+	$(BIN)/td3lab report results/ablation --out results/ablation/report
 
 lint: $(STAMP)
 	$(BIN)/ruff check .

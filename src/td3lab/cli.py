@@ -195,6 +195,18 @@ def enjoy_command(args) -> int:
     return 0
 
 
+def ship_command(args) -> int:
+    from td3lab.ship import ship
+
+    if not args.study.is_dir():
+        print(f"td3lab ship: {args.study} is not a directory", file=sys.stderr)
+        return 2
+    dest = args.to or Path("results") / args.study.name
+    for line in ship(args.study, dest, set(args.actor or ["baseline"])):
+        print(line)
+    return 0
+
+
 def bench_command(args) -> int:
     from td3lab.bench import bench_command as run
 
@@ -221,6 +233,11 @@ def main(argv: list[str] | None = None) -> None:
     p.add_argument("--max-steps", type=int, default=None, help="cut each episode after this many steps")
     p.add_argument("--out", type=Path, default=Path("walker.gif"))
     p.set_defaults(func=enjoy_command)
+    p = sub.add_parser("ship", help="copy a study's completed runs into results/ (CSVs, config, provenance)")
+    p.add_argument("study", type=Path, help="a study's runs, e.g. runs/ablation")
+    p.add_argument("--to", type=Path, help="destination (default results/<study name>)")
+    p.add_argument("--actor", action="append", help="configurations whose final actor ships too (default: baseline)")
+    p.set_defaults(func=ship_command)
     p = sub.add_parser("bench", help="training speed on this machine: roofline, update, end to end vs SB3, two runs")
     p.add_argument("--quick", action="store_true", help="CI-sized: short timings, figures only indicative")
     p.add_argument("--repeats", type=int, default=3, help="alternating td3lab/SB3/pair measurements (median)")

@@ -1,0 +1,49 @@
+"""``td3lab ship``: a study's completed runs, copied into the repository's ``results/`` to be committed.
+
+Each run keeps what the analysis reads and what says where it came from: config.yaml, status.json,
+provenance.json and the three CSVs; no checkpoint, except the final actor (about 0.5 MB) of the
+configurations named, so ``td3lab enjoy`` can show the shipped policy. Runs that have not completed
+are left where they are; a run already shipped is copied again only if it changed.
+"""
+
+from __future__ import annotations
+
+import json
+import shutil
+from pathlib import Path
+
+SHIPPED = ("config.yaml", "status.json", "provenance.json", "episodes.csv", "evals.csv", "losses.csv")
+FINAL_ACTOR = "actor_final.pt"
+
+
+def ship(study: Path, dest: Path, actors: set[str]) -> list[str]:
+    """Copy every completed run under ``study`` to the same relative place under ``dest``; one line a run."""
+    lines = []
+    for status_path in sorted(Path(study).rglob("status.json")):
+        run = status_path.parent
+        status = json.loads(status_path.read_text())
+        rel = run.relative_to(study)
+        if status.get("state") != "completed":
+            lines.append(f"{rel}: {status.get('state')} at step {status.get('global_step')}, not shipped")
+            continue
+        out = Path(dest) / rel
+        if (out / "status.json").is_file() and (out / "status.json").read_bytes() == status_path.read_bytes():
+            lines.append(f"{rel}: already shipped")
+            continue
+        tmp = out.with_name(f".{out.name}.shipping")
+        shutil.rmtree(tmp, ignore_errors=True)
+        tmp.mkdir(parents=True)
+        for name in SHIPPED:
+            if (run / name).is_file():
+                shutil.copy2(run / name, tmp / name)
+        if status.get("name") in actors:
+            import torch
+
+            state = torch.load(run / "checkpoints" / "latest.pt", map_location="cpu", weights_only=False)
+            (tmp / "checkpoints").mkdir()
+            actor = {k: v.clone() for k, v in state["agent"]["actor"].items()}
+            torch.save({"actor": actor}, tmp / "checkpoints" / FINAL_ACTOR)
+        shutil.rmtree(out, ignore_errors=True)
+        tmp.rename(out)
+        lines.append(f"{rel}: shipped (completed at step {status['global_step']}, last eval {status['last_eval']:.1f})")
+    return lines

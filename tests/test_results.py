@@ -1,0 +1,57 @@
+"""The shipped study: `td3lab ship` copies completed runs only, and every committed report is what the committed
+CSVs give now (regenerated here and compared number by number)."""
+
+from __future__ import annotations
+
+import json
+import shutil
+
+import pandas as pd
+import pytest
+import torch
+from conftest import REPO, TINY, compose_cfg
+
+from td3lab import train
+from td3lab.analysis.report import write_report
+from td3lab.enjoy import load_actor
+from td3lab.ship import SHIPPED, ship
+
+COMMITTED = sorted((REPO / "results").glob("*/report/summary.csv"))
+
+
+def test_ship_copies_completed_runs_only_with_the_final_actor(tmp_path):
+    study = tmp_path / "runs" / "s"
+    train.run(compose_cfg(["env=pendulum", *TINY, "train.total_steps=400"]), study / "baseline" / "seed_0")
+    train.run(compose_cfg(["env=pendulum", *TINY, "train.total_steps=400", "ablation=small_tau"]),
+              study / "small_tau" / "seed_0")
+    unfinished = study / "baseline" / "seed_1"
+    shutil.copytree(study / "baseline" / "seed_0", unfinished)
+    status = json.loads((unfinished / "status.json").read_text())
+    (unfinished / "status.json").write_text(json.dumps({**status, "state": "running", "global_step": 200}))
+
+    dest = tmp_path / "results" / "s"
+    lines = ship(study, dest, {"baseline"})
+    assert any("baseline/seed_1: running at step 200, not shipped" in ln for ln in lines)
+    assert not (dest / "baseline" / "seed_1").exists()
+    shipped = dest / "baseline" / "seed_0"
+    assert sorted(p.name for p in shipped.iterdir()) == sorted([*SHIPPED, "checkpoints"])
+    assert [p.name for p in (shipped / "checkpoints").iterdir()] == ["actor_final.pt"]
+    assert (shipped / "checkpoints" / "actor_final.pt").stat().st_size < 200_000  # the actor alone
+    assert not (dest / "small_tau" / "seed_0" / "checkpoints").exists()  # no actor for other configurations
+    for name in SHIPPED:
+        assert (shipped / name).read_bytes() == (study / "baseline" / "seed_0" / name).read_bytes()
+    actor, _ = load_actor(shipped, "actor_final")
+    original = torch.load(study / "baseline" / "seed_0" / "checkpoints" / "latest.pt", weights_only=False)
+    for k, v in original["agent"]["actor"].items():
+        assert torch.equal(actor.state_dict()[k], v)
+    assert all("already shipped" in ln or "not shipped" in ln for ln in ship(study, dest, {"baseline"}))
+
+
+@pytest.mark.parametrize("summary_csv", COMMITTED, ids=[p.parts[-3] for p in COMMITTED])
+def test_committed_report_equals_what_the_committed_csvs_give(summary_csv, tmp_path):
+    study = summary_csv.parent.parent
+    regenerated, _, _ = write_report(study, tmp_path / "report")
+    committed = pd.read_csv(summary_csv)
+    pd.testing.assert_frame_equal(pd.read_csv(tmp_path / "report" / "summary.csv"), committed, check_exact=False,
+                                  rtol=1e-9)
+    assert (summary_csv.parent / "summary.md").read_text() == (tmp_path / "report" / "summary.md").read_text()
