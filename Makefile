@@ -26,8 +26,7 @@ quickstart: $(STAMP)
 # The study of STUDY.md, Stage 1 (issue 11): six configurations x 3 seeds x 300k steps on BipedalWalker-v3,
 # two runs at a time; rerun to resume. keep_buffer lets a finished run be extended (train.total_steps=1000000).
 study: $(STAMP)
-	$(BIN)/td3lab-train +sweep=ablation 'seed=range(3)' train.total_steps=300000 \
-	  train.checkpoint_every=25000 train.keep_buffer=true
+	$(BIN)/td3lab-train +sweep=ablation_300k
 
 # Copy the study's completed runs into results/ (to commit), then regenerate the shipped report from them.
 ship: $(STAMP)

@@ -13,11 +13,19 @@ hydra:
     dir: runs/${study}/${name}/seed_${seed}
   sweep:
     dir: runs/${study}
-    subdir: ${name}/seed_${seed}
+    # One run dir a configuration: the name, then every other key given on the command line (sorted,
+    # key=value,...; empty when there is none), then the seed. Keys that do not change what is computed
+    # are left out, so a study resumes into the same dirs whatever threads or checkpoint schedule it uses.
+    subdir: ${name}/${hydra.job.override_dirname}/seed_${seed}
   # td3lab writes .hydra/ itself once the config is validated, so a rejected launch changes nothing.
   output_subdir: null
   job:
     chdir: false
+    config:
+      override_dirname:
+        exclude_keys: [seed, ablation, sweep, name, description, study, device, threads, flush_denormal,
+                       train.progress_every_s, train.checkpoint_every, train.keep_buffer, train.time_phases,
+                       train.snapshot_after_episode, train.snapshot_every_episodes]
   callbacks:
     td3lab_sweep_report:   # a multirun ends with a table of every run, and fails if any run failed
       _target_: td3lab.sweep.SweepReport

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import signal
 import subprocess
 import time
@@ -21,6 +22,14 @@ TINY_SWEEP = ["+sweep=quick", "ablation=baseline,policy_delay_3", "seed=0,1", "h
               "agent.hidden_sizes=[32,32]", "agent.start_steps=200", "agent.batch_size=32",
               "train.eval_episodes=2", "train.log_losses_every=100"]
 RUNS = [("baseline", 0), ("baseline", 1), ("policy_delay_3", 0), ("policy_delay_3", 1)]
+
+
+def _run_dir(root: Path, name: str, seed: int) -> Path:
+    """runs/<study>/<name>/<overrides>/seed_<k>: the one run dir of that name and seed (the expected path before
+    it exists)."""
+    hits = sorted(root.glob(f"{name}/*/seed_{seed}")) + sorted(root.glob(f"{name}/seed_{seed}"))
+    assert len(hits) <= 1, hits
+    return hits[0] if hits else root / name / f"seed_{seed}"
 
 
 def _status(run_dir: Path) -> dict:
@@ -44,11 +53,11 @@ def test_every_sweep_composes(sweep):
     register_sweeps(SWEEPS_DIR)
     with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
         cfg = compose(config_name="config", overrides=[f"+sweep={sweep}"], return_hydra_config=True)
-    assert cfg.study == sweep
+    assert cfg.study == {"ablation_300k": "ablation"}.get(sweep, sweep)
     assert str(cfg.hydra.mode) == "RunMode.MULTIRUN"
     assert cfg.hydra.launcher._target_.endswith("JoblibLauncher")
     ablations = cfg.hydra.sweeper.params.ablation.split(",")
-    expected = {"ablation": 6, "td3_paper": 5, "quick": 6, "quick_walker": 6}[sweep]
+    expected = {"ablation": 6, "ablation_300k": 6, "td3_paper": 5, "quick": 6, "quick_walker": 6}[sweep]
     assert len(ablations) == expected
     for ablation in ablations:  # every named ablation exists and the sweep's budget composes with it
         compose_cfg([f"+sweep={sweep}", f"ablation={ablation}"])
@@ -59,11 +68,11 @@ def test_tiny_sweep_runs_two_at_a_time(tmp_cwd):
     assert result.returncode == 0, result.stderr
     study = tmp_cwd / "runs" / "quick"
     for name, seed in RUNS:
-        status = _status(study / name / f"seed_{seed}")
+        status = _status(_run_dir(study, name, seed))
         assert status["state"] == "completed" and status["global_step"] == 1000
     assert "4 of 4 runs completed" in result.stdout
     # Two workers: the first two runs ran at the same time.
-    (a0, a1), (b0, b1) = _interval(study / "baseline" / "seed_0"), _interval(study / "baseline" / "seed_1")
+    (a0, a1), (b0, b1) = _interval(_run_dir(study, "baseline", 0)), _interval(_run_dir(study, "baseline", 1))
     assert a0 < b1 and b0 < a1, "runs did not overlap"
 
     again = run_cli([*TINY_SWEEP, "train.total_steps=1000"], cwd=tmp_cwd)  # everything done: nothing rerun
@@ -82,7 +91,7 @@ def test_sigkill_of_the_whole_sweep_then_rerun_equals_uninterrupted(tmp_path):
                             start_new_session=True)
 
     def one_done_one_checkpointed() -> bool:
-        states = [RunDir(study / n / f"seed_{s}").read_status() for n, s in RUNS]
+        states = [RunDir(_run_dir(study, n, s)).read_status() for n, s in RUNS]
         done = sum(s is not None and s["state"] == "completed" for s in states)
         mid = sum(s is not None and s["state"] == "running" and s["global_step"] >= 1300 for s in states)
         return done >= 1 and mid >= 1
@@ -95,22 +104,21 @@ def test_sigkill_of_the_whole_sweep_then_rerun_equals_uninterrupted(tmp_path):
     finally:
         os.killpg(proc.pid, signal.SIGKILL)
         proc.wait()
-    before = {(n, s): RunDir(study / n / f"seed_{s}").read_status() for n, s in RUNS}
+    before = {(n, s): RunDir(_run_dir(study, n, s)).read_status() for n, s in RUNS}
     completed = [k for k, st in before.items() if st and st["state"] == "completed"]
     unfinished = [k for k, st in before.items() if st and st["state"] == "running"]
     # A run killed before its first checkpoint starts again from zero; one past it must resume.
-    checkpointed = [(n, s) for n, s in unfinished if (study / n / f"seed_{s}" / "checkpoints" / "latest.pt").exists()]
+    checkpointed = [(n, s) for n, s in unfinished if (_run_dir(study, n, s) / "checkpoints" / "latest.pt").exists()]
     assert completed and checkpointed
 
     result = run_cli(args, cwd=killed)
     assert result.returncode == 0, result.stderr
     for name, seed in completed:  # not rerun: its status is the one written before the kill
-        assert _status(study / name / f"seed_{seed}") == before[(name, seed)]
+        assert _status(_run_dir(study, name, seed)) == before[(name, seed)]
     for name, seed in checkpointed:  # resumed from its checkpoint, not from zero
-        assert f"resumed from {study / name / f'seed_{seed}' / 'checkpoints' / 'latest.pt'}" in result.stderr
+        assert f"resumed from {_run_dir(study, name, seed) / 'checkpoints' / 'latest.pt'}" in result.stderr
     for name, seed in RUNS:
-        run = f"{name}/seed_{seed}"
-        assert logs_of(study / run) == logs_of(reference / "runs" / "quick" / run), run
+        assert logs_of(_run_dir(study, name, seed)) == logs_of(_run_dir(reference / "runs" / "quick", name, seed))
 
 
 def test_a_failing_run_does_not_stop_the_others(tmp_cwd):
@@ -118,12 +126,12 @@ def test_a_failing_run_does_not_stop_the_others(tmp_cwd):
                       "agent.hidden_sizes=[16]", "agent.start_steps=100", "train.total_steps=300",
                       "train.eval_episodes=1"], cwd=tmp_cwd)
     assert result.returncode == 1
-    study = tmp_cwd / "runs" / "quick" / "baseline"
-    assert _status(study / "seed_0")["state"] == "completed"
-    assert _status(study / "seed_1")["state"] == "completed"
-    assert not (study / "seed_-1").exists()
+    study = tmp_cwd / "runs" / "quick"
+    assert _status(_run_dir(study, "baseline", 0))["state"] == "completed"
+    assert _status(_run_dir(study, "baseline", 1))["state"] == "completed"
+    assert not list(study.rglob("seed_-1"))
     table = result.stdout[result.stdout.index("ablation "):]
-    assert "baseline  -1    failed" in table and "2 of 3 runs completed" in table
+    assert re.search(r"baseline  \S+  -1    failed", table) and "2 of 3 runs completed" in table
     assert "sweep failed: 1 of 3 runs did not complete: baseline seed -1: config error: seed=-1" in result.stderr
 
 
@@ -131,13 +139,13 @@ def test_submitit_local_sweep_completes_and_a_killed_run_resumes(tmp_cwd):
     args = ["+sweep=quick", "hydra/launcher=submitit_local", "ablation=baseline", "seed=0,1",
             "agent.hidden_sizes=[32,32]", "agent.start_steps=200", "agent.batch_size=32", "train.eval_episodes=2",
             "train.total_steps=3000", "train.checkpoint_every=600"]
-    study = tmp_cwd / "runs" / "quick" / "baseline"
+    study = tmp_cwd / "runs" / "quick"
     proc = subprocess.Popen([TRAIN, *args], cwd=tmp_cwd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
                             start_new_session=True)
     deadline = time.monotonic() + 240
     try:
         while True:
-            s = RunDir(study / "seed_0").read_status()
+            s = RunDir(_run_dir(study, "baseline", 0)).read_status()
             if s is not None and s["global_step"] >= 1300:
                 break
             assert time.monotonic() < deadline and proc.poll() is None
@@ -152,7 +160,7 @@ def test_submitit_local_sweep_completes_and_a_killed_run_resumes(tmp_cwd):
     result = run_cli(args, cwd=tmp_cwd)
     assert result.returncode == 0, result.stdout + result.stderr
     for seed in (0, 1):
-        status = _status(study / f"seed_{seed}")
+        status = _status(_run_dir(study, "baseline", seed))
         assert status["state"] == "completed" and status["global_step"] == 3000
     assert "2 of 2 runs completed" in result.stdout
     log = "".join(p.read_text() for p in (tmp_cwd / "runs" / "quick" / ".submitit").rglob("*.err"))
@@ -176,7 +184,9 @@ def test_status_command_prints_the_table(tmp_cwd):
 
 def test_a_run_held_elsewhere_is_reported_never_run_twice(tmp_cwd):
     """One run dir of the sweep is being trained by another process (here: its lock is held by the test)."""
-    held = tmp_cwd / "runs" / "quick" / "baseline" / "seed_1"
+    overrides = ("agent.batch_size=32,agent.hidden_sizes=[32,32],agent.start_steps=200,train.eval_episodes=2,"
+                 "train.log_losses_every=100,train.total_steps=400")
+    held = tmp_cwd / "runs" / "quick" / "baseline" / overrides / "seed_1"
     owner = RunDir(held)
     owner.acquire()
     try:
@@ -188,4 +198,4 @@ def test_a_run_held_elsewhere_is_reported_never_run_twice(tmp_cwd):
     assert "held elsewhere" in table and "1 of 2 runs completed" in table
     assert f"pid {os.getpid()}" in result.stderr
     assert sorted(p.name for p in held.iterdir()) == [".lock"]  # nothing written into the held run dir
-    assert _status(tmp_cwd / "runs" / "quick" / "baseline" / "seed_0")["state"] == "completed"
+    assert _status(held.with_name("seed_0"))["state"] == "completed"

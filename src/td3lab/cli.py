@@ -59,7 +59,8 @@ def _train_one(cfg: DictConfig, run_dir: Path) -> tuple[int, dict]:
     from td3lab import train
 
     record = {"name": cfg.get("name"), "seed": cfg.get("seed"), "run_dir": str(run_dir), "state": "failed",
-              "global_step": 0, "total_steps": cfg.train.total_steps}
+              "global_step": 0, "total_steps": cfg.train.total_steps,
+              "overrides": HydraConfig.get().job.override_dirname if HydraConfig.initialized() else ""}
     try:
         status, already = train.run(OmegaConf.to_object(cfg), run_dir, _hydra_files(cfg))
     except RunDirBusy as e:
@@ -95,7 +96,7 @@ def _train_one(cfg: DictConfig, run_dir: Path) -> tuple[int, dict]:
     print(f"td3lab-train: {run_dir}: {state} at step {status['global_step']}, "
           f"{status['episodes']} episodes, last eval {_fmt(status['last_eval'])}, "
           f"best eval {_fmt(status['best_eval'])}, {status['wall_s']:.0f} s", flush=True)
-    return 0, {**record, **status, "run_dir": str(run_dir)}
+    return 0, {**record, **status, "run_dir": str(run_dir), "overrides": record["overrides"]}
 
 
 def _train_task(cfg: DictConfig) -> None:

@@ -29,11 +29,19 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import IO, Any
 
-EPISODE_COLUMNS = ("episode", "global_step", "return", "length", "terminated", "wall_s")
-EVAL_COLUMNS = ("global_step", "episode", "eval_mean", "eval_std", "eval_min", "eval_max",
-                "eval_length_mean", "q_estimate", "mc_return", "wall_s")
-LOSS_COLUMNS = ("global_step", "updates", "critic_loss", "actor_loss", "q_mean")
-CSV_FILES = {"episodes": EPISODE_COLUMNS, "evals": EVAL_COLUMNS, "losses": LOSS_COLUMNS}
+from td3lab.schema import (
+    CHECKPOINTS,
+    CONFIG,
+    CSV_FILES,
+    EPISODE_COLUMNS,
+    EVAL_COLUMNS,
+    LOCK,
+    LOSS_COLUMNS,
+    PROVENANCE,
+    STATUS,
+)
+
+__all__ = ["EPISODE_COLUMNS", "EVAL_COLUMNS", "LOSS_COLUMNS", "RunDir", "atomic_write"]
 
 
 def _name_path(e: OSError, path: Path) -> OSError:
@@ -77,12 +85,21 @@ def _cell(value: Any) -> str:
 
 
 class CsvLog:
-    """An append-only CSV with a fixed header; rows are flushed as written."""
+    """An append-only CSV with a fixed header; rows are flushed as written.
+
+    A file that exists keeps its own header: a run started by an older td3lab (fewer columns) goes on
+    writing the columns it has.
+    """
 
     def __init__(self, path: Path, columns: Sequence[str]) -> None:
         self.path = path
         self.columns = tuple(columns)
         fresh = not path.exists() or path.stat().st_size == 0
+        if not fresh:
+            with open(path, encoding="utf-8") as f:
+                header = f.readline().rstrip("\n")
+            if header:
+                self.columns = tuple(header.split(","))
         self._f = open(path, "a", encoding="utf-8", newline="")
         if fresh:
             self._f.write(",".join(self.columns) + "\n")
@@ -131,13 +148,13 @@ def io_error_message(e: OSError, run_dir: Path) -> str:
 class RunDir:
     def __init__(self, path: str | Path) -> None:
         self.path = Path(path)
-        self.config_path = self.path / "config.yaml"
-        self.status_path = self.path / "status.json"
-        self.provenance_path = self.path / "provenance.json"
-        self.checkpoint_dir = self.path / "checkpoints"
+        self.config_path = self.path / CONFIG
+        self.status_path = self.path / STATUS
+        self.provenance_path = self.path / PROVENANCE
+        self.checkpoint_dir = self.path / CHECKPOINTS
         self.latest_path = self.checkpoint_dir / "latest.pt"
         self.previous_path = self.checkpoint_dir / "previous.pt"
-        self.lock_path = self.path / ".lock"
+        self.lock_path = self.path / LOCK
         self.logs: dict[str, CsvLog] = {}
         self._lock_fd: int | None = None
 

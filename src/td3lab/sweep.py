@@ -22,8 +22,7 @@ from omegaconf import DictConfig, OmegaConf
 from td3lab.rundir import atomic_write
 
 JOBS_DIR = ".td3lab_jobs"
-# A running run rewrites status.json at least every episode; silence this long means it is not running.
-STALE_AFTER_S = 600
+from td3lab.schema import STALE_AFTER_S  # noqa: E402  (a running run rewrites status.json every episode)
 
 
 def register_sweeps(sweeps_dir: Path) -> None:
@@ -89,19 +88,23 @@ def _age_s(status: dict[str, Any]) -> float | None:
 def format_table(rows: list[dict[str, Any]], live: bool = True) -> str:
     """One line a run, sorted by ablation then seed; ``live`` adds steps/s and ETA of running runs."""
     with_study = len({r.get("study") for r in rows}) > 1
-    header = ["study"] * with_study + ["ablation", "seed", "state", "steps", "final eval", "best eval", "wall"]
+    with_overrides = any(r.get("overrides") for r in rows)
+    header = (["study"] * with_study + ["ablation"] + ["overrides"] * with_overrides
+              + ["seed", "state", "steps", "final eval", "best eval", "wall"])
     if live:
         header += ["steps/s", "ETA"]
     lines = [header]
-    for r in sorted(rows, key=lambda r: (str(r.get("study")), str(r.get("name")), r.get("seed") or 0)):
+    for r in sorted(rows, key=lambda r: (str(r.get("study")), str(r.get("name")), str(r.get("overrides")),
+                                         r.get("seed") or 0)):
         state = r.get("state", "?")
         if live and state == "running":
             age = _age_s(r)
             if age is not None and age > STALE_AFTER_S:
-                state = f"stopped? (silent {_duration(age)})"
+                state = f"stopped (silent {_duration(age)})"
         steps = f"{r.get('global_step', 0)}/{r.get('total_steps', '?')}"
-        line = [str(r.get("study"))] * with_study
-        line += [str(r.get("name")), str(r.get("seed")), state, steps, _fmt(r.get("last_eval")),
+        line = [str(r.get("study"))] * with_study + [str(r.get("name"))]
+        line += [str(r.get("overrides") or "-")] * with_overrides
+        line += [str(r.get("seed")), state, steps, _fmt(r.get("last_eval")),
                  _fmt(r.get("best_eval")), _duration(r.get("wall_s"))]
         if live:
             rate = r.get("steps_per_s")

@@ -18,6 +18,7 @@ import torch
 import yaml
 from omegaconf import OmegaConf
 
+from td3lab import schema
 from td3lab.buffer import ReplayBuffer
 from td3lab.config import Config, ConfigError, validate
 from td3lab.envs import EpisodeEnv, action_bounds, dims, eval_reset_seed, train_reset_seed
@@ -28,8 +29,7 @@ from td3lab.td3_fast import FastTD3
 
 CHECKPOINT_VERSION = 1
 # Keys that may change between a run and its resume: they do not change what is computed on the CPU.
-RESUMABLE_KEYS = {"threads", "train.progress_every_s", "train.checkpoint_every", "train.keep_buffer",
-                  "train.time_phases", "flush_denormal"}
+RESUMABLE_KEYS = schema.RESUMABLE_KEYS
 # A resume may raise the step budget: nothing computed before the old budget depends on it.
 EXTENDABLE_KEY = "train.total_steps"
 STATUS_EVERY_S = 10.0
@@ -441,12 +441,12 @@ class Trainer:
     def evaluate(self) -> None:
         """Deterministic episodes on the eval env, each reset from the run's fixed eval seed sequence."""
         cfg = self.cfg
-        returns, lengths, q_estimates, mc_returns = [], [], [], []
+        returns, lengths, q_estimates, mc_returns, tails = [], [], [], [], []
         for i in range(cfg.train.eval_episodes):
             obs, _ = self.eval_env.reset(seed=eval_reset_seed(cfg.seed, i))
             action = self.agent.act(obs)
             q_estimates.append(self.agent.q_value(obs, action))
-            total, discounted, discount, length, done = 0.0, 0.0, 1.0, 0, False
+            total, discounted, discount, length, done, terminated = 0.0, 0.0, 1.0, 0, False, False
             while not done:
                 obs, reward, terminated, truncated, _ = self.eval_env.step(action)
                 total += float(reward)
@@ -459,6 +459,8 @@ class Trainer:
             returns.append(total)
             lengths.append(length)
             mc_returns.append(discounted)
+            # Cut by the time limit, the return misses what the critic bootstraps through: its own estimate of it.
+            tails.append(0.0 if terminated else discount * self.agent.q_value(obs, self.agent.act(obs)))
         r = np.asarray(returns)
         mean = float(r.mean())
         self.rd.log("evals", {
@@ -466,6 +468,7 @@ class Trainer:
             "eval_std": float(r.std()), "eval_min": float(r.min()), "eval_max": float(r.max()),
             "eval_length_mean": float(np.mean(lengths)), "q_estimate": float(np.mean(q_estimates)),
             "mc_return": float(np.mean(mc_returns)), "wall_s": self.wall_s(),
+            "mc_return_tail": float(np.mean(tails)),
         })
         self.loop.last_eval, self.loop.last_eval_step = mean, self.loop.global_step
         self.loop.best_eval = mean if self.loop.best_eval is None else max(self.loop.best_eval, mean)

@@ -1,0 +1,36 @@
+"""The run directory's schema: file names, CSV columns, states, and which config keys make a configuration.
+
+The one contract between training (rundir.py writes it) and analysis (analysis/ reads it): both import
+this module, so the two cannot drift. No torch, no pandas.
+"""
+
+from __future__ import annotations
+
+CONFIG = "config.yaml"
+STATUS = "status.json"
+PROVENANCE = "provenance.json"
+PHASE_TIMES = "phase_times.json"
+CHECKPOINTS = "checkpoints"
+LOCK = ".lock"
+
+EPISODE_COLUMNS = ("episode", "global_step", "return", "length", "terminated", "wall_s")
+# mc_return: the discounted return the evaluation episodes obtained, cut where an episode was truncated by the
+# time limit; mc_return_tail: gamma^T * Q1(s_T, pi(s_T)) at those cuts (0 for terminated episodes), the critic's
+# own estimate of what the cut left out, so mc_return + mc_return_tail is comparable with q_estimate.
+EVAL_COLUMNS = ("global_step", "episode", "eval_mean", "eval_std", "eval_min", "eval_max",
+                "eval_length_mean", "q_estimate", "mc_return", "wall_s", "mc_return_tail")
+LOSS_COLUMNS = ("global_step", "updates", "critic_loss", "actor_loss", "q_mean")
+CSV_FILES = {"episodes": EPISODE_COLUMNS, "evals": EVAL_COLUMNS, "losses": LOSS_COLUMNS}
+
+# status.json's state. "stopped" is never written: readers show a "running" run whose status has been silent
+# for STALE_AFTER_S as stopped (its process is gone).
+RUNNING, COMPLETED, FAILED, INTERRUPTED, STOPPED = "running", "completed", "failed", "interrupted", "stopped"
+STATES = (RUNNING, COMPLETED, FAILED, INTERRUPTED)
+STALE_AFTER_S = 600
+
+# Keys that may change between the launches of one run: they do not change what is computed.
+RESUMABLE_KEYS = frozenset({"threads", "flush_denormal", "train.progress_every_s", "train.checkpoint_every",
+                            "train.keep_buffer", "train.time_phases"})
+# Keys that are never part of a configuration's identity (a seed is a sample of a configuration).
+NON_IDENTITY_KEYS = RESUMABLE_KEYS | {"name", "description", "study", "seed", "device",
+                                     "train.snapshot_after_episode", "train.snapshot_every_episodes"}
