@@ -1,12 +1,16 @@
-"""td3lab.analysis: statistics on hand-computed numbers, loading, the report on a study trained here,
-the notebook, and `td3lab enjoy`."""
+"""td3lab.analysis: statistics on hand-computed numbers; small studies written by hand (two envs, an override
+under one name, a key sweep, failed and interrupted runs, misaligned evaluations, a 75-episode run, a
+4-evaluation run) checked number by number in summary.csv, summary_runs.csv and curves.csv; the report on a study
+trained here; the notebook; `td3lab enjoy`."""
 
 from __future__ import annotations
 
 import json
 import os
+import socket
 import subprocess
 import sys
+from datetime import UTC, datetime, timedelta
 from pathlib import Path
 
 import numpy as np
@@ -16,16 +20,21 @@ from conftest import REPO, TRAIN, run_cli
 
 from td3lab.analysis import (
     AnalysisError,
+    aggregate,
     bootstrap_ci,
+    dips,
     episodes_to_solve,
     final_score,
     iqm,
     load_runs,
+    mean_over_training,
     moving_average,
     probability_of_improvement,
     summarize,
+    two_sample_ci,
 )
-from td3lab.analysis.stats import steps_to_eval_solve
+from td3lab.analysis.report import write_report
+from td3lab.analysis.stats import iqm_difference, steps_to_eval_solve
 
 TD3LAB = str(Path(TRAIN).with_name("td3lab"))
 
@@ -33,81 +42,223 @@ TD3LAB = str(Path(TRAIN).with_name("td3lab"))
 # -- statistics, by hand -------------------------------------------------------------------------
 
 def test_iqm_is_the_25_percent_trimmed_mean():
-    assert iqm([1, 2, 3, 4, 5, 6, 7, 8]) == 4.5  # drop 1, 2 and 7, 8: mean(3, 4, 5, 6)
-    assert iqm([10, 1, 2, 3, 100]) == 5.0  # int(0.25 * 5) = 1 from each end: mean(2, 3, 10)
-    assert iqm([4.0, 6.0]) == 5.0
+    assert iqm([1, 2, 3, 4]) == 2.5  # int(0.25 * 4) = 1 cut each end: mean(2, 3)
+    assert iqm([0, 10, 10, 10, 10, 100, 1000, 5]) == 10.0  # sorted 0 5 [10 10 10 10] 100 1000
 
 
-def test_percentile_bootstrap_interval():
-    assert bootstrap_ci([3.0, 3.0, 3.0], np.mean) == (3.0, 3.0)
-    # Two runs 0 and 1: a resample's mean is 0, 0.5 or 1 with probability 1/4, 1/2, 1/4,
-    # so the 2.5% and 97.5% percentiles are 0 and 1.
-    assert bootstrap_ci([0.0, 1.0], np.mean, n_boot=4000) == (0.0, 1.0)
-    x = np.random.default_rng(1).normal(size=20)
-    assert bootstrap_ci(x, seed=5) == bootstrap_ci(x, seed=5)  # seeded: a report is reproducible
-    lo, hi = bootstrap_ci(x, np.mean, n_boot=4000)
-    assert lo < x.mean() < hi and hi - lo == pytest.approx(2 * 1.96 * x.std(ddof=1) / np.sqrt(20), rel=0.25)
+def test_percentile_bootstrap_interval_1d_and_2d():
+    lo, hi = bootstrap_ci([5.0, 5.0, 5.0], np.mean)
+    assert lo == hi == 5.0
+    lo, hi = bootstrap_ci([0.0, 10.0], np.mean, n_boot=4000)
+    assert lo == 0.0 and hi == 10.0  # a 2-run resample is one run, the other, or their mean
+    m = np.array([[0.0, 1.0, 5.0], [2.0, 3.0, np.nan]])
+    lo, hi = bootstrap_ci(m, np.nanmean, n_boot=4000)
+    assert lo.tolist() == [0.0, 1.0, 5.0] and hi.tolist() == [2.0, 3.0, 5.0]
 
 
-def test_probability_of_improvement_counts_ties_half():
-    assert probability_of_improvement([1, 3], [2, 2]) == 0.5  # pairs: 0, 0, 1, 1
-    assert probability_of_improvement([1, 2], [2]) == 0.25  # 0 and a tie (0.5), over 2 pairs
-    assert probability_of_improvement([5, 6], [1, 2, 3]) == 1.0
+def test_probability_of_improvement_and_two_sample_intervals():
+    assert probability_of_improvement([3.0, 1.0], [1.0, 0.0]) == 0.875  # (1 + 1 + 0.5 + 1) / 4
+    assert two_sample_ci([5.0, 6.0], [1.0, 2.0], probability_of_improvement) == (1.0, 1.0)
+    assert two_sample_ci([5.0, 5.0], [1.0, 1.0], iqm_difference) == (4.0, 4.0)
+    lo, hi = two_sample_ci([0.0, 10.0], [0.0, 0.0], iqm_difference, n_boot=4000)
+    assert lo == 0.0 and hi == 10.0
 
 
-def test_moving_average_and_episodes_to_solve():
-    assert moving_average([1, 2, 3, 4], window=2).tolist() == [1.0, 1.5, 2.5, 3.5]
-    # Full 2-episode windows: -, 5, 10, 5, 5 -> first reaching 10 is episode 3.
+def test_moving_average_is_over_full_windows_only():
+    ma = moving_average([1.0, 2.0, 3.0], window=2)
+    assert np.isnan(ma[0]) and ma[1:].tolist() == [1.5, 2.5]
+    assert np.isnan(moving_average(np.ones(75), 100)).all()  # 75 episodes: no full window
     assert episodes_to_solve([0, 10, 10, 0, 10], threshold=10, window=2) == 3
-    assert episodes_to_solve([10], threshold=10, window=2) is None  # never a full window
-    assert episodes_to_solve(np.full(100, 300.0), 300, 100) == 100
+    assert episodes_to_solve([10], threshold=10, window=2) is None
     assert steps_to_eval_solve([5000, 10000, 15000], [100, 301, 250], 300) == 10000
-    assert steps_to_eval_solve([5000], [100], 300) is None
 
 
-def test_final_score_is_the_mean_of_the_last_10_evaluations():
-    assert final_score(np.arange(12.0)) == pytest.approx(np.mean(np.arange(2.0, 12.0)))
-    assert final_score([1.0, 3.0]) == 2.0
+def test_final_score_never_reaches_back_past_the_last_20_percent():
+    steps = np.arange(5000, 20001, 5000)  # 4 evaluations of a 20k-step run
+    assert final_score([10, 20, 30, 40], steps, 20000) == 40.0  # only 20k is >= 16k
+    steps = np.arange(1000, 100001, 1000)  # 100 evaluations: the last 10 are all in the last 20%
+    assert final_score(np.arange(100.0), steps, 100000) == pytest.approx(np.mean(np.arange(90.0, 100.0)))
+    assert final_score([1.0, 3.0]) == 2.0  # without steps: the last 10
 
 
-# -- loading ---------------------------------------------------------------------------------------
-
-def _fake_run(root: Path, ablation: str, seed: int, state: str, episodes: str, evals: str, tau: float) -> Path:
-    d = root / "study" / ablation / f"seed_{seed}"
-    d.mkdir(parents=True)
-    (d / "config.yaml").write_text(f"name: {ablation}\nstudy: study\nseed: {seed}\nagent:\n  tau: {tau}\n"
-                                   "env:\n  id: Pendulum-v1\n  solve_threshold: -200.0\n  solve_window: 2\n"
-                                   "train:\n  total_steps: 1000\n")
-    (d / "episodes.csv").write_text(episodes)
-    (d / "evals.csv").write_text(evals)
-    (d / "status.json").write_text(json.dumps({"state": state, "global_step": 600}))
-    return d
+def test_dips_and_the_normalised_area():
+    # After the first evaluation above 0 (10): best so far 10, 200, 200, 200, 250, 250; more than 100 below it:
+    # 50 (< 100), 90 (< 100), 120 (< 150).
+    assert dips([-50, 10, 200, 50, 90, 250, 120], margin=100) == 3
+    assert dips([-50, -20], margin=100) == 0
+    assert mean_over_training([0, 10, 20], [0, 10, 0]) == 5.0  # area 100 over 20 steps
 
 
-EV_HEAD = "global_step,episode,eval_mean,eval_std,eval_min,eval_max,eval_length_mean,q_estimate,mc_return,wall_s\n"
+def test_aggregate_interpolates_within_each_run_and_needs_two_runs():
+    # Seed 0 = 100 at 300..1200, seed 1 = 0 at 250..1200: on the union grid every point from 300 on has both.
+    s0 = (np.array([300, 600, 900, 1200]), np.full(4, 100.0))
+    s1 = (np.array([250, 500, 750, 1000, 1200]), np.zeros(5))
+    a = aggregate([s0, s1]).set_index("x")
+    assert a.index.tolist() == [250, 300, 500, 600, 750, 900, 1000, 1200]
+    assert a.loc[250, "n"] == 1 and np.isnan(a.loc[250, "centre"])  # one seed: no centre, no band
+    assert (a.loc[300:, "n"] == 2).all() and (a.loc[300:, "centre"] == 50.0).all()
+    assert (a.loc[300:, "lo"] == 0.0).all() and (a.loc[300:, "hi"] == 100.0).all()
+    one = aggregate([s0])
+    assert one["centre"].tolist() == [100.0] * 4 and one["n"].tolist() == [1] * 4 and one["lo"].isna().all()
+
+
+# -- small studies written by hand ------------------------------------------------------------------
+
+EV_HEAD = ("global_step,episode,eval_mean,eval_std,eval_min,eval_max,eval_length_mean,q_estimate,mc_return,wall_s,"
+           "mc_return_tail\n")
 EP_HEAD = "episode,global_step,return,length,terminated,wall_s\n"
 
 
-def test_load_runs_reads_runs_in_progress_and_drops_a_torn_line(tmp_path):
-    _fake_run(tmp_path, "baseline", 0, "completed", EP_HEAD + "1,200,-300.0,200,0,1.0\n2,400,-100.0,200,0,2.0\n",
-              EV_HEAD + "400,2,-150.0,0,-150,-150,200,-10.0,-12.5,2.0\n", tau=0.005)
-    _fake_run(tmp_path, "small_tau", 0, "running", EP_HEAD + "1,200,-900.0,200,0,1.0\n2,40",
-              EV_HEAD + "200,1,-800.0,0,-800,-800,200,-1.0,-2.0,1.0\n300,1,-7", tau=0.0005)
-    runs = load_runs(tmp_path)
-    assert runs.ablations == ["baseline", "small_tau"]
-    assert runs.varying == ["agent.tau"]
-    assert list(runs.episodes.columns[:4]) == ["study", "ablation", "seed", "agent.tau"]
-    small = runs.episodes[runs.episodes["ablation"] == "small_tau"]
-    assert small["return"].tolist() == [-900.0]  # the torn second row is dropped
-    assert len(runs.evals[runs.evals["ablation"] == "small_tau"]) == 1
-    assert runs.runs.set_index("ablation")["state"].to_dict() == {"baseline": "completed", "small_tau": "running"}
+def fake_run(root: Path, name: str, seed: int, *, evals: list[tuple[int, float]], env: str = "Pendulum-v1",
+             state: str = "completed", total: int = 1200, tau: float = 0.005, episodes: int = 6,
+             error: str | None = None, sub: str = "") -> Path:
+    d = root / name / sub / f"seed_{seed}" if sub else root / name / f"seed_{seed}"
+    d.mkdir(parents=True)
+    (d / "config.yaml").write_text(
+        f"name: {name}\ndescription: x\nstudy: s\nseed: {seed}\nthreads: 1\nagent:\n  tau: {tau}\n  gamma: 0.99\n"
+        f"env:\n  id: {env}\n  solve_threshold: 50.0\n  solve_window: 2\n"
+        f"train:\n  total_steps: {total}\n  checkpoint_every: {100 + seed}\n")
+    step = max(total // max(episodes, 1), 1)
+    (d / "episodes.csv").write_text(EP_HEAD + "".join(f"{i},{i * step},{-100.0 + i},{step},0,{i}.0\n"
+                                                      for i in range(1, episodes + 1)))
+    (d / "evals.csv").write_text(EV_HEAD + "".join(f"{s},1,{m},0,{m},{m},200,{m + 5.0},{m},1.0,1.0\n"
+                                                   for s, m in evals))
+    reached = evals[-1][0] if evals else 0
+    (d / "status.json").write_text(json.dumps({"state": state, "global_step": reached, "error": error,
+                                               "updated_at": datetime.now(UTC).isoformat()}))
+    return d
 
-    summary = summarize(runs).set_index("ablation")
-    assert summary.loc["baseline", "frac_solved"] == 1.0  # (-300 - 100) / 2 = -200 reaches -200 at episode 2
-    assert summary.loc["baseline", "median_episodes_to_solve"] == 2
-    assert summary.loc["baseline", "value_bias"] == pytest.approx(2.5)  # -10 - (-12.5)
-    assert summary.loc["small_tau", "in_progress"] == 1
-    assert summary.loc["small_tau", "p_improve_vs_baseline"] == 0.0
+
+def _report(root: Path, tmp_path: Path, **kw) -> tuple[pd.DataFrame, pd.DataFrame, pd.DataFrame, Path]:
+    out = tmp_path / "report"
+    write_report(root, out, n_boot=500, **kw)
+    return (pd.read_csv(out / "summary.csv"), pd.read_csv(out / "summary_runs.csv"), pd.read_csv(out / "curves.csv"),
+            out)
+
+
+def test_two_envs_are_never_pooled(tmp_path):
+    root = tmp_path / "s"
+    fake_run(root, "baseline", 0, evals=[(1200, 62.5)])
+    fake_run(root, "baseline", 1, evals=[(1200, 61.7)])
+    fake_run(root / "w", "baseline", 0, evals=[(1200, -100.0)], env="BipedalWalker-v3")
+    summary, runs, curves, out = _report(root, tmp_path)
+    s = summary.set_index("env_id")
+    assert s.loc["Pendulum-v1", "n"] == 2 and s.loc["Pendulum-v1", "iqm"] == pytest.approx(62.1)
+    assert s.loc["BipedalWalker-v3", "n"] == 1 and s.loc["BipedalWalker-v3", "iqm"] == -100.0
+    assert set(summary["configuration"]) == {"baseline"}  # the same label, in two sections
+    md = (out / "summary.md").read_text()
+    assert "## Pendulum-v1" in md and "## BipedalWalker-v3" in md
+    assert (out / "eval_returns_Pendulum-v1.png").exists() and (out / "eval_returns_BipedalWalker-v3.png").exists()
+    assert set(curves["env_id"]) == {"Pendulum-v1", "BipedalWalker-v3"}
+
+
+def test_an_override_and_a_key_sweep_are_configurations(tmp_path):
+    root = tmp_path / "s"
+    for seed in (0, 1):
+        fake_run(root, "small_tau", seed, evals=[(1200, 10.0 + seed)], tau=0.0005)
+    for tau, score in ((0.005, 60.0), (0.002, 40.0), (0.001, 20.0)):
+        fake_run(root, "baseline", 0, evals=[(1200, score)], tau=tau, sub=f"agent.tau={tau}")
+    runs = load_runs(root)
+    assert runs.varying == ["agent.tau"]  # seed, threads, checkpoint_every never make a configuration
+    assert runs.configurations == ["baseline · agent.tau=0.001", "baseline · agent.tau=0.002",
+                                   "baseline · agent.tau=0.005", "small_tau"]
+    summary, _, _, out = _report(root, tmp_path)
+    s = summary.set_index("configuration")
+    assert s.loc["small_tau", "n"] == 2 and s.loc["small_tau", "iqm"] == 10.5  # small_tau keeps its plain label
+    assert s.loc["baseline · agent.tau=0.002", "iqm"] == 40.0
+    assert (out / "dose_response_baseline_agent.tau.png").exists()
+    # No configuration is named exactly "baseline": the first baseline-named one is the reference.
+    assert np.isnan(s.loc["baseline · agent.tau=0.001", "p_improve_vs_baseline"])
+    assert s.loc["small_tau", "iqm_diff_vs_baseline"] == pytest.approx(10.5 - 20.0)
+
+
+def test_failed_and_interrupted_runs_stay_out_of_the_statistics(tmp_path):
+    root = tmp_path / "s"
+    fake_run(root, "baseline", 0, evals=[(600, 50.0), (1200, 100.0)])
+    fake_run(root, "small_tau", 0, evals=[(600, 50.0), (1200, 75.0)])
+    fake_run(root, "small_tau", 1, evals=[(600, -450.0)], state="failed", error="TrainingDiverged: nan")
+    fake_run(root, "small_tau", 2, evals=[(600, 0.0)], state="interrupted")
+    summary, runs, _, out = _report(root, tmp_path)
+    s = summary.set_index("configuration")
+    assert s.loc["small_tau", "n"] == 1 and s.loc["small_tau", "iqm"] == 75.0  # the completed seed alone
+    assert s.loc["small_tau", "failed"] == 1 and s.loc["small_tau", "not_included"] == 1
+    r = runs.set_index(["configuration", "seed"])
+    assert r.loc[("small_tau", 1), "state"] == "failed" and r.loc[("small_tau", 1), "error"] == "TrainingDiverged: nan"
+    assert not r.loc[("small_tau", 1), "included"] and np.isnan(r.loc[("small_tau", 1), "final_score"])
+    md = (out / "summary.md").read_text()
+    assert "| small_tau | 1 (+1 failed, 1 unfinished) |" in md
+    assert "Failed, left out: small_tau seed 1 at step 600: TrainingDiverged: nan" in md
+
+    # With unfinished runs included, every run is compared at the largest step all reached: 600.
+    summary, runs, _, out = _report(root, tmp_path / "with", include_running=True)
+    s = summary.set_index("configuration")
+    assert s.loc["small_tau", "n"] == 2 and s.loc["small_tau", "compared_at_step"] == 600
+    assert s.loc["small_tau", "iqm"] == 25.0 and s.loc["baseline", "iqm"] == 50.0  # mean(50, 0); 50 at 600
+    assert "cut at step 600" in (out / "summary.md").read_text()
+
+
+def test_a_running_run_whose_status_went_silent_is_stopped(tmp_path):
+    root = tmp_path / "s"
+    d = fake_run(root, "baseline", 0, evals=[(600, 1.0)], state="running")
+    status = json.loads((d / "status.json").read_text())
+    status["updated_at"] = (datetime.now(UTC) - timedelta(hours=1)).isoformat()
+    (d / "status.json").write_text(json.dumps(status))
+    fake_run(root, "baseline", 1, evals=[(600, 1.0)], state="running")
+    gone = fake_run(root, "baseline", 2, evals=[(600, 1.0)], state="running")  # fresh status, but its process ended
+    proc = subprocess.run([sys.executable, "-c", "import os; print(os.getpid())"], capture_output=True, text=True)
+    (gone / ".lock").write_text(json.dumps({"pid": int(proc.stdout), "host": socket.gethostname(),
+                                            "started_at": "then"}))
+    alive = fake_run(root, "baseline", 3, evals=[(600, 1.0)], state="running")
+    (alive / ".lock").write_text(json.dumps({"pid": os.getpid(), "host": socket.gethostname(), "started_at": "now"}))
+    states = load_runs(root).runs.set_index("seed")["state"].to_dict()
+    assert states == {0: "stopped", 1: "running", 2: "stopped", 3: "running"}
+
+
+def test_misaligned_evaluation_steps_are_aligned_on_a_common_grid(tmp_path):
+    root = tmp_path / "s"
+    fake_run(root, "baseline", 0, evals=[(300, 100.0), (600, 100.0), (900, 100.0), (1200, 100.0)])
+    fake_run(root, "baseline", 1, evals=[(250, 0.0), (500, 0.0), (750, 0.0), (1000, 0.0), (1200, 0.0)])
+    summary, runs, curves, _ = _report(root, tmp_path)
+    ev = curves[curves["curve"] == "eval_mean"].set_index("x")
+    assert ev.loc[250, "n"] == 1 and np.isnan(ev.loc[250, "centre"])
+    assert (ev.loc[300:, "centre"] == 50.0).all() and (ev.loc[300:, "n"] == 2).all()
+    assert (ev.loc[300:, "lo"] == 0.0).all() and (ev.loc[300:, "hi"] == 100.0).all()
+    # value_bias = q_estimate - (mc_return + mc_return_tail) = (m + 5) - (m + 1) = 4 everywhere.
+    assert (curves.loc[curves["curve"] == "value_bias", "centre"].dropna() == 4.0).all()
+    # Final scores: the evaluations at >= 960 of 1200: seed 0 [100], seed 1 [0 at 1000, 0 at 1200].
+    r = runs.set_index("seed")
+    assert r.loc[0, "final_score"] == 100.0 and r.loc[0, "final_evals"] == 1
+    assert r.loc[1, "final_score"] == 0.0 and r.loc[1, "final_evals"] == 2 and r.loc[1, "final_from_step"] == 1000
+    assert summary.loc[0, "iqm"] == 50.0 and bool(r.loc[0, "value_bias_tail_bootstrapped"])
+
+
+def test_a_75_episode_run_has_no_moving_average_and_a_4_evaluation_run_scores_its_last(tmp_path):
+    root = tmp_path / "s"
+    for seed in (0, 1):
+        fake_run(root, "baseline", seed, evals=[(5000, 10.0), (10000, 20.0), (15000, 30.0), (20000, 40.0 + seed)],
+                 total=20000, episodes=75)
+    summary, runs, curves, out = _report(root, tmp_path)
+    assert not len(curves[curves["curve"].str.startswith("train_return_ma")])  # no full 100-episode window
+    raw = curves[curves["curve"] == "train_return_episode"]
+    assert len(raw) == 75 and raw["centre"].iloc[0] == -99.0
+    assert runs["final_evals"].tolist() == [1, 1] and runs["final_score"].tolist() == [40.0, 41.0]
+    assert "1 evaluations a run, from step 20,000 to 20,000" in (out / "summary.md").read_text()
+    r = runs.set_index("seed")
+    assert r.loc[0, "steps_to_eval_0"] == 5000 and np.isnan(r.loc[0, "steps_to_eval_solve"])
+    assert r.loc[0, "mean_over_training"] == pytest.approx(25.0)  # a straight line 10 -> 40
+
+
+def test_sample_efficiency_is_k_of_n_and_the_median_among_those(tmp_path):
+    root = tmp_path / "s"
+    fake_run(root, "baseline", 0, evals=[(400, -5.0), (800, 60.0), (1200, 70.0)])  # >= 0 at 800, >= 50 at 800
+    fake_run(root, "baseline", 1, evals=[(400, 5.0), (800, 20.0), (1200, 55.0)])  # >= 0 at 400, >= 50 at 1200
+    fake_run(root, "baseline", 2, evals=[(400, -5.0), (800, -4.0), (1200, -3.0)])  # never
+    summary, _, _, out = _report(root, tmp_path)
+    s = summary.iloc[0]
+    assert s["reached_eval_0"] == 2 and s["median_steps_to_eval_0"] == 600.0
+    assert s["reached_eval_solve"] == 2 and s["median_steps_to_eval_solve"] == 1000.0
+    assert "| baseline | 3 |" in (out / "summary.md").read_text()
+    assert "2 of 3, median 600" in (out / "summary.md").read_text()
 
 
 def test_load_errors(tmp_path):
@@ -115,17 +266,27 @@ def test_load_errors(tmp_path):
         load_runs(tmp_path)
     with pytest.raises(AnalysisError, match="does not exist"):
         load_runs(tmp_path / "missing")
-    bad = _fake_run(tmp_path, "baseline", 0, "completed", EP_HEAD, EV_HEAD, 0.005)
+    bad = fake_run(tmp_path, "baseline", 0, evals=[(1, 1.0)])
     (bad / "episodes.csv").write_bytes(b'episode,global_step\n1,2\n"unterminated,3,4,5\n')
     with pytest.raises(AnalysisError, match="cannot read"):
         load_runs(tmp_path)
 
 
-def test_analysis_does_not_import_torch_or_training():
-    code = ("import sys, td3lab.analysis, td3lab.analysis.report; "
+def test_a_torn_last_line_is_dropped(tmp_path):
+    d = fake_run(tmp_path, "baseline", 0, evals=[(600, 1.0)], state="running")
+    with open(d / "evals.csv", "a") as f:
+        f.write("1200,2,-7")
+    assert load_runs(tmp_path).evals["eval_mean"].tolist() == [1.0]
+
+
+def test_analysis_does_not_import_torch_or_training_nor_touch_matplotlib_state():
+    code = ("import matplotlib; before = (matplotlib.get_backend(), dict(matplotlib.rcParams)); "
+            "import sys, td3lab.analysis, td3lab.analysis.report; "
             "bad = [m for m in ('torch', 'td3lab.train', 'td3lab.td3', 'gymnasium') if m in sys.modules]; "
-            "print(bad); sys.exit(1 if bad else 0)")
-    assert subprocess.run([sys.executable, "-c", code], capture_output=True).returncode == 0
+            "after = (matplotlib.get_backend(), dict(matplotlib.rcParams)); "
+            "print(bad, before == after); sys.exit(1 if bad or before != after else 0)")
+    result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert result.returncode == 0, result.stdout + result.stderr
 
 
 # -- the report, on a small study trained here -------------------------------------------------------
@@ -144,62 +305,71 @@ def study(tmp_path_factory) -> Path:
     return root / "runs" / "quick"
 
 
+def _one(study: Path, name: str, seed: int) -> Path:
+    (d,) = study.glob(f"{name}/*/seed_{seed}")
+    return d
+
+
 def test_report_writes_every_file_with_the_right_rows(study, tmp_path):
     out = tmp_path / "report"
     result = subprocess.run([TD3LAB, "report", str(study), "--out", str(out)], capture_output=True, text=True)
     assert result.returncode == 0, result.stderr
-    for name in ("training_returns", "eval_returns", "final_scores", "value_bias"):
+    for name in ("training_returns", "eval_returns", "final_scores", "value_bias", "performance_profile"):
         for ext in ("png", "pdf"):
             assert (out / f"{name}.{ext}").stat().st_size > 1000
     summary = pd.read_csv(out / "summary.csv")
-    assert summary["ablation"].tolist() == ABLATIONS
-    assert summary["seeds"].tolist() == [2, 2, 2]
-    assert {"iqm", "iqm_lo", "iqm_hi", "mean", "mean_lo", "mean_hi", "p_improve_vs_baseline", "frac_solved",
-            "median_episodes_to_solve", "median_steps_to_eval_solve", "value_bias"} <= set(summary.columns)
+    assert summary["configuration"].tolist() == ABLATIONS  # the sweep's own order, baseline first
+    assert summary["n"].tolist() == [2, 2, 2]
     assert (summary["iqm_lo"] <= summary["iqm"]).all() and (summary["iqm"] <= summary["iqm_hi"]).all()
-    # The IQM of two seeds is their mean; recompute it from the evals.
-    evals = pd.concat(pd.read_csv(p).assign(run=str(p.parent)) for p in study.glob("baseline/*/evals.csv"))
-    scores = evals.groupby("run")["eval_mean"].apply(lambda s: s.tail(10).mean())
-    assert summary.loc[0, "iqm"] == pytest.approx(scores.mean())
+    # The final score by hand: the evaluations at >= 960 of 1200 (1200 alone), the IQM of two seeds their mean.
+    scores = [pd.read_csv(_one(study, "baseline", s) / "evals.csv").set_index("global_step").loc[1200, "eval_mean"]
+              for s in (0, 1)]
+    assert summary.loc[0, "iqm"] == pytest.approx(np.mean(scores))
+    runs = pd.read_csv(out / "summary_runs.csv")
+    assert len(runs) == 6 and runs["final_evals"].eq(1).all() and runs["included"].all()
+    curves = pd.read_csv(out / "curves.csv")
+    assert set(curves["curve"]) >= {"eval_mean", "value_bias", "train_return_episode", "performance_profile"}
+    ev = curves[(curves["curve"] == "eval_mean") & (curves["configuration"] == "baseline")]
+    assert ev["x"].tolist() == [300, 600, 900, 1200] and ev["n"].eq(2).all()
     md = (out / "summary.md").read_text()
-    assert md.count("\n| ") == 1 + len(ABLATIONS) and "| baseline | 2 |" in md
+    assert "| baseline | 2 |" in md and "### Columns" in md and "Bonferroni" in md
     assert "| baseline | 2 |" in result.stdout
 
 
-def test_each_figure_has_one_legend_line_per_ablation(study):
+def test_each_figure_uses_one_colour_a_configuration(study):
     from matplotlib.colors import to_hex
 
-    from td3lab.analysis.report import figures
+    from td3lab.analysis.report import build, figures
 
-    runs = load_runs(study)
-    figs = figures(runs, summarize(runs))
+    figs = figures(*build(study, n_boot=200))
     colours = {}
     for name, fig in figs.items():
         legend = next(ax.get_legend() for ax in fig.axes if ax.get_legend() is not None)
-        assert [t.get_text() for t in legend.get_texts()] == ABLATIONS, name
-        assert fig.axes[0].get_title() and fig.axes[0].get_xlabel() and fig.axes[0].get_ylabel(), name
+        assert [t.get_text().split(",")[0].split(" (")[0] for t in legend.get_texts()] == ABLATIONS, name
+        assert all("n=2" in t.get_text() for t in legend.get_texts()), name
+        assert fig.axes[0].get_xlabel() and fig.axes[0].get_ylabel(), name
         colours[name] = [to_hex(h.get_color()) for h in legend.legend_handles]
-    assert len({tuple(c) for c in colours.values()}) == 1, colours  # the same colour per ablation everywhere
-    assert colours["eval_returns"][0] == "#111111"  # the baseline darkest
+    assert len({tuple(c) for c in colours.values()}) == 1, colours  # the same colour per configuration everywhere
+    assert colours["eval_returns"][0] == "#111111"  # the baseline black
 
 
-def test_report_on_a_study_in_progress_and_on_nothing(study, tmp_path):
-    partial = tmp_path / "partial"
-    import shutil
-
-    shutil.copytree(study, partial)
-    status = partial / "policy_delay_3" / "seed_1" / "status.json"
-    status.write_text(json.dumps({**json.loads(status.read_text()), "state": "running"}))
-    (partial / "no_target_noise" / "seed_0" / "evals.csv").write_text(EV_HEAD)
-    (partial / "no_target_noise" / "seed_1" / "evals.csv").write_text(EV_HEAD)
-    result = subprocess.run([TD3LAB, "report", str(partial), "--out", str(tmp_path / "r")], capture_output=True,
-                            text=True)
+def test_a_sweep_over_a_key_is_one_command_and_separate_configurations(tmp_cwd):
+    result = run_cli(["+sweep=quick", "ablation=baseline", "seed=0", "agent.tau=0.005,0.001",
+                      "hydra.launcher.n_jobs=2", "agent.hidden_sizes=[16]", "agent.start_steps=100",
+                      "train.total_steps=400", "train.eval_every=200", "train.eval_episodes=1"], cwd=tmp_cwd)
     assert result.returncode == 0, result.stderr
-    assert "no_target_noise: no evaluation yet, left out" in result.stdout
-    assert "| policy_delay_3 | 2 (1 running) |" in result.stdout
-    assert pd.read_csv(tmp_path / "r" / "summary.csv")["ablation"].tolist() == ["baseline", "policy_delay_3"]
+    dirs = sorted((tmp_cwd / "runs" / "quick" / "baseline").glob("*/seed_0"))
+    assert len(dirs) == 2 and "agent.tau=0.001" in str(dirs[0]) and "agent.tau=0.005" in str(dirs[1])
+    report = subprocess.run([TD3LAB, "report", str(tmp_cwd / "runs" / "quick"), "--out", str(tmp_cwd / "r")],
+                            capture_output=True, text=True)
+    assert report.returncode == 0, report.stderr
+    assert pd.read_csv(tmp_cwd / "r" / "summary.csv")["configuration"].tolist() == [
+        "baseline · agent.tau=0.001", "baseline · agent.tau=0.005"]
+    assert (tmp_cwd / "r" / "dose_response_baseline_agent.tau.png").exists()
 
-    empty = subprocess.run([TD3LAB, "report", str(tmp_path / "empty_dir_missing")], capture_output=True, text=True)
+
+def test_report_on_nothing(tmp_path):
+    empty = subprocess.run([TD3LAB, "report", str(tmp_path / "missing")], capture_output=True, text=True)
     assert empty.returncode == 2 and "does not exist" in empty.stderr and "Traceback" not in empty.stderr
 
 
@@ -215,28 +385,23 @@ def test_notebook_executes(study):
     finally:
         del os.environ["TD3LAB_STUDY"]
     text = "".join(o.get("text", "") for c in nb.cells if c.cell_type == "code" for o in c.get("outputs", []))
-    assert "6 runs of 3 ablations" in text and "P(no_target_noise > baseline)" in text
+    assert "6 runs of 3 configurations" in text and "P(no_target_noise > baseline)" in text
 
 
 def test_enjoy_writes_a_gif_with_one_frame_a_step(study, tmp_path):
     from PIL import Image
 
     gif = tmp_path / "walker.gif"
-    result = subprocess.run([TD3LAB, "enjoy", str(study / "baseline" / "seed_0"), "--episodes", "2",
-                             "--max-steps", "7", "--out", str(gif)], capture_output=True, text=True)
+    run = _one(study, "baseline", 0)
+    result = subprocess.run([TD3LAB, "enjoy", str(run), "--episodes", "2", "--max-steps", "7", "--out", str(gif)],
+                            capture_output=True, text=True)
     assert result.returncode == 0, result.stderr
     assert result.stdout.count("length 7") == 2
     assert Image.open(gif).n_frames == 2 * (7 + 1)  # each episode's first frame, then one a step
-    missing = subprocess.run([TD3LAB, "enjoy", str(study / "baseline" / "seed_0"), "--checkpoint", "actor_ep9"],
-                             capture_output=True, text=True)
+    missing = subprocess.run([TD3LAB, "enjoy", str(run), "--checkpoint", "actor_ep9"], capture_output=True, text=True)
     assert missing.returncode == 2 and "no checkpoint actor_ep9.pt" in missing.stderr and "latest" in missing.stderr
 
 
-def test_curve_band_is_a_bootstrap_interval_over_seeds():
-    from td3lab.analysis.plots import mean_band
-
-    m = np.array([[0.0, 1.0, 5.0], [2.0, 3.0, np.nan]])
-    mean, lo, hi = mean_band(m)
-    # Two seeds: a resample's mean is one seed, the other, or their mean; the 95% interval spans the two.
-    assert mean.tolist() == [1.0, 2.0, 5.0]
-    assert lo.tolist() == [0.0, 1.0, 5.0] and hi.tolist() == [2.0, 3.0, 5.0]  # one seed: no band
+def test_summarize_api_for_notebooks(study):
+    summary, table = summarize(load_runs(study), n_boot=200)
+    assert summary["configuration"].tolist() == ABLATIONS and len(table) == 6

@@ -166,19 +166,22 @@ def status_command(args) -> int:
 
 
 def report_command(args) -> int:
+    import matplotlib
+
+    matplotlib.use("Agg")  # files only; the analysis itself leaves matplotlib's state alone
     from td3lab.analysis.load import AnalysisError
     from td3lab.analysis.report import markdown_table, write_report
 
     try:
-        summary, out, notes = write_report(args.path, args.out)
+        summary, out, notes = write_report(args.path, args.out, include_running=args.include_running)
     except AnalysisError as e:
         print(f"td3lab report: {e}", file=sys.stderr)
         return 2
-    print(markdown_table(summary), end="")
+    for env_id, s in summary.groupby("env_id", sort=False):
+        print(f"{env_id}\n{markdown_table(s)}", end="")
     for note in notes:
         print(f"note: {note}")
-    print(f"report written to {out}/ (training_returns, eval_returns, final_scores, value_bias .png/.pdf, "
-          "summary.csv, summary.md)")
+    print(f"report written to {out}/ (figures as .png/.pdf, summary.csv, summary_runs.csv, curves.csv, summary.md)")
     return 0
 
 
@@ -226,6 +229,8 @@ def main(argv: list[str] | None = None) -> None:
     p = sub.add_parser("report", help="the study's figures, summary.csv and summary.md from its run dirs")
     p.add_argument("path", type=Path, help="a study (runs/<study>), a run dir or several studies")
     p.add_argument("--out", type=Path, help="output folder (default reports/<study>)")
+    p.add_argument("--include-running", action="store_true",
+                   help="also unfinished runs, every run cut at the largest step all of them reached")
     p.set_defaults(func=report_command)
     p = sub.add_parser("enjoy", help="render a run's policy into an animated GIF (or MP4)")
     p.add_argument("run_dir", type=Path)

@@ -34,3 +34,27 @@ RESUMABLE_KEYS = frozenset({"threads", "flush_denormal", "train.progress_every_s
 # Keys that are never part of a configuration's identity (a seed is a sample of a configuration).
 NON_IDENTITY_KEYS = RESUMABLE_KEYS | {"name", "description", "study", "seed", "device",
                                      "train.snapshot_after_episode", "train.snapshot_every_episodes"}
+
+
+def lock_holder_alive(run_dir) -> bool | None:
+    """Whether the process named in a run dir's .lock still exists: None when that cannot be told (no lock
+    file, another host, unreadable). Reading never takes the lock, so it cannot get in a launch's way."""
+    import json
+    import os
+    import socket
+    from pathlib import Path
+
+    try:
+        holder = json.loads((Path(run_dir) / LOCK).read_text())
+        pid, host = int(holder["pid"]), holder["host"]
+    except (OSError, ValueError, KeyError, TypeError):
+        return None
+    if host != socket.gethostname():
+        return None
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True

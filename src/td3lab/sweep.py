@@ -20,9 +20,9 @@ from hydra.experimental.callback import Callback
 from omegaconf import DictConfig, OmegaConf
 
 from td3lab.rundir import atomic_write
+from td3lab.schema import STALE_AFTER_S, lock_holder_alive
 
 JOBS_DIR = ".td3lab_jobs"
-from td3lab.schema import STALE_AFTER_S  # noqa: E402  (a running run rewrites status.json every episode)
 
 
 def register_sweeps(sweeps_dir: Path) -> None:
@@ -99,7 +99,9 @@ def format_table(rows: list[dict[str, Any]], live: bool = True) -> str:
         state = r.get("state", "?")
         if live and state == "running":
             age = _age_s(r)
-            if age is not None and age > STALE_AFTER_S:
+            if lock_holder_alive(r.get("run_dir", "")) is False:
+                state = "stopped (its process is gone)"
+            elif age is not None and age > STALE_AFTER_S:
                 state = f"stopped (silent {_duration(age)})"
         steps = f"{r.get('global_step', 0)}/{r.get('total_steps', '?')}"
         line = [str(r.get("study"))] * with_study + [str(r.get("name"))]

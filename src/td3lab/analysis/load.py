@@ -1,17 +1,29 @@
-"""Run directories -> tidy DataFrames. Reads files only: no torch, nothing from training."""
+"""Run directories -> tidy DataFrames, a configuration the unit. Reads files only: no torch, nothing from training.
+
+A *configuration* is a run's name plus every resolved config key whose value differs between the runs loaded
+(the env id included), less the keys that do not change what is computed (``schema.NON_IDENTITY_KEYS``: seed,
+threads, checkpoint schedules, ...). Its label names only the keys that differ among runs of the same name
+(``small_tau``, ``baseline · agent.tau=0.001``), so adding a longer baseline does not relabel the others. Runs
+of different envs are never in one statistic: every table and figure is per env.
+"""
 
 from __future__ import annotations
 
 import io
 import json
+import time
 from dataclasses import dataclass
+from datetime import datetime
 from pathlib import Path
 
 import pandas as pd
 import yaml
 
-LOG_FILES = ("episodes", "evals", "losses")
-IDENTITY = ["study", "ablation", "seed"]
+from td3lab import schema
+
+LOG_FILES = tuple(schema.CSV_FILES)
+IDENTITY = ["env_id", "configuration", "seed"]
+SEP = " · "
 
 
 class AnalysisError(ValueError):
@@ -20,17 +32,40 @@ class AnalysisError(ValueError):
 
 @dataclass
 class Runs:
-    """Every run found under a path: one row a run in ``runs``; the logs long, with the run's identity."""
+    """Every run found under a path: one row a run in ``runs``; the logs long, with the run's identity.
+
+    ``order`` lists the configurations: the baseline first, then the study's own order (its sweep's list of
+    ablations where a multirun.yaml says it), then by label.
+    """
 
     runs: pd.DataFrame
     episodes: pd.DataFrame
     evals: pd.DataFrame
     losses: pd.DataFrame
-    varying: list[str]  # config keys whose values differ between runs (beyond study, ablation, seed)
+    varying: list[str]  # identity keys whose values differ between runs
+    order: list[str]
 
     @property
-    def ablations(self) -> list[str]:
-        return list(dict.fromkeys(self.runs["ablation"]))
+    def configurations(self) -> list[str]:
+        present = set(self.runs["configuration"])
+        return [c for c in self.order if c in present]
+
+    @property
+    def envs(self) -> list[str]:
+        return list(dict.fromkeys(self.runs["env_id"]))
+
+    def where(self, mask: pd.Series) -> Runs:
+        """The runs selected by a boolean mask over ``runs``, with their logs."""
+        keep = set(self.runs.loc[mask, "run_dir"])
+
+        def pick(df: pd.DataFrame) -> pd.DataFrame:
+            return df[df["run_dir"].isin(keep)] if len(df) else df
+
+        return Runs(self.runs[mask].reset_index(drop=True), pick(self.episodes), pick(self.evals),
+                    pick(self.losses), self.varying, self.order)
+
+    def env(self, env_id: str) -> Runs:
+        return self.where(self.runs["env_id"] == env_id)
 
 
 def _flatten(d: dict, prefix: str = "") -> dict:
@@ -63,33 +98,79 @@ def find_run_dirs(path: str | Path) -> list[Path]:
     path = Path(path)
     if not path.exists():
         raise AnalysisError(f"{path} does not exist")
-    if (path / "config.yaml").is_file():
+    if (path / schema.CONFIG).is_file():
         return [path]
-    return sorted(p.parent for p in path.rglob("config.yaml") if (p.parent / "episodes.csv").exists())
+    return sorted(p.parent for p in path.rglob(schema.CONFIG) if (p.parent / "episodes.csv").exists())
 
 
-def load_runs(path: str | Path) -> Runs:
+def run_state(status: dict, now: float | None = None, run_dir: Path | None = None) -> str:
+    """The state a reader should believe: a 'running' run whose process is gone (its lock's holder no longer
+    exists on this host) or whose status has been silent for STALE_AFTER_S is stopped."""
+    state = status.get("state", "unknown")
+    if state != schema.RUNNING:
+        return state
+    if run_dir is not None and schema.lock_holder_alive(run_dir) is False:
+        return schema.STOPPED
+    stamp = status.get("updated_at")
+    if stamp:
+        age = (now if now is not None else time.time()) - datetime.fromisoformat(stamp).timestamp()
+        if age > schema.STALE_AFTER_S:
+            return schema.STOPPED
+    return state
+
+
+def _fmt_value(v) -> str:
+    if isinstance(v, tuple):
+        return "[" + ",".join(_fmt_value(x) for x in v) + "]"
+    return str(v)
+
+
+def sweep_order(path: Path) -> list[str]:
+    """The ablation names in the order the study's sweeps list them (their multirun.yaml)."""
+    names: list[str] = []
+    for p in sorted(Path(path).rglob("multirun.yaml")):
+        try:
+            params = yaml.safe_load(p.read_text())["hydra"]["sweeper"]["params"] or {}
+        except (yaml.YAMLError, KeyError, TypeError):
+            continue
+        for name in str(params.get("ablation", "")).split(","):
+            if name.strip() and name.strip() not in names:
+                names.append(name.strip())
+    return names
+
+
+def _sort_key(value):
+    try:
+        return (0, float(value), "")
+    except (TypeError, ValueError):
+        return (1, 0.0, str(value))
+
+
+def load_runs(path: str | Path, baseline: str = "baseline") -> Runs:
     """Find every run under ``path`` (one run, a study, several studies) and load its logs."""
     dirs = find_run_dirs(path)
     if not dirs:
         raise AnalysisError(f"no td3lab runs (config.yaml + episodes.csv) under {path}")
-    metas, logs = [], {name: [] for name in LOG_FILES}
+    metas, flats, logs = [], [], {name: [] for name in LOG_FILES}
+    now = time.time()
     for d in dirs:
         try:
-            config = yaml.safe_load((d / "config.yaml").read_text())
+            config = yaml.safe_load((d / schema.CONFIG).read_text())
         except yaml.YAMLError as e:
-            raise AnalysisError(f"cannot read {d / 'config.yaml'}: {e}") from None
+            raise AnalysisError(f"cannot read {d / schema.CONFIG}: {e}") from None
         try:
-            status = json.loads((d / "status.json").read_text())
+            status = json.loads((d / schema.STATUS).read_text())
         except (FileNotFoundError, json.JSONDecodeError):
             status = {}
         flat = _flatten(config)
-        meta = {"study": config.get("study"), "ablation": config.get("name"), "seed": config.get("seed"),
-                "run_dir": str(d), "state": status.get("state", "unknown"),
-                "global_step": status.get("global_step"), "total_steps": flat.get("train.total_steps"),
-                "solve_threshold": flat.get("env.solve_threshold"),
-                "solve_window": flat.get("env.solve_window", 100), "config": flat}
-        metas.append(meta)
+        flats.append(flat)
+        metas.append({
+            "run_dir": str(d), "study": config.get("study"), "env_id": flat.get("env.id"),
+            "name": config.get("name"), "seed": config.get("seed"), "state": run_state(status, now, d),
+            "error": status.get("error"), "global_step": status.get("global_step"),
+            "total_steps": flat.get("train.total_steps"), "solve_threshold": flat.get("env.solve_threshold"),
+            "solve_window": flat.get("env.solve_window", 100), "gamma": flat.get("agent.gamma", 0.99),
+        })
         for name in LOG_FILES:
             df = read_log(d / f"{name}.csv")
             if not df.empty:
@@ -97,17 +178,38 @@ def load_runs(path: str | Path) -> Runs:
                 logs[name].append(df)
 
     runs = pd.DataFrame(metas)
-    configs = pd.DataFrame(list(runs.pop("config")))
-    skip = {"name", "description", "study", "seed"}
-    varying = [c for c in configs.columns if c not in skip and configs[c].astype(str).nunique() > 1]
+    configs = pd.DataFrame(flats)
+    keys = [c for c in configs.columns if c not in schema.NON_IDENTITY_KEYS and c != "env.id"]
+    varying = [c for c in keys if configs[c].astype(str).nunique() > 1]
     runs = pd.concat([runs, configs[varying]], axis=1)
-    ident = runs[["run_dir", *IDENTITY, *varying]]
+
+    # The label: the name, and the keys that differ among the runs of that name (within one env).
+    labels = pd.Series(runs["name"].astype(str), index=runs.index)
+    for (_env, _name), group in runs.groupby(["env_id", "name"], dropna=False):
+        differ = [k for k in varying if group[k].astype(str).nunique() > 1]
+        if differ:
+            for i in group.index:
+                labels[i] = str(runs.at[i, "name"]) + SEP + ", ".join(
+                    f"{k}={_fmt_value(runs.at[i, k])}" for k in differ)
+    runs.insert(runs.columns.get_loc("name") + 1, "configuration", labels)
+
+    sweep = sweep_order(Path(path) if Path(path).is_dir() else Path(path).parent)
+    rank = {n: i for i, n in enumerate([baseline, *sweep])}
+    names = sorted(dict.fromkeys(runs["name"]), key=lambda n: (rank.get(n, len(rank)), str(n)))
+    lookup = runs.drop_duplicates("configuration").set_index("configuration")
+    ordered: list[str] = []
+    for name in names:  # within a name, numeric values ascending (a dose-response reads left to right)
+        labels_of = list(dict.fromkeys(runs.loc[runs["name"] == name, "configuration"]))
+        differ = [k for k in varying if lookup.loc[labels_of, k].astype(str).nunique() > 1]
+        ordered += sorted(labels_of, key=lambda lab: ([_sort_key(lookup.at[lab, k]) for k in differ], lab))
+    ident = runs[["run_dir", *IDENTITY, "name"]]
 
     def tidy(name: str) -> pd.DataFrame:
         if not logs[name]:
-            return pd.DataFrame(columns=[*IDENTITY, *varying])
+            return pd.DataFrame(columns=["run_dir", *IDENTITY, "name"])
         df = pd.concat(logs[name], ignore_index=True).merge(ident, on="run_dir", how="left")
-        front = [*IDENTITY, *varying]
+        front = ["run_dir", *IDENTITY, "name"]
         return df[front + [c for c in df.columns if c not in front]]
 
-    return Runs(runs=runs, episodes=tidy("episodes"), evals=tidy("evals"), losses=tidy("losses"), varying=varying)
+    return Runs(runs=runs, episodes=tidy("episodes"), evals=tidy("evals"), losses=tidy("losses"),
+                varying=varying, order=ordered)

@@ -1,165 +1,167 @@
-"""The study's figures, as matplotlib Figures: one colour an ablation, the baseline first and darkest."""
+"""The study's figures, as matplotlib Figures drawn from the tidy curves and summary tables.
+
+One colour a configuration, from the study's own configuration order (the baseline first, in black); every
+figure states its n and its interval. Importing this module changes no matplotlib state: each figure is drawn
+inside its own ``rc_context``.
+"""
 
 from __future__ import annotations
 
-import warnings
+import matplotlib.pyplot as plt
+import numpy as np
+import pandas as pd
 
-import matplotlib
+from td3lab.analysis.stats import CONFIDENCE
 
-matplotlib.use("Agg")  # headless: figures are written to files (a notebook shows them inline anyway)
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-import pandas as pd  # noqa: E402
-
-from td3lab.analysis.load import Runs  # noqa: E402
-from td3lab.analysis.stats import moving_average  # noqa: E402
-
-KNOWN = ["baseline", "no_target_noise", "no_exploration_noise", "small_tau", "policy_delay_1", "policy_delay_3",
-         "single_critic", "ddpg_like"]
-_PALETTE = ["#d62728", "#1f77b4", "#2ca02c", "#ff7f0e", "#9467bd", "#8c564b", "#e377c2", "#17becf", "#bcbd22"]
+_PALETTE = ["#d62728", "#1f77b4", "#2ca02c", "#ff7f0e", "#9467bd", "#8c564b", "#e377c2", "#17becf", "#bcbd22",
+            "#7f7f7f"]
 BASELINE_COLOR = "#111111"
-
-plt.rcParams.update({"font.size": 9, "axes.titlesize": 10, "axes.labelsize": 9, "legend.fontsize": 8,
-                     "figure.dpi": 110, "savefig.dpi": 200, "axes.spines.top": False, "axes.spines.right": False})
-
-
-def ordered(ablations) -> list[str]:
-    """The baseline first, then the study's order, then any other name alphabetically."""
-    names = list(dict.fromkeys(ablations))
-    rank = {n: i for i, n in enumerate(KNOWN)}
-    return sorted(names, key=lambda n: (rank.get(n, len(KNOWN)), n))
+STYLE = {"font.size": 9, "axes.titlesize": 10, "axes.labelsize": 9, "legend.fontsize": 7.5, "figure.dpi": 110,
+         "savefig.dpi": 200, "axes.spines.top": False, "axes.spines.right": False}
+BAND = f"band: {CONFIDENCE:.0%} percentile bootstrap over seeds"
 
 
-def colors(ablations) -> dict[str, str]:
-    """The same colour for the same ablation in every figure (fixed for the known names)."""
-    out, extra = {}, iter(_PALETTE[len(KNOWN) - 1:])
-    for name in ordered(ablations):
-        if name == "baseline":
-            out[name] = BASELINE_COLOR
-        elif name in KNOWN:
-            out[name] = _PALETTE[KNOWN.index(name) - 1]
-        else:
-            out[name] = next(extra, "#7f7f7f")
+def colors(order: list[str], baseline: str = "baseline") -> dict[str, str]:
+    """The same colour for the same configuration in every figure: the baseline black, the others in order."""
+    out, palette = {}, iter(_PALETTE * 4)
+    for label in order:
+        out[label] = BASELINE_COLOR if label == baseline or (
+            label.split(" · ")[0] == baseline and BASELINE_COLOR not in out.values()) else next(palette)
     return out
 
 
-def mean_band(matrix: np.ndarray, confidence: float = 0.95, n_boot: int = 500,
-              seed: int = 0) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Column-wise mean across seeds (rows) and its percentile-bootstrap interval over seeds (seeded).
-
-    NaN marks a seed with no value at that column yet; a column with one seed has no band.
-    """
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", RuntimeWarning)  # all-NaN columns and resamples
-        mean = np.nanmean(matrix, axis=0)
-        n = matrix.shape[0]
-        if n < 2:
-            return mean, mean, mean
-        idx = np.random.default_rng(seed).integers(0, n, size=(n_boot, n))
-        boot = np.nanmean(matrix[idx], axis=1)
-        tail = (1 - confidence) / 2 * 100
-        lo, hi = np.nanpercentile(boot, [tail, 100 - tail], axis=0)
-    single = np.sum(~np.isnan(matrix), axis=0) < 2
-    return mean, np.where(single, mean, lo), np.where(single, mean, hi)
+def _n_label(label: str, n: int) -> str:
+    return f"{label} (n={n})"
 
 
-def _stack(series: list[np.ndarray]) -> np.ndarray:
-    length = max(len(s) for s in series)
-    out = np.full((len(series), length), np.nan)
-    for i, s in enumerate(series):
-        out[i, : len(s)] = s
-    return out
+def _draw(ax, d: pd.DataFrame, color: str, label: str, lw: float = 1.6) -> None:
+    """One configuration's curve: its centre and band where >= 2 runs have data; a single run's own line."""
+    n_runs = int(d["n"].max()) if len(d) else 0
+    if n_runs <= 1:
+        ax.plot(d["x"], d["centre"], color=color, lw=0.9, ls="--", label=_n_label(label, n_runs))
+        return
+    ax.plot(d["x"], d["centre"], color=color, lw=lw, label=_n_label(label, n_runs))
+    ax.fill_between(d["x"], d["lo"], d["hi"], color=color, alpha=0.18, lw=0)
 
 
-def _band(ax, x, matrix, color, label, lw=1.6):
-    mean, lo, hi = mean_band(matrix)
-    ax.plot(x, mean, color=color, lw=lw, label=label)
-    if matrix.shape[0] > 1:
-        ax.fill_between(x, lo, hi, color=color, alpha=0.18, lw=0)
-
-
-def _legend(ax):
-    ax.legend(frameon=False, loc="best")
-
-
-def training_returns(runs: Runs, window: int = 100) -> plt.Figure:
-    """The study's figure 1: reward per episode and its moving average, against episodes and env steps."""
-    fig, (ax_ep, ax_st) = plt.subplots(1, 2, figsize=(7.2, 3.0), constrained_layout=True)
-    palette = colors(runs.ablations)
-    ep = runs.episodes
-    for name in ordered(runs.ablations):
-        groups = [g for _, g in ep[ep["ablation"] == name].groupby("run_dir")]
-        if not groups:
-            continue
-        c = palette[name]
-        raw = _stack([g["return"].to_numpy(float) for g in groups])
-        avg = _stack([moving_average(g["return"], window) for g in groups])
-        x = np.arange(1, raw.shape[1] + 1)
-        ax_ep.plot(x, mean_band(raw)[0], color=c, lw=0.5, alpha=0.25)
-        _band(ax_ep, x, avg, c, name)
-        grid = np.linspace(0, max(g["global_step"].max() for g in groups), 300)
-        on_grid = np.vstack([np.where((grid >= g["global_step"].iloc[0]) & (grid <= g["global_step"].iloc[-1]),
-                                      np.interp(grid, g["global_step"], moving_average(g["return"], window)),
-                                      np.nan) for g in groups])
-        _band(ax_st, grid, on_grid, c, name)
-    ax_ep.set(title=f"Training return ({window}-episode moving average)", xlabel="episode",
-              ylabel="return per episode")
-    ax_st.set(title="Training return against env steps", xlabel="env steps", ylabel="return per episode")
-    _legend(ax_ep)
-    return fig
-
-
-def _evals_over_steps(runs: Runs, column: str) -> tuple[plt.Figure, plt.Axes]:
-    """One band an ablation of an evals.csv column against env steps (mean over seeds, 95% CI)."""
-    fig, ax = plt.subplots(figsize=(5.0, 3.2), constrained_layout=True)
-    palette = colors(runs.ablations)
-    evals = runs.evals.assign(bias=runs.evals["q_estimate"] - runs.evals["mc_return"])
-    for name in ordered(runs.ablations):
-        ev = evals[evals["ablation"] == name]
-        if ev.empty:
-            continue
-        wide = ev.pivot_table(index="run_dir", columns="global_step", values=column)
-        _band(ax, wide.columns.to_numpy(float), wide.to_numpy(float), palette[name], name)
+def _curve_figure(curves: pd.DataFrame, curve: str, order: list[str], ax=None):
+    palette = colors(order)
+    fig = None
+    if ax is None:
+        fig, ax = plt.subplots(figsize=(5.4, 3.3), constrained_layout=True)
+    for label in order:
+        d = curves[(curves["configuration"] == label) & (curves["curve"] == curve)]
+        if len(d):
+            _draw(ax, d, palette[label], label)
     return fig, ax
 
 
-def eval_returns(runs: Runs) -> plt.Figure:
-    """The study's figure 2: the deterministic test return during training."""
-    fig, ax = _evals_over_steps(runs, "eval_mean")
-    ax.set(title="Evaluation return during training (mean over seeds, 95% CI)", xlabel="env steps",
-           ylabel="mean return of the evaluation episodes")
-    _legend(ax)
+def training_returns(curves: pd.DataFrame, order: list[str], window: int = 100, env_id: str = "") -> plt.Figure:
+    """The study's figure 1: the training return's moving average (full windows only) against episodes, the raw
+    return per episode behind it, and the same average against env steps."""
+    with plt.rc_context(STYLE):
+        fig, (ax_ep, ax_st) = plt.subplots(1, 2, figsize=(8.4, 3.4), constrained_layout=True)
+        palette = colors(order)
+        for label in order:
+            raw = curves[(curves["configuration"] == label) & (curves["curve"] == "train_return_episode")]
+            has_ma = ((curves["configuration"] == label) & (curves["curve"] == "train_return_ma_episode")).any()
+            if len(raw):  # without a full window yet, the raw line carries the legend entry
+                ax_ep.plot(raw["x"], raw["centre"], color=palette[label], lw=0.4 if has_ma else 0.9,
+                           alpha=0.25 if has_ma else 0.8,
+                           label=None if has_ma else _n_label(label + ", no full window yet", int(raw["n"].max())))
+        _curve_figure(curves, "train_return_ma_episode", order, ax_ep)
+        _curve_figure(curves, "train_return_ma_step", order, ax_st)
+        fig.suptitle(f"{env_id} training return: {window}-episode moving average (full windows only); {BAND}",
+                     fontsize=9.5)
+        ax_ep.set(title="against episodes (faint: the return per episode, mean over seeds)", xlabel="episode",
+                  ylabel="return per episode")
+        ax_st.set(title="against env steps", xlabel="env steps", ylabel="return per episode")
+        ax_ep.legend(frameon=False, loc="best")
     return fig
 
 
-def final_scores(summary: pd.DataFrame) -> plt.Figure:
-    """Final score per ablation (IQM and 95% bootstrap CI) and the probability of improving on the baseline."""
-    names = ordered(summary["ablation"])
-    s = summary.set_index("ablation").loc[names]
-    palette = colors(names)
-    fig, (ax, ax_p) = plt.subplots(1, 2, figsize=(7.2, 0.45 * len(names) + 1.2), constrained_layout=True,
-                                   sharey=True)
-    y = np.arange(len(names))[::-1]
-    for yi, name in zip(y, names, strict=True):
-        row = s.loc[name]
-        ax.errorbar(row["iqm"], yi, xerr=[[row["iqm"] - row["iqm_lo"]], [row["iqm_hi"] - row["iqm"]]], fmt="o",
-                    color=palette[name], capsize=3, label=name)
-        if not np.isnan(row["p_improve_vs_baseline"]):
-            ax_p.plot(row["p_improve_vs_baseline"], yi, "o", color=palette[name])
-    ax.set_yticks(y, names)
-    ax.set(title="Final score: IQM, 95% bootstrap CI", xlabel="mean of the last 10 evaluations (return)",
-           ylabel="ablation")
-    ax_p.axvline(0.5, color="#999999", lw=0.8, ls="--")
-    ax_p.set(title="P(ablation > baseline)", xlabel="probability of improvement", xlim=(-0.05, 1.05))
-    _legend(ax)
+def eval_returns(curves: pd.DataFrame, order: list[str], env_id: str = "") -> plt.Figure:
+    """The study's figure 2: the deterministic evaluation return during training."""
+    with plt.rc_context(STYLE):
+        fig, ax = _curve_figure(curves, "eval_mean", order)
+        ax.set(title=f"{env_id} evaluation return during training\n(mean over seeds; {BAND})", xlabel="env steps",
+               ylabel="mean return of the evaluation episodes")
+        ax.legend(frameon=False, loc="best")
     return fig
 
 
-def value_bias(runs: Runs) -> plt.Figure:
-    """Value-estimation bias over training: the critic's Q estimate minus the discounted return obtained."""
-    fig, ax = _evals_over_steps(runs, "bias")
-    ax.axhline(0.0, color="#999999", lw=0.8, ls="--")
-    ax.set(title="Value-estimation bias (Q estimate - discounted return)", xlabel="env steps",
-           ylabel="bias (return units)")
-    _legend(ax)
+def value_bias(curves: pd.DataFrame, order: list[str], bootstrapped: bool, env_id: str = "") -> plt.Figure:
+    """Value-estimation bias over training: the critic's Q estimate minus what the episodes gave."""
+    with plt.rc_context(STYLE):
+        fig, ax = _curve_figure(curves, "value_bias", order)
+        ax.axhline(0.0, color="#999999", lw=0.8, ls="--")
+        what = ("discounted return + the critic's estimate of the tail cut by the time limit" if bootstrapped
+                else "discounted return, cut at the time limit (tail not bootstrapped)")
+        ax.set(title=f"{env_id} value bias: Q estimate - ({what})\n(mean over seeds; {BAND})", xlabel="env steps",
+               ylabel="bias (return units)")
+        ax.legend(frameon=False, loc="best")
+    return fig
+
+
+def final_scores(summary: pd.DataFrame, order: list[str], env_id: str = "") -> plt.Figure:
+    """Final score per configuration (IQM and interval), the IQM difference to the baseline, and P(> baseline)."""
+    s = summary[summary["n"] > 0].set_index("configuration")
+    names = [c for c in order if c in s.index]
+    palette = colors(order)
+    with plt.rc_context(STYLE):
+        fig, axes = plt.subplots(1, 3, figsize=(9.6, 0.42 * len(names) + 1.4), constrained_layout=True,
+                                 sharey=True)
+        ax, ax_d, ax_p = axes
+        y = np.arange(len(names))[::-1]
+        for yi, name in zip(y, names, strict=True):
+            row = s.loc[name]
+            c = palette[name]
+            ax.errorbar(row["iqm"], yi, xerr=[[row["iqm"] - row["iqm_lo"]], [row["iqm_hi"] - row["iqm"]]], fmt="o",
+                        color=c, capsize=3, label=_n_label(name, int(row["n"])))
+            if "iqm_diff_vs_baseline" in row and not pd.isna(row.get("iqm_diff_vs_baseline")):
+                d = row["iqm_diff_vs_baseline"]
+                ax_d.errorbar(d, yi, xerr=[[d - row["iqm_diff_lo"]], [row["iqm_diff_hi"] - d]], fmt="o", color=c,
+                              capsize=3)
+                ax_p.errorbar(row["p_improve_vs_baseline"], yi,
+                              xerr=[[row["p_improve_vs_baseline"] - row["p_improve_lo"]],
+                                    [row["p_improve_hi"] - row["p_improve_vs_baseline"]]], fmt="o", color=c, capsize=3)
+        ax.set_yticks(y, names)
+        level = f"{CONFIDENCE:.0%} bootstrap CI over runs"
+        ax.set(title=f"{env_id} final score: IQM, {level}", xlabel="mean of the last <=10 evaluations (last 20%)",
+               ylabel="configuration")
+        ax_d.axvline(0.0, color="#999999", lw=0.8, ls="--")
+        ax_d.set(title="IQM - baseline IQM", xlabel="return")
+        ax_p.axvline(0.5, color="#999999", lw=0.8, ls="--")
+        ax_p.set(title="P(configuration > baseline)", xlabel="probability of improvement", xlim=(-0.05, 1.05))
+        ax.legend(frameon=False, loc="best")
+    return fig
+
+
+def performance_profile(profile: pd.DataFrame, order: list[str], env_id: str = "") -> plt.Figure:
+    """Fraction of runs whose final score exceeds each threshold (Agarwal et al. 2021), with its band."""
+    with plt.rc_context(STYLE):
+        fig, ax = _curve_figure(profile, "performance_profile", order)
+        band = BAND.replace("seeds", "runs")
+        ax.set(title=f"{env_id} performance profile: fraction of runs with final score > tau\n({band})",
+               xlabel="tau (final score)", ylabel="fraction of runs", ylim=(-0.03, 1.03))
+        ax.legend(frameon=False, loc="best")
+    return fig
+
+
+def dose_response(summary: pd.DataFrame, runs_table: pd.DataFrame, key: str, name: str, env_id: str = "") -> plt.Figure:
+    """A swept numeric key against the final score of the configurations of one name (IQM and interval)."""
+    s = summary[(summary["name"] == name) & (summary["n"] > 0)]
+    values = runs_table.drop_duplicates("configuration").set_index("configuration")[key]
+    x = np.array([float(values[c]) for c in s["configuration"]])
+    order = np.argsort(x)
+    with plt.rc_context(STYLE):
+        fig, ax = plt.subplots(figsize=(4.8, 3.2), constrained_layout=True)
+        iq, lo, hi = (s[c].to_numpy(float)[order] for c in ("iqm", "iqm_lo", "iqm_hi"))
+        ax.errorbar(x[order], iq, yerr=[iq - lo, hi - iq], fmt="o-", color=BASELINE_COLOR, capsize=3)
+        for xi, yi, n in zip(x[order], iq, s["n"].to_numpy()[order], strict=True):
+            ax.annotate(f"n={n}", (xi, yi), textcoords="offset points", xytext=(4, 4), fontsize=7)
+        ax.set(title=f"{env_id} {name}: final score against {key}\n(IQM, {CONFIDENCE:.0%} bootstrap CI over runs)",
+               xlabel=key, ylabel="final score")
+        if np.all(x > 0) and x.max() / x.min() >= 10:
+            ax.set_xscale("log")
     return fig

@@ -1,74 +1,207 @@
-"""A study's report: the four figures (PNG and PDF), summary.csv and summary.md."""
+"""A study's report: the figures (PNG and PDF), summary.csv, summary_runs.csv, curves.csv and summary.md.
+
+One section a env: runs of different envs are never in one statistic.
+"""
 
 from __future__ import annotations
 
+import re
 from pathlib import Path
 
 import matplotlib.pyplot as plt
 import numpy as np
 import pandas as pd
 
+from td3lab import schema
 from td3lab.analysis import plots
-from td3lab.analysis.load import AnalysisError, Runs, load_runs
-from td3lab.analysis.stats import summarize
+from td3lab.analysis.curves import curves as make_curves
+from td3lab.analysis.curves import performance_profile
+from td3lab.analysis.load import SEP, AnalysisError, Runs, load_runs
+from td3lab.analysis.stats import CONFIDENCE, N_BOOT, summarize
+
+COLUMNS_EXPLAINED = [
+    ("configuration", "the run's name, and the config keys that differ among runs of that name"),
+    ("n", "runs in the statistics (completed ones; with --include-running, unfinished ones too)"),
+    ("final score IQM [CI]", "interquartile mean over runs of each run's final score (the mean of its last <=10 "
+                             "evaluations within its last 20% of steps), with its percentile-bootstrap interval"),
+    ("mean [CI]", "the plain mean of the same final scores"),
+    ("IQM - baseline [CI]", "the IQM difference to the baseline, both resampled independently"),
+    ("P(> baseline) [CI]", "probability that a run of this configuration beats a run of the baseline "
+                           "(Agarwal et al. 2021), with its bootstrap interval"),
+    ("eval >= 0", "runs whose evaluation mean ever reached 0: k of n, and the median step of the first such "
+                  "evaluation among those"),
+    ("eval >= solved", "the same for the env's solve threshold (300 on BipedalWalker)"),
+    ("mean eval over training [CI]", "the normalised area under the evaluation curve: its trapezoid area "
+                                     "divided by the steps it spans"),
+    ("dips [CI]", "evaluations more than 100 below the run's best so far, once it first evaluated above 0 "
+                  "(the study's 'several dips'), mean over runs"),
+    ("late spread", "standard deviation of the evaluations the final score uses, mean over runs"),
+    ("value bias", "the critic's Q at the evaluation episodes' first state minus the discounted return obtained "
+                   "(plus the critic's estimate of a tail cut by the time limit, where logged), over the final "
+                   "score's evaluations"),
+]
 
 
 def _num(x, digits: int = 1) -> str:
     return "-" if x is None or (isinstance(x, float) and np.isnan(x)) else f"{x:.{digits}f}"
 
 
+def _ci(row, key: str, lo: str, hi: str, digits: int = 1) -> str:
+    if pd.isna(row.get(key, np.nan)):
+        return "-"
+    return f"{_num(row[key], digits)} [{_num(row[lo], digits)}, {_num(row[hi], digits)}]"
+
+
+def _k_of_n(row, k: str, median: str) -> str:
+    if pd.isna(row.get(k, np.nan)):
+        return "-"
+    med = "" if pd.isna(row[median]) else f", median {row[median]:,.0f}"
+    return f"{int(row[k])} of {int(row['n'])}{med}"
+
+
 def markdown_table(summary: pd.DataFrame) -> str:
-    head = ["ablation", "seeds", "final score IQM [95% CI]", "mean [95% CI]", "P(> baseline)", "solved",
-            "median episodes to solve", "median steps to eval solve", "value bias"]
+    head = ["configuration", "n", "final score IQM [95% CI]", "mean [95% CI]", "IQM - baseline [95% CI]",
+            "P(> baseline) [95% CI]", "eval >= 0", "eval >= solved", "mean eval over training [95% CI]",
+            "dips [95% CI]", "late spread", "value bias"]
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
-    for r in summary.itertuples():
-        seeds = f"{r.seeds}" + (f" ({r.in_progress} running)" if r.in_progress else "")
+    for _, r in summary.iterrows():
+        extra = []
+        if r.get("failed", 0):
+            extra.append(f"{int(r['failed'])} failed")
+        if r.get("not_included", 0):
+            extra.append(f"{int(r['not_included'])} unfinished")
+        n = f"{int(r['n'])}" + (f" (+{', '.join(extra)})" if extra else "")
         lines.append("| " + " | ".join([
-            r.ablation, seeds, f"{_num(r.iqm)} [{_num(r.iqm_lo)}, {_num(r.iqm_hi)}]",
-            f"{_num(r.mean)} [{_num(r.mean_lo)}, {_num(r.mean_hi)}]", _num(r.p_improve_vs_baseline, 2),
-            f"{r.frac_solved:.0%}", _num(r.median_episodes_to_solve, 0), _num(r.median_steps_to_eval_solve, 0),
-            _num(r.value_bias),
+            str(r["configuration"]), n, _ci(r, "iqm", "iqm_lo", "iqm_hi"), _ci(r, "mean", "mean_lo", "mean_hi"),
+            _ci(r, "iqm_diff_vs_baseline", "iqm_diff_lo", "iqm_diff_hi"),
+            _ci(r, "p_improve_vs_baseline", "p_improve_lo", "p_improve_hi", 2),
+            _k_of_n(r, "reached_eval_0", "median_steps_to_eval_0"),
+            _k_of_n(r, "reached_eval_solve", "median_steps_to_eval_solve"),
+            _ci(r, "mean_over_training", "mean_over_training_lo", "mean_over_training_hi"),
+            _ci(r, "dips", "dips_lo", "dips_hi"), _num(r.get("late_spread")), _num(r.get("value_bias")),
         ]) + " |")
     return "\n".join(lines) + "\n"
 
 
-def figures(runs: Runs, summary: pd.DataFrame) -> dict[str, plt.Figure]:
-    return {
-        "training_returns": plots.training_returns(runs),
-        "eval_returns": plots.eval_returns(runs),
-        "final_scores": plots.final_scores(summary),
-        "value_bias": plots.value_bias(runs),
-    }
+def caption(summary: pd.DataFrame, table: pd.DataFrame, n_boot: int) -> list[str]:
+    """What the table's numbers cover, in words."""
+    s = summary[summary["n"] > 0]
+    lines = []
+    if len(s):
+        evals = sorted({int(v) for v in s["final_evals_median"].dropna()})
+        lines.append(f"Final score: the mean of each run's last <=10 evaluations within its last 20% of steps; here "
+                     f"{'/'.join(map(str, evals))} evaluations a run, from step "
+                     f"{int(s['final_from_step_min'].min()):,} to {int(s['final_to_step_max'].max()):,}.")
+    at = summary["compared_at_step"].dropna()
+    if len(at):
+        lines.append(f"Unfinished runs included: every run is cut at step {int(at.iloc[0]):,}, the largest step all "
+                     "included runs reached.")
+    lines.append(f"Intervals: {CONFIDENCE:.0%} percentile bootstrap over runs ({n_boot} resamples, seed 0).")
+    if len(s) and s["n"].min() < 5:
+        lines.append(f"With fewer than 5 runs (here n = {int(s['n'].min())}-{int(s['n'].max())}) a percentile "
+                     "interval on n runs is close to [min, max] of the runs and under-covers; judge on counts too.")
+    k = int((s["name"] != "baseline").sum()) if len(s) else 0
+    if k > 1:
+        lines.append(f"{k} configurations are each compared with one baseline: at a 5% level each, about "
+                     f"{0.05 * k:.1f} spurious differences are expected; a Bonferroni level would be 5%/{k} = "
+                     f"{5 / k:.1f}% a comparison.")
+    if len(table):
+        for r in table[table["state"] == schema.FAILED].itertuples():
+            lines.append(f"Failed, left out: {r.configuration} seed {r.seed} at step {r.reached_step}: {r.error}")
+        unfinished = table[~table["included"] & (table["state"] != schema.FAILED)]
+        for r in unfinished.itertuples():
+            lines.append(f"Not in the statistics ({r.state}): {r.configuration} seed {r.seed}")
+    return lines
 
 
-def write_report(path: str | Path, out: str | Path | None = None, n_boot: int = 2000) -> tuple[pd.DataFrame, Path,
-                                                                                               list[str]]:
-    """Load every run under ``path`` and write the report to ``out`` (default reports/<study>)."""
+def _slug(text: str) -> str:
+    return re.sub(r"[^A-Za-z0-9_.-]+", "_", text).strip("_")
+
+
+def swept_keys(runs: Runs) -> list[tuple[str, str]]:
+    """(name, key) pairs where exactly one numeric key differs among the configurations of one name."""
+    out = []
+    for (_env, name), g in runs.runs.groupby(["env_id", "name"]):
+        differ = [k for k in runs.varying if g[k].astype(str).nunique() > 1]
+        if len(differ) == 1 and pd.to_numeric(g[differ[0]], errors="coerce").notna().all() and \
+                g[differ[0]].nunique() >= 2:
+            out.append((name, differ[0]))
+    return out
+
+
+def figures(runs: Runs, summary: pd.DataFrame, table: pd.DataFrame, curves: pd.DataFrame,
+            profile: pd.DataFrame, window: int = 100) -> dict[str, plt.Figure]:
+    """Every figure of the report, by file stem; a suffix per env when the study has several."""
+    figs = {}
+    several = len(runs.envs) > 1
+    for env_id in runs.envs:
+        r = runs.env(env_id)
+        order = r.configurations
+        suffix = f"_{_slug(env_id)}" if several else ""
+        c = curves[curves["env_id"] == env_id]
+        s = summary[summary["env_id"] == env_id]
+        bootstrapped = bool(len(table)) and bool(table.loc[table["env_id"] == env_id,
+                                                           "value_bias_tail_bootstrapped"].all())
+        figs[f"training_returns{suffix}"] = plots.training_returns(c, order, window, env_id)
+        figs[f"eval_returns{suffix}"] = plots.eval_returns(c, order, env_id)
+        if (s["n"] > 0).any():
+            figs[f"final_scores{suffix}"] = plots.final_scores(s, order, env_id)
+            figs[f"performance_profile{suffix}"] = plots.performance_profile(
+                profile[profile["env_id"] == env_id], order, env_id)
+        figs[f"value_bias{suffix}"] = plots.value_bias(c, order, bootstrapped, env_id)
+        for name, key in swept_keys(r):
+            figs[f"dose_response_{_slug(name)}_{_slug(key)}{suffix}"] = plots.dose_response(s, r.runs, key, name,
+                                                                                         env_id)
+    return figs
+
+
+def build(path: str | Path, include_running: bool = False, n_boot: int = N_BOOT,
+          window: int = 100) -> tuple[Runs, pd.DataFrame, pd.DataFrame, pd.DataFrame, pd.DataFrame]:
     runs = load_runs(path)
-    notes = []
-    with_evals = set(runs.evals["ablation"]) if len(runs.evals) else set()
-    for name in runs.ablations:
-        if name not in with_evals:
-            notes.append(f"{name}: no evaluation yet, left out")
-    if not with_evals:
+    if not len(runs.evals):
         raise AnalysisError(f"no run under {path} has an evaluation yet")
-    running = runs.runs[runs.runs["state"] != "completed"]
-    if len(running):
-        notes.append(f"{len(running)} of {len(runs.runs)} runs still in progress: the figures show them so far")
-    keep = runs.runs["ablation"].isin(with_evals)
-    runs = Runs(runs.runs[keep], *(df[df["ablation"].isin(with_evals)] for df in
-                                   (runs.episodes, runs.evals, runs.losses)), runs.varying)
-    summary = summarize(runs, n_boot=n_boot)
-    summary = summary.set_index("ablation").loc[plots.ordered(summary["ablation"])].reset_index()
+    summary, table = summarize(runs, include_running=include_running, n_boot=n_boot)
+    curves = make_curves(runs, window)
+    profile = performance_profile(table[table["included"]] if len(table) else table, n_boot)
+    return runs, summary, table, curves, profile
 
+
+def write_report(path: str | Path, out: str | Path | None = None, n_boot: int = N_BOOT,
+                 include_running: bool = False) -> tuple[pd.DataFrame, Path, list[str]]:
+    """Load every run under ``path`` and write the report to ``out`` (default reports/<study>)."""
+    runs, summary, table, curves, profile = build(path, include_running, n_boot)
     studies = sorted({str(s) for s in runs.runs["study"]})
     out = Path(out) if out is not None else Path("reports") / "_".join(studies)
     out.mkdir(parents=True, exist_ok=True)
-    for name, fig in figures(runs, summary).items():
+    for name, fig in figures(runs, summary, table, curves, profile).items():
         for ext in ("png", "pdf"):
-            fig.savefig(out / f"{name}.{ext}")
+            fig.savefig(out / f"{name}.{ext}", metadata={"CreationDate": None} if ext == "pdf" else None)
         plt.close(fig)
     summary.to_csv(out / "summary.csv", index=False)
-    (out / "summary.md").write_text(f"# {', '.join(studies)}\n\n" + markdown_table(summary)
-                                    + "".join(f"\n- {n}" for n in notes) + ("\n" if notes else ""))
+    table.to_csv(out / "summary_runs.csv", index=False)
+    pd.concat([curves, profile], ignore_index=True).to_csv(out / "curves.csv", index=False)
+    md, notes = [f"# {', '.join(studies)}\n"], []
+    for env_id in runs.envs:
+        s, t = summary[summary["env_id"] == env_id], table[table["env_id"] == env_id]
+        lines = caption(s, t, n_boot)
+        notes += [f"{env_id}: {line}" for line in lines if line.startswith(("Failed", "Not in"))]
+        md += [f"\n## {env_id}\n\n", markdown_table(s), "\n", *(f"- {line}\n" for line in lines)]
+        md += ["\n", per_seed_table(t)]
+    md += ["\n### Columns\n\n", *(f"- **{k}**: {v}\n" for k, v in COLUMNS_EXPLAINED)]
+    (out / "summary.md").write_text("".join(md))
     return summary, out, notes
+
+
+def per_seed_table(table: pd.DataFrame) -> str:
+    lines = ["| configuration | seed | state | final score (evals, steps) | first eval >= 0 | dips | value bias |",
+             "|---|---|---|---|---|---|---|"]
+    for r in table.sort_values(["configuration", "seed"]).itertuples():
+        window = (f"{_num(r.final_score)} ({r.final_evals}, {r.final_from_step:,}-{r.final_to_step:,})"
+                  if r.included and not pd.isna(r.final_score) else "-")
+        first = "-" if r.steps_to_eval_0 is None or pd.isna(r.steps_to_eval_0) else f"{int(r.steps_to_eval_0):,}"
+        lines.append(f"| {r.configuration} | {r.seed} | {r.state} | {window} | {first} | {r.dips} | "
+                     f"{_num(r.value_bias)} |")
+    return "\n".join(lines) + "\n"
+
+
+__all__ = ["SEP", "build", "figures", "markdown_table", "write_report"]
