@@ -33,7 +33,7 @@ ship: $(STAMP)
 	$(BIN)/td3lab ship runs/ablation --to results/ablation
 
 report: $(STAMP)
-	$(BIN)/td3lab report results/ablation --out results/ablation/report
+	$(BIN)/td3lab report results/ablation --out results/ablation/report --readme README.md
 
 lint: $(STAMP)
 	$(BIN)/ruff check .

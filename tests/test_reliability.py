@@ -189,3 +189,36 @@ def test_a_run_dir_that_cannot_be_created_is_one_line(tmp_cwd):
     assert "Traceback" not in result.stderr
     (line,) = result.stderr.strip().splitlines()
     assert "/dev/null" in line and "Not a directory" in line and "choose another hydra.run.dir" in line
+
+
+def test_a_signal_checkpoints_then_hands_over_to_the_handler_that_was_there(tmp_path, monkeypatch):
+    """As under submitit, which installs its own USR2/TERM handlers to requeue: td3lab saves first, then calls it."""
+    from td3lab.envs import EpisodeEnv
+
+    calls: list[int] = []
+
+    def submitit_like(signum, frame):
+        calls.append(signum)
+
+    previous = signal.signal(signal.SIGUSR1, submitit_like)
+    real_step, steps = EpisodeEnv.step, []
+
+    def step_then_signal(self, action):
+        steps.append(1)
+        if len(steps) == 450:  # mid-episode (Pendulum's episodes are 200 steps)
+            os.kill(os.getpid(), signal.SIGUSR1)
+        return real_step(self, action)
+
+    monkeypatch.setattr(EpisodeEnv, "step", step_then_signal)
+    try:
+        with pytest.raises(train.Stopped) as info:
+            train.run(compose_cfg([*ARGS, "train.total_steps=2000"]), tmp_path)
+        assert calls == []  # not yet: the state is saved first
+        status = _status(tmp_path)
+        assert status["state"] == "interrupted" and status["global_step"] == 600  # the episode's end
+        assert RunDir(tmp_path).load_checkpoint()["loop"]["global_step"] == 600
+        info.value.hand_over()
+        assert calls == [signal.SIGUSR1]
+        assert signal.getsignal(signal.SIGUSR1) is submitit_like  # td3lab's own handler is gone again
+    finally:
+        signal.signal(signal.SIGUSR1, previous)

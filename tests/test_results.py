@@ -55,3 +55,25 @@ def test_committed_report_equals_what_the_committed_csvs_give(summary_csv, tmp_p
     pd.testing.assert_frame_equal(pd.read_csv(tmp_path / "report" / "summary.csv"), committed, check_exact=False,
                                   rtol=1e-9)
     assert (summary_csv.parent / "summary.md").read_text() == (tmp_path / "report" / "summary.md").read_text()
+
+
+@pytest.mark.parametrize("summary_csv", COMMITTED, ids=[p.parts[-3] for p in COMMITTED])
+def test_readme_shows_the_committed_table(summary_csv):
+    from td3lab.analysis.report import readme_block
+
+    study = summary_csv.parent.parent.name
+    assert readme_block(study, (summary_csv.parent / "summary.md").read_text()) in (REPO / "README.md").read_text()
+
+
+def test_update_readme_replaces_only_the_block(tmp_path):
+    from td3lab.analysis.load import AnalysisError
+    from td3lab.analysis.report import update_readme
+
+    readme = tmp_path / "README.md"
+    readme.write_text("intro\n<!-- results:s:start (td3lab report --readme) -->\nold\n<!-- results:s:end -->\nafter\n")
+    assert update_readme(readme, "s", "# s\n\n| a |\n\n### Columns\n\n- a: b\n")
+    assert readme.read_text() == ("intro\n<!-- results:s:start (td3lab report --readme) -->\n# s\n\n| a |\n"
+                                  "<!-- results:s:end -->\nafter\n")
+    assert not update_readme(readme, "s", "# s\n\n| a |\n\n### Columns\n")
+    with pytest.raises(AnalysisError, match="markers"):
+        update_readme(readme, "other", "x")

@@ -21,7 +21,7 @@ from omegaconf.errors import OmegaConfBaseException
 
 from td3lab.config import ConfigError, register_configs
 from td3lab.rundir import NoLoadableCheckpoint, RunDir, RunDirBusy, io_error_message
-from td3lab.sweep import SweepReport, record_job, register_sweeps
+from td3lab.sweep import record_job, register_sweeps
 
 
 def _shipped(name: str) -> Path:
@@ -149,9 +149,6 @@ def train_main() -> None:
         print(f"td3lab-train: cannot create the run dir: {io_error_message(ex, Path(ex.filename or '.'))}",
               file=sys.stderr)
         raise SystemExit(1) from None
-    if SweepReport.failure:
-        print(f"td3lab-train: sweep failed: {SweepReport.failure}", file=sys.stderr)
-        raise SystemExit(1)
 
 
 def status_command(args) -> int:
@@ -181,6 +178,15 @@ def report_command(args) -> int:
         print(f"{env_id}\n{markdown_table(s)}", end="")
     for note in notes:
         print(f"note: {note}")
+    if args.readme:
+        from td3lab.analysis.report import update_readme
+
+        try:
+            changed = update_readme(args.readme, args.path.name, (out / "summary.md").read_text())
+        except AnalysisError as e:
+            print(f"td3lab report: {e}", file=sys.stderr)
+            return 2
+        print(f"{args.readme}: the {args.path.name} table {'updated' if changed else 'already current'}")
     print(f"report written to {out}/ (figures as .png/.pdf, summary.csv, summary_runs.csv, curves.csv, summary.md)")
     return 0
 
@@ -231,6 +237,7 @@ def main(argv: list[str] | None = None) -> None:
     p.add_argument("--out", type=Path, help="output folder (default reports/<study>)")
     p.add_argument("--include-running", action="store_true",
                    help="also unfinished runs, every run cut at the largest step all of them reached")
+    p.add_argument("--readme", type=Path, help="also put the table into this README, between its results markers")
     p.set_defaults(func=report_command)
     p = sub.add_parser("enjoy", help="render a run's policy into an animated GIF (or MP4)")
     p.add_argument("run_dir", type=Path)

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import json
 import shutil
+import sys
 import time
 from datetime import datetime
 from pathlib import Path
@@ -46,13 +47,11 @@ def read_jobs(sweep_dir: str | Path) -> list[dict[str, Any]]:
 
 
 class SweepReport(Callback):
-    """Clears the job records when a sweep starts; prints the table at its end.
+    """Clears the job records when a sweep starts; prints the table at its end and gives the verdict.
 
-    Hydra turns an exception in a callback into a warning, so the verdict is kept
-    in ``failure`` for ``td3lab-train`` to turn into its exit code.
+    Hydra turns an exception in a callback into a warning, but lets SystemExit through: a sweep with a run
+    that did not complete exits 1 from here, the last thing a multirun does.
     """
-
-    failure: str | None = None
 
     def on_multirun_start(self, config: DictConfig, **kwargs: Any) -> None:
         shutil.rmtree(Path(config.hydra.sweep.dir) / JOBS_DIR, ignore_errors=True)
@@ -61,9 +60,11 @@ class SweepReport(Callback):
         jobs = read_jobs(config.hydra.sweep.dir)
         print(format_table(jobs, live=False), flush=True)
         bad = [j for j in jobs if j["state"] != "completed"]
-        SweepReport.failure = None if not bad else (
-            f"{len(bad)} of {len(jobs)} runs did not complete: "
-            + "; ".join(f"{j['name']} seed {j['seed']}: {j.get('error')}" for j in bad))
+        if bad:
+            print(f"td3lab-train: sweep failed: {len(bad)} of {len(jobs)} runs did not complete: "
+                  + "; ".join(f"{j['name']} seed {j['seed']}: {j.get('error')}" for j in bad), file=sys.stderr,
+                  flush=True)
+            raise SystemExit(1)
 
 
 def _fmt(x: float | None, digits: int = 1) -> str:

@@ -204,4 +204,24 @@ def per_seed_table(table: pd.DataFrame) -> str:
     return "\n".join(lines) + "\n"
 
 
-__all__ = ["SEP", "build", "figures", "markdown_table", "write_report"]
+def readme_block(study: str, summary_md: str) -> str:
+    """The block of a README that shows a study's table: between its two markers, the report's summary.md."""
+    body = summary_md.split("\n### Columns", 1)[0].strip()
+    return f"<!-- results:{study}:start (td3lab report --readme) -->\n{body}\n<!-- results:{study}:end -->"
+
+
+def update_readme(readme: Path, study: str, summary_md: str) -> bool:
+    """Replace the study's block in ``readme`` (it must have the two markers); whether anything changed."""
+    text = readme.read_text(encoding="utf-8")
+    start, end = f"<!-- results:{study}:start", f"<!-- results:{study}:end -->"
+    if start not in text or end not in text:
+        raise AnalysisError(f"{readme} has no '{start} ...' / '{end}' markers for the table")
+    head, rest = text.split(start, 1)
+    tail = rest.split(end, 1)[1]
+    new = head + readme_block(study, summary_md) + tail
+    if new != text:
+        readme.write_text(new, encoding="utf-8")
+    return new != text
+
+
+__all__ = ["SEP", "build", "figures", "markdown_table", "readme_block", "update_readme", "write_report"]
