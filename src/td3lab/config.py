@@ -96,6 +96,9 @@ class TrainConfig:
     """One losses.csv row, the mean over the window, every this many gradient updates (updates)."""
     progress_every_s: float = 30.0
     """Seconds between plain status lines when stderr is not a terminal (seconds)."""
+    tensorboard: bool = False
+    """Also write every CSV row into TensorBoard event files in the run dir (needs the tensorboard extra); the
+    CSVs stay the source of truth."""
     time_phases: bool = False
     """Time each phase of the loop (acting, env step, buffer, update, logging, ...) into phase_times.json."""
 
@@ -143,6 +146,11 @@ def validate(cfg: Config) -> None:
     _check(bool(_NAME.match(cfg.study)), "study", cfg.study, "letters, digits, '_', '.', '-' (it names a directory)")
     _check(cfg.seed >= 0, "seed", cfg.seed, "an integer >= 0")
     _check(_positive_int(cfg.threads), "threads", cfg.threads, "an integer >= 1")
+    if t.tensorboard:
+        import importlib.util
+
+        _check(importlib.util.find_spec("tensorboard") is not None, "train.tensorboard", True,
+               "false, or install the extra first: pip install 'td3lab[tensorboard]'")
     _check(
         cfg.device == "cpu" or re.fullmatch(r"cuda(:\d+)?", cfg.device) is not None,
         "device", cfg.device, "cpu, cuda or cuda:N",

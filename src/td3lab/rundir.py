@@ -157,6 +157,8 @@ class RunDir:
         self.lock_path = self.path / LOCK
         self.logs: dict[str, CsvLog] = {}
         self._lock_fd: int | None = None
+        self._tb = None
+        self.tb_seconds = 0.0  # wall time spent in TensorBoard calls (its cost, measured)
 
     # -- one owner ---------------------------------------------------------------------
     def acquire(self) -> None:
@@ -249,6 +251,46 @@ class RunDir:
 
     def log(self, name: str, row: dict[str, Any]) -> None:
         self.logs[name].append(row)
+        if self._tb is not None:
+            self._tb_row(name, row)
+
+    # -- TensorBoard: a mirror of the CSV rows, never read back by td3lab ------------------------------
+    TB_SCALARS = {
+        "episodes": {"train/return": "return", "train/length": "length"},
+        "evals": {"eval/mean": "eval_mean", "eval/std": "eval_std", "eval/min": "eval_min", "eval/max": "eval_max",
+                  "eval/length_mean": "eval_length_mean", "eval/q_estimate": "q_estimate",
+                  "eval/mc_return": "mc_return"},
+        "losses": {"losses/critic_loss": "critic_loss", "losses/actor_loss": "actor_loss", "losses/q_mean": "q_mean"},
+    }
+
+    def open_tensorboard(self, purge_after: int | None, label: str) -> None:
+        """Event files in the run dir; on a resume, every event past ``purge_after`` (the checkpoint's step,
+        whose own rows were logged before it was taken) is purged, so the curves equal an uninterrupted run's."""
+        from torch.utils.tensorboard import SummaryWriter
+
+        t0 = time.perf_counter()
+        self._tb = SummaryWriter(log_dir=str(self.path), purge_step=None if purge_after is None else purge_after + 1,
+                                 flush_secs=30)
+        if purge_after is None:
+            self._tb.add_text("run", label, 0)
+        self.tb_seconds += time.perf_counter() - t0
+
+    def _tb_row(self, name: str, row: dict[str, Any]) -> None:
+        t0 = time.perf_counter()
+        step = int(row["global_step"])
+        for tag, column in self.TB_SCALARS[name].items():
+            value = row.get(column)
+            if value is not None:
+                self._tb.add_scalar(tag, value, step)
+        if name == "evals" and row.get("mc_return_tail") is not None:
+            self._tb.add_scalar("eval/bias", row["q_estimate"] - row["mc_return"] - row["mc_return_tail"], step)
+        self.tb_seconds += time.perf_counter() - t0
+
+    def log_speed(self, step: int, steps_per_s: float | None) -> None:
+        if self._tb is not None and steps_per_s is not None:
+            t0 = time.perf_counter()
+            self._tb.add_scalar("time/steps_per_s", steps_per_s, step)
+            self.tb_seconds += time.perf_counter() - t0
 
     def sync_logs(self) -> dict[str, int]:
         return {name: log.sync() for name, log in self.logs.items()}
@@ -260,6 +302,9 @@ class RunDir:
             except OSError:
                 pass  # the rows that could not be flushed are past the checkpoint: a resume cuts them anyway
         self.logs.clear()
+        if self._tb is not None:
+            self._tb.close()
+            self._tb = None
 
     # -- checkpoints -----------------------------------------------------------------
     # torch is imported where checkpoints are written, so `td3lab status` and `td3lab report` start fast.

@@ -12,6 +12,7 @@ PROVENANCE = "provenance.json"
 PHASE_TIMES = "phase_times.json"
 CHECKPOINTS = "checkpoints"
 LOCK = ".lock"
+TB_PREFIX = "events.out.tfevents"  # TensorBoard's event files, in the run dir itself (one run = one logdir)
 
 EPISODE_COLUMNS = ("episode", "global_step", "return", "length", "terminated", "wall_s")
 # mc_return: the discounted return the evaluation episodes obtained, cut where an episode was truncated by the
@@ -30,7 +31,7 @@ STALE_AFTER_S = 600
 
 # Keys that may change between the launches of one run: they do not change what is computed.
 RESUMABLE_KEYS = frozenset({"threads", "flush_denormal", "train.progress_every_s", "train.checkpoint_every",
-                            "train.keep_buffer", "train.time_phases"})
+                            "train.keep_buffer", "train.time_phases", "train.tensorboard"})
 # Keys that are never part of a configuration's identity (a seed is a sample of a configuration).
 NON_IDENTITY_KEYS = RESUMABLE_KEYS | {"name", "description", "study", "seed", "device",
                                      "train.snapshot_after_episode", "train.snapshot_every_episodes"}

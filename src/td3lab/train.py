@@ -322,6 +322,9 @@ class Trainer:
         else:
             self.rd.clear_snapshots()
             self.rd.open_logs(None)
+        if t.tensorboard:
+            self.rd.open_tensorboard(self.loop.global_step if state is not None else None,
+                                     f"{cfg.name} seed {cfg.seed} ({cfg.env.id}); config: {self.rd.config_path}")
         self.t0 = time.monotonic()
         self.started_at = datetime.now(UTC).isoformat()
         self.session_step0 = self.loop.global_step
@@ -375,6 +378,7 @@ class Trainer:
                     self.end_episode(ep_return, ep_length, bool(terminated))
                     progress.update(self.loop.global_step, self.loop.episode, ep_return, self.moving_average(),
                                     self.loop.last_eval, self.steps_per_s())
+                    self.rd.log_speed(self.loop.global_step, self.steps_per_s())
                     if stop.signum is not None:  # at an episode's end: resuming from here is exact
                         self.checkpoint()
                         message = (f"stopped by {signal.Signals(stop.signum).name} at step {self.loop.global_step} "
@@ -385,7 +389,8 @@ class Trainer:
                     ep_return, ep_length = 0.0, 0
                     clock.lap("episode end and reset")
             if t.time_phases:
-                self.rd.write_json("phase_times", clock.summary(self.loop.global_step - self.session_step0))
+                self.rd.write_json("phase_times", {**clock.summary(self.loop.global_step - self.session_step0),
+                                                   "tensorboard_s": self.rd.tb_seconds})
 
             if self.loop.last_eval_step != self.loop.global_step:
                 self.evaluate()
