@@ -13,7 +13,7 @@ $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
 	$(BIN)/python -m pip install --quiet torch==2.13.0
-	$(BIN)/python -m pip install --quiet -e ".[dev,bench,tensorboard]"
+	$(BIN)/python -m pip install --quiet -e ".[dev,bench,tensorboard,tune]"
 	touch $(STAMP)
 
 # The main job: the quick study (the study's six configurations on Pendulum-v1 x 2 seeds, two runs at a

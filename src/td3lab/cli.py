@@ -99,7 +99,20 @@ def _train_one(cfg: DictConfig, run_dir: Path) -> tuple[int, dict]:
     return 0, {**record, **status, "run_dir": str(run_dir), "overrides": record["overrides"]}
 
 
-def _train_task(cfg: DictConfig) -> None:
+def final_score_of(run_dir: Path) -> float | None:
+    """A completed run's final score, as the report defines it (for a tuning sweeper to optimise)."""
+    from td3lab.analysis.load import read_log
+    from td3lab.analysis.stats import final_score
+
+    status = RunDir(run_dir).read_status() or {}
+    evals = read_log(run_dir / "evals.csv")
+    if status.get("state") != "completed" or evals.empty:
+        return None
+    return final_score(evals["eval_mean"], evals["global_step"], status["total_steps"])
+
+
+def _train_task(cfg: DictConfig) -> float | None:
+    """One run; returns its final score (None unless it completed), which Hydra's tuning sweepers optimise."""
     hc = HydraConfig.get()
     run_dir = Path(hc.runtime.output_dir)
     code, record = _train_one(cfg, run_dir)
@@ -108,6 +121,7 @@ def _train_task(cfg: DictConfig) -> None:
         record_job(hc.sweep.dir, hc.job.num, record)
     elif code:
         raise SystemExit(code)
+    return final_score_of(run_dir) if code == 0 else None
 
 
 def _one_line(ex: BaseException) -> str:
