@@ -53,9 +53,14 @@ def test_every_sweep_composes(sweep):
     register_sweeps(SWEEPS_DIR)
     with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
         cfg = compose(config_name="config", overrides=[f"+sweep={sweep}"], return_hydra_config=True)
-    assert cfg.study == {"ablation_300k": "ablation"}.get(sweep, sweep)
     assert str(cfg.hydra.mode) == "RunMode.MULTIRUN"
     assert cfg.hydra.launcher._target_.endswith("JoblibLauncher")
+    if sweep == "tune":  # one configuration at a time, its search space instead of a list of ablations
+        assert cfg.study == "tune_baseline" and cfg.hydra.sweeper._target_.endswith("TD3labOptunaSweeper")
+        assert set(cfg.hydra.sweeper.params) == {"agent.actor_lr", "agent.critic_lr", "agent.tau"}
+        assert all(p.log for p in cfg.hydra.sweeper.params.values())
+        return
+    assert cfg.study == {"ablation_300k": "ablation"}.get(sweep, sweep)
     ablations = cfg.hydra.sweeper.params.ablation.split(",")
     expected = {"ablation": 6, "ablation_300k": 6, "td3_paper": 5, "quick": 6, "quick_walker": 6}[sweep]
     assert len(ablations) == expected
