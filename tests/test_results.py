@@ -72,7 +72,7 @@ def test_update_readme_replaces_only_the_block(tmp_path):
     readme = tmp_path / "README.md"
     readme.write_text("intro\n<!-- results:s:start (td3lab report --readme) -->\nold\n<!-- results:s:end -->\nafter\n")
     assert update_readme(readme, "s", "# s\n\n| a |\n\n### Columns\n\n- a: b\n")
-    assert readme.read_text() == ("intro\n<!-- results:s:start (td3lab report --readme) -->\n# s\n\n| a |\n"
+    assert readme.read_text() == ("intro\n<!-- results:s:start (td3lab report --readme) -->\n| a |\n"
                                   "<!-- results:s:end -->\nafter\n")
     assert not update_readme(readme, "s", "# s\n\n| a |\n\n### Columns\n")
     with pytest.raises(AnalysisError, match="markers"):

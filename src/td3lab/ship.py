@@ -19,6 +19,9 @@ FINAL_ACTOR = "actor_final.pt"
 def ship(study: Path, dest: Path, actors: set[str]) -> list[str]:
     """Copy every completed run under ``study`` to the same relative place under ``dest``; one line a run."""
     lines = []
+    if (Path(study) / "multirun.yaml").is_file():  # the sweep's own order of configurations, for the report
+        Path(dest).mkdir(parents=True, exist_ok=True)
+        shutil.copy2(Path(study) / "multirun.yaml", Path(dest) / "multirun.yaml")
     for status_path in sorted(Path(study).rglob("status.json")):
         run = status_path.parent
         status = json.loads(status_path.read_text())

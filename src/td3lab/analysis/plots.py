@@ -71,7 +71,7 @@ def training_returns(curves: pd.DataFrame, order: list[str], window: int = 100, 
                            label=None if has_ma else _n_label(label + ", no full window yet", int(raw["n"].max())))
         _curve_figure(curves, "train_return_ma_episode", order, ax_ep)
         _curve_figure(curves, "train_return_ma_step", order, ax_st)
-        fig.suptitle(f"{env_id} training return: {window}-episode moving average (full windows only); {BAND}",
+        fig.suptitle(f"{env_id} training return: {window}-episode moving average (full windows only)\n{BAND}",
                      fontsize=9.5)
         ax_ep.set(title="against episodes (faint: the return per episode, mean over seeds)", xlabel="episode",
                   ylabel="return per episode")
@@ -95,10 +95,10 @@ def value_bias(curves: pd.DataFrame, order: list[str], bootstrapped: bool, env_i
     with plt.rc_context(STYLE):
         fig, ax = _curve_figure(curves, "value_bias", order)
         ax.axhline(0.0, color="#999999", lw=0.8, ls="--")
-        what = ("discounted return + the critic's estimate of the tail cut by the time limit" if bootstrapped
-                else "discounted return, cut at the time limit (tail not bootstrapped)")
-        ax.set(title=f"{env_id} value bias: Q estimate - ({what})\n(mean over seeds; {BAND})", xlabel="env steps",
-               ylabel="bias (return units)")
+        what = ("a time-limit cut completed by the critic's own tail estimate" if bootstrapped
+                else "the return cut at the time limit (tail not bootstrapped)")
+        ax.set(title=f"{env_id} value bias: Q estimate - discounted return\n({what})\nmean over seeds; {BAND}",
+               xlabel="env steps", ylabel="bias (return units)")
         ax.legend(frameon=False, loc="best")
     return fig
 

@@ -114,6 +114,44 @@ def caption(summary: pd.DataFrame, table: pd.DataFrame, n_boot: int) -> list[str
     return lines
 
 
+# The study of STUDY.md: what each configuration was found to do (the seed study's own words).
+STUDY_CLAIMS = {
+    "baseline": "301.9 average test score by episode ~850, every test episode above 300",
+    "no_target_noise": "never rises above 0 reward",
+    "no_exploration_noise": "never rises above 0",
+    "small_tau": "never rises above 0",
+    "policy_delay_1": "learns, at times faster; test score slightly higher but with several dips",
+    "policy_delay_3": "learns; several dips in testing",
+}
+
+
+def claims(summary: pd.DataFrame, table: pd.DataFrame) -> list[str]:
+    """Beside each claim of the study, what these runs show: counts over runs, the final score, the dips."""
+    s = summary.set_index("configuration")
+    t = table[table["included"]] if len(table) else table
+    out = []
+    for name, claim in STUDY_CLAIMS.items():
+        if name not in s.index or s.loc[name, "n"] == 0:
+            out.append(f"**{name}** (the study: {claim}): no completed run yet.")
+            continue
+        r, runs = s.loc[name], t[t["configuration"] == name]
+        n = int(r["n"])
+        above0 = int((runs["steps_to_eval_0"].notna()).sum())
+        line = (f"**{name}** (the study: {claim}): final score IQM {_num(r['iqm'])} [{_num(r['iqm_lo'])}, "
+                f"{_num(r['iqm_hi'])}] (n={n}); {above0} of {n} runs evaluated above 0")
+        if name == "baseline":
+            solved = int(runs["steps_to_eval_solve"].notna().sum())
+            train = int(runs["episodes_to_solve"].notna().sum())
+            line += (f"; {solved} of {n} reached an evaluation of 300, {train} of {n} a 100-episode training "
+                     f"average of 300; episodes run: {', '.join(str(int(e)) for e in runs['episodes'])}")
+        else:
+            line += f"; P(> baseline) {_num(r.get('p_improve_vs_baseline'), 2)}"
+        base_dips = _num(s.loc["baseline", "dips"]) if "baseline" in s.index else "-"
+        line += f"; dips {_num(r['dips'])} a run (baseline {base_dips})."
+        out.append(line)
+    return out
+
+
 def _slug(text: str) -> str:
     return re.sub(r"[^A-Za-z0-9_.-]+", "_", text).strip("_")
 
@@ -187,6 +225,8 @@ def write_report(path: str | Path, out: str | Path | None = None, n_boot: int = 
         notes += [f"{env_id}: {line}" for line in lines if line.startswith(("Failed", "Not in"))]
         md += [f"\n## {env_id}\n\n", markdown_table(s), "\n", *(f"- {line}\n" for line in lines)]
         md += ["\n", per_seed_table(t)]
+        if set(STUDY_CLAIMS) & set(s["configuration"]):
+            md += ["\n### The study's claims, against these runs\n\n", *(f"- {line}\n" for line in claims(s, t))]
     md += ["\n### Columns\n\n", *(f"- **{k}**: {v}\n" for k, v in COLUMNS_EXPLAINED)]
     (out / "summary.md").write_text("".join(md))
     return summary, out, notes
@@ -207,6 +247,8 @@ def per_seed_table(table: pd.DataFrame) -> str:
 def readme_block(study: str, summary_md: str) -> str:
     """The block of a README that shows a study's table: between its two markers, the report's summary.md."""
     body = summary_md.split("\n### Columns", 1)[0].strip()
+    if body.startswith("# "):  # the report's own title; the README has its own headings
+        body = body.split("\n", 1)[1].strip() if "\n" in body else ""
     return f"<!-- results:{study}:start (td3lab report --readme) -->\n{body}\n<!-- results:{study}:end -->"
 
 
