@@ -405,3 +405,24 @@ def test_enjoy_writes_a_gif_with_one_frame_a_step(study, tmp_path):
 def test_summarize_api_for_notebooks(study):
     summary, table = summarize(load_runs(study), n_boot=200)
     assert summary["configuration"].tolist() == ABLATIONS and len(table) == 6
+
+
+def test_budgets_are_named_and_compared_alike(tmp_path):
+    """A longer baseline (Stage 2) beside 300k runs: labelled by its budget, never an ablation's reference."""
+    root = tmp_path / "s"
+    fake_run(root, "baseline", 0, evals=[(300, 10.0)], total=300)
+    fake_run(root, "baseline", 0, evals=[(300, 10.0), (1000, 90.0)], total=1000, sub="long")
+    fake_run(root, "small_tau", 0, evals=[(300, 30.0)], total=300)
+    summary, _, _, _ = _report(root, tmp_path)
+    s = summary.set_index("configuration")
+    assert set(s.index) == {"baseline · train.total_steps=300", "baseline · train.total_steps=1000",
+                            "small_tau · train.total_steps=300"}
+    small = s.loc["small_tau · train.total_steps=300"]
+    assert small["baseline"] == "baseline · train.total_steps=300" and small["iqm_diff_vs_baseline"] == 20.0
+
+
+def test_the_same_run_read_twice_counts_once(tmp_path):
+    fake_run(tmp_path / "runs", "baseline", 0, evals=[(1200, 5.0)])
+    fake_run(tmp_path / "results", "baseline", 0, evals=[(1200, 5.0)])
+    runs = load_runs(tmp_path)
+    assert len(runs.runs) == 1 and len(runs.duplicates) == 1 and len(runs.evals) == 1

@@ -222,3 +222,53 @@ def test_a_signal_checkpoints_then_hands_over_to_the_handler_that_was_there(tmp_
         assert signal.getsignal(signal.SIGUSR1) is submitit_like  # td3lab's own handler is gone again
     finally:
         signal.signal(signal.SIGUSR1, previous)
+
+
+def test_a_damaged_only_checkpoint_keeps_failing_it_never_restarts_silently(tmp_path):
+    run_dir = tmp_path / "run"
+    cfg = compose_cfg([*ARGS, "train.total_steps=1000"])
+    train.run(cfg, run_dir)  # completed: latest.pt alone (no previous.pt)
+    before = {n: (run_dir / f"{n}.csv").read_bytes() for n in ("episodes", "evals", "losses")}
+    status = _status(run_dir)
+    (run_dir / "status.json").write_text(json.dumps({**status, "state": "running"}))  # as if killed at the end
+    (run_dir / "checkpoints" / "latest.pt").write_bytes(b"torn")
+    for _ in range(2):  # the second launch finds only the set-aside file: it must fail again, not start over
+        with pytest.raises(train.NoLoadableCheckpoint, match="no checkpoint loads"):
+            train.run(cfg, run_dir)
+        after = _status(run_dir)
+        assert after["state"] == "failed" and after["global_step"] == 1000  # the counters the run had
+    assert {n: (run_dir / f"{n}.csv").read_bytes() for n in before} == before
+
+
+def test_a_run_killed_between_its_final_checkpoint_and_its_status_completes(tmp_path, monkeypatch, reference):
+    run_dir = tmp_path / "run"
+    cfg = compose_cfg([*ARGS, "train.checkpoint_every=400"])
+    real = train.Trainer.write_status
+
+    def die_on_completed(self, state, force=False, error=None):
+        if state == "completed":
+            raise KeyboardInterrupt  # killed right after the final (buffer-less) checkpoint
+        return real(self, state, force, error)
+
+    monkeypatch.setattr(train.Trainer, "write_status", die_on_completed)
+    with pytest.raises(KeyboardInterrupt):
+        train.run(cfg, run_dir)
+    monkeypatch.setattr(train.Trainer, "write_status", real)
+    assert RunDir(run_dir).load_checkpoint()["buffer"] is None
+    status, already = train.run(cfg, run_dir)
+    assert status["state"] == "completed" and not already and status["global_step"] == 3000
+    assert logs_of(run_dir) == logs_of(reference)
+
+
+def test_an_extension_that_cannot_load_a_buffer_changes_nothing(tmp_path):
+    run_dir = tmp_path / "run"
+    train.run(compose_cfg([*ARGS, "train.total_steps=1000", "train.keep_buffer=true"]), run_dir)
+    ckpt = run_dir / "checkpoints" / "latest.pt"
+    state = RunDir(run_dir).load_checkpoint()
+    RunDir(run_dir).save_checkpoint({**state, "buffer": None})  # as if resumed with keep_buffer=false at the end
+    (run_dir / "checkpoints" / "previous.pt").unlink()
+    files = {p.name: p.read_bytes() for p in run_dir.iterdir() if p.is_file() and p.name != ".lock"}
+    with pytest.raises(train.ConfigError, match="train.keep_buffer=true"):
+        train.run(compose_cfg([*ARGS, "train.total_steps=2000", "train.keep_buffer=true"]), run_dir)
+    assert {p.name: p.read_bytes() for p in run_dir.iterdir() if p.is_file() and p.name != ".lock"} == files
+    assert ckpt.exists()

@@ -81,3 +81,10 @@ def test_sigkill_and_resume_leave_one_point_a_step(tmp_cwd):
         if tag != "time/steps_per_s":  # wall-clock speed differs between two runs
             assert steps == [s for s, _ in want[tag]], tag
             assert [v for _, v in got[tag]] == pytest.approx([v for _, v in want[tag]]), tag
+
+
+def test_a_fresh_start_drops_events_of_a_launch_that_never_checkpointed(tmp_path):
+    (tmp_path / "events.out.tfevents.1.old").write_bytes(b"stale")
+    train.run(compose_cfg([*ARGS, "train.total_steps=400"]), tmp_path)
+    assert not (tmp_path / "events.out.tfevents.1.old").exists()
+    assert [s for s, _ in _scalars(tmp_path)["train/return"]] == [200, 400]

@@ -100,14 +100,17 @@ def _train_one(cfg: DictConfig, run_dir: Path) -> tuple[int, dict]:
 
 
 def final_score_of(run_dir: Path) -> float | None:
-    """A completed run's final score, as the report defines it (for a tuning sweeper to optimise)."""
+    """A completed run's final score, as the report defines it (for a tuning sweeper to optimise); NaN for a
+    failed run, None for one that has not finished."""
     from td3lab.analysis.load import read_log
     from td3lab.analysis.stats import final_score
 
     status = RunDir(run_dir).read_status() or {}
-    evals = read_log(run_dir / "evals.csv")
-    if status.get("state") != "completed" or evals.empty:
-        return None
+    evals = read_log(run_dir / "evals.csv") if (run_dir / "evals.csv").exists() else None
+    if status.get("state") == "failed":
+        return float("nan")  # a result: this configuration fails
+    if status.get("state") != "completed" or evals is None or evals.empty:
+        return None  # no result yet (interrupted, held elsewhere): a tuner should ask again
     return final_score(evals["eval_mean"], evals["global_step"], status["total_steps"])
 
 
@@ -121,7 +124,7 @@ def _train_task(cfg: DictConfig) -> float | None:
         record_job(hc.sweep.dir, hc.job.num, record)
     elif code:
         raise SystemExit(code)
-    return final_score_of(run_dir) if code == 0 else None
+    return final_score_of(run_dir)
 
 
 def _one_line(ex: BaseException) -> str:

@@ -39,6 +39,7 @@ from td3lab.schema import (
     LOSS_COLUMNS,
     PROVENANCE,
     STATUS,
+    TB_PREFIX,
 )
 
 __all__ = ["EPISODE_COLUMNS", "EVAL_COLUMNS", "LOSS_COLUMNS", "RunDir", "atomic_write"]
@@ -275,6 +276,11 @@ class RunDir:
             self._tb.add_text("run", label, 0)
         self.tb_seconds += time.perf_counter() - t0
 
+    def clear_tensorboard(self) -> None:
+        """A fresh start: events of an earlier launch that never checkpointed are derived data, removed."""
+        for p in self.path.glob(f"{TB_PREFIX}*"):
+            p.unlink()
+
     def _tb_row(self, name: str, row: dict[str, Any]) -> None:
         t0 = time.perf_counter()
         step = int(row["global_step"])
@@ -293,6 +299,8 @@ class RunDir:
             self.tb_seconds += time.perf_counter() - t0
 
     def sync_logs(self) -> dict[str, int]:
+        if self._tb is not None:
+            self._tb.flush()  # the events a checkpoint covers are on disk with it
         return {name: log.sync() for name, log in self.logs.items()}
 
     def close(self) -> None:
@@ -303,7 +311,10 @@ class RunDir:
                 pass  # the rows that could not be flushed are past the checkpoint: a resume cuts them anyway
         self.logs.clear()
         if self._tb is not None:
-            self._tb.close()
+            try:
+                self._tb.close()
+            except OSError:
+                pass  # events are derived data; the CSVs and the checkpoint are what a resume needs
             self._tb = None
 
     # -- checkpoints -----------------------------------------------------------------
@@ -362,7 +373,9 @@ class RunDir:
         tried: list[str] = []
         note = None
         if not self.latest_path.exists() and self.previous_path.exists():
-            note = f"no {self.latest_path.name} (stopped between two renames)"
+            aside = sorted(self.checkpoint_dir.glob(f"{self.latest_path.name}.bad-*"))
+            note = (f"{aside[-1].name} was set aside earlier" if aside
+                    else f"no {self.latest_path.name} (stopped between two renames)")
         for path in (self.latest_path, self.previous_path):
             if not path.exists():
                 continue
@@ -380,6 +393,9 @@ class RunDir:
             if note is not None:
                 note += f"; resumed from {path}"
             return state, note
+        set_aside = sorted(self.checkpoint_dir.glob(f"{self.latest_path.name}.bad-*"))
+        if not tried and set_aside:
+            tried = [f"{p} (set aside earlier)" for p in set_aside]
         if tried:
             raise NoLoadableCheckpoint(
                 "no checkpoint loads: tried " + "; ".join(tried) + ". Copy a good checkpoint to "

@@ -184,17 +184,20 @@ def run(cfg: Config, run_dir: str | Path, hydra_files: dict[str, str] | None = N
     try:
         envs += [EpisodeEnv(cfg.env.id), EpisodeEnv(cfg.env.id)]
         rd.acquire()
+        if stored is None and rd.stored_config() is not None:
+            # Another launch created this run while we checked: decide again, now that we hold the lock.
+            rd.release()
+            return run(cfg, run_dir, hydra_files)
         if stored is not None:
             status = rd.read_status()  # again, under the lock: another launch may have completed it meanwhile
             if status is not None and status.get("state") == "completed" and not extends:
                 return status, True
-            if extends:
-                rd.update_config(new_yaml)
         else:
             rd.create(new_yaml, hydra_files or {})
         torch.set_num_threads(cfg.threads)
         torch.set_flush_denormal(cfg.flush_denormal)
-        return Trainer(cfg, rd, envs[0], envs[1], device).train(), False
+        # An extension's config.yaml is rewritten by the trainer once the checkpoint has loaded with its buffer.
+        return Trainer(cfg, rd, envs[0], envs[1], device).train(new_yaml if extends else None), False
     finally:
         rd.close()
         rd.release()
@@ -287,13 +290,15 @@ class Trainer:
 
     def load_state_dict(self, state: dict) -> None:
         self.check_checkpoint(state)
-        if state.get("buffer") is None:
+        finished = state["loop"]["global_step"] >= self.cfg.train.total_steps
+        if state.get("buffer") is None and not finished:
             raise ConfigError("train.total_steps", self.cfg.train.total_steps,
                               f"at most {state['loop']['global_step']}: the run in {self.rd.path} completed "
                               "without its replay buffer (only a run started with train.keep_buffer=true can be "
                               "extended)")
         self.agent.load_state_dict(state["agent"])
-        self.buffer.load_state_dict(state["buffer"])
+        if state.get("buffer") is not None:  # absent only in a final checkpoint: nothing is left to train
+            self.buffer.load_state_dict(state["buffer"])
         torch.set_rng_state(state["rng"]["torch"])
         if state["rng"]["cuda"] is not None:
             torch.cuda.set_rng_state_all(state["rng"]["cuda"])
@@ -308,19 +313,23 @@ class Trainer:
         self.write_status("running", force=True)
 
     # -- the loop ------------------------------------------------------------------------
-    def train(self) -> dict:
+    def train(self, extended_yaml: str | None = None) -> dict:
+        """Run (or resume) to total_steps; ``extended_yaml``: the new config of a run being extended."""
         cfg, a, t = self.cfg, self.cfg.agent, self.cfg.train
         self.rd.remove_stale_temp_files()
         try:
             state, note = self.rd.load_resumable(self.check_checkpoint)
         except NoLoadableCheckpoint as e:
-            self.write_status("failed", force=True, error=str(e))
+            self._fail_keeping_status(str(e))
             raise
         if state is not None:
+            self.load_state_dict(state)  # checks everything first: nothing is written if it cannot resume
             self.rd.open_logs(state["csv_offsets"])
-            self.load_state_dict(state)
+            if extended_yaml is not None:
+                self.rd.update_config(extended_yaml)
         else:
             self.rd.clear_snapshots()
+            self.rd.clear_tensorboard()
             self.rd.open_logs(None)
         if t.tensorboard:
             self.rd.open_tensorboard(self.loop.global_step if state is not None else None,
@@ -414,6 +423,14 @@ class Trainer:
         finally:
             stop.restore()
             progress.close()
+
+    def _fail_keeping_status(self, error: str) -> None:
+        """status.json says failed with ``error``; the counters stay those of the last status written."""
+        try:
+            self.rd.write_status({**(self.rd.read_status() or {}), "state": "failed", "error": error,
+                                  "updated_at": datetime.now(UTC).isoformat()})
+        except OSError:
+            pass
 
     def _try_status(self, state: str, error: str) -> None:
         """The final status where the disk still takes it (after ENOSPC it may not: the old one stays)."""

@@ -95,8 +95,8 @@ class TD3labOptunaSweeper(Sweeper):
                                                          and not t.user_attrs.get("requeued"))
                        for t in study.get_trials(deepcopy=False))
 
-        job_idx, returns = len(study.trials), []
-        while counted() < self.n_trials:
+        job_idx, returns, unfinished = len(study.trials), [], 0
+        while counted() < self.n_trials and not unfinished:
             trials = [study.ask(distributions) for _ in range(min(self.n_jobs, self.n_trials - counted()))]
             batch = [[*arguments, *(f"{k}={_fmt(v)}" for k, v in t.params.items())] for t in trials]
             results = self.launcher.launch(batch, initial_job_idx=job_idx)
@@ -105,12 +105,20 @@ class TD3labOptunaSweeper(Sweeper):
                 try:
                     value = result.return_value
                 except Exception:  # the job raised: a failed trial, the search goes on
-                    value = None
-                if value is None or not math.isfinite(float(value)):
+                    value = float("nan")
+                if value is None:  # not finished (stopped, or its run dir held elsewhere): asked again next time
+                    study.tell(trial, state=TrialState.FAIL)
+                    study._storage.set_trial_user_attr(trial._trial_id, "requeued", True)
+                    study.enqueue_trial(trial.params, user_attrs={"resumes": trial.number})
+                    unfinished += 1
+                elif not math.isfinite(float(value)):
                     study.tell(trial, state=TrialState.FAIL)
                 else:
                     study.tell(trial, float(value))
             returns.append(results)
+        if unfinished:
+            print(f"td3lab tune: {unfinished} trial(s) did not finish (stopped, or held by another process); "
+                  "run the same command to continue the search", file=sys.stderr, flush=True)
         done = [t for t in study.trials if t.state == TrialState.COMPLETE]
         if done:
             best = study.best_trial

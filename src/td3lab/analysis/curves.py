@@ -14,7 +14,7 @@ import numpy as np
 import pandas as pd
 
 from td3lab.analysis.load import Runs
-from td3lab.analysis.stats import CONFIDENCE, N_BOOT, bootstrap_ci, moving_average
+from td3lab.analysis.stats import CONFIDENCE, N_BOOT, bootstrap_ci, moving_average, value_bias_target
 
 COLUMNS = ["env_id", "configuration", "curve", "x", "n", "centre", "lo", "hi"]
 MAX_POINTS = 400
@@ -61,13 +61,6 @@ def _series(df: pd.DataFrame, x: str, y) -> list[tuple[np.ndarray, np.ndarray]]:
         g = g.sort_values(x)
         out.append((g[x].to_numpy(float), y(g) if callable(y) else g[y].to_numpy(float)))
     return out
-
-
-def value_bias_target(ev: pd.DataFrame) -> pd.Series:
-    """What the critic's Q is compared with: the discounted return, plus the critic's own estimate of the tail a
-    time-limit cut left out where evals.csv has it (mc_return_tail)."""
-    tail = ev["mc_return_tail"].fillna(0.0) if "mc_return_tail" in ev.columns else 0.0
-    return ev["mc_return"] + tail
 
 
 def curves(runs: Runs, window: int = 100, n_boot: int = 500) -> pd.DataFrame:

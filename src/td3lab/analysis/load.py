@@ -12,7 +12,7 @@ from __future__ import annotations
 import io
 import json
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from datetime import datetime
 from pathlib import Path
 
@@ -44,6 +44,7 @@ class Runs:
     losses: pd.DataFrame
     varying: list[str]  # identity keys whose values differ between runs
     order: list[str]
+    duplicates: list[str] = field(default_factory=list)  # run dirs left out: the same run read twice
 
     @property
     def configurations(self) -> list[str]:
@@ -62,7 +63,7 @@ class Runs:
             return df[df["run_dir"].isin(keep)] if len(df) else df
 
         return Runs(self.runs[mask].reset_index(drop=True), pick(self.episodes), pick(self.evals),
-                    pick(self.losses), self.varying, self.order)
+                    pick(self.losses), self.varying, self.order, self.duplicates)
 
     def env(self, env_id: str) -> Runs:
         return self.where(self.runs["env_id"] == env_id)
@@ -168,7 +169,8 @@ def load_runs(path: str | Path, baseline: str = "baseline") -> Runs:
             "run_dir": str(d), "study": config.get("study"), "env_id": flat.get("env.id"),
             "name": config.get("name"), "seed": config.get("seed"), "state": run_state(status, now, d),
             "error": status.get("error"), "global_step": status.get("global_step"),
-            "total_steps": flat.get("train.total_steps"), "solve_threshold": flat.get("env.solve_threshold"),
+            "total_steps": status.get("total_steps", flat.get("train.total_steps")),
+            "solve_threshold": flat.get("env.solve_threshold"),
             "solve_window": flat.get("env.solve_window", 100), "gamma": flat.get("agent.gamma", 0.99),
         })
         for name in LOG_FILES:
@@ -179,14 +181,24 @@ def load_runs(path: str | Path, baseline: str = "baseline") -> Runs:
 
     runs = pd.DataFrame(metas)
     configs = pd.DataFrame(flats)
+    # The same run read twice (runs/ and its shipped copy in results/): the first path read counts, once.
+    key = configs.astype(str).apply(lambda r: "|".join(r.values), axis=1)
+    dup = key.duplicated()
+    duplicates = runs.loc[dup, "run_dir"].tolist()
+    runs, configs = runs[~dup].reset_index(drop=True), configs[~dup].reset_index(drop=True)
+    logs = {name: [df for df in dfs if df["run_dir"].iloc[0] not in duplicates] for name, dfs in logs.items()}
     keys = [c for c in configs.columns if c not in schema.NON_IDENTITY_KEYS and c != "env.id"]
     varying = [c for c in keys if configs[c].astype(str).nunique() > 1]
     runs = pd.concat([runs, configs[varying]], axis=1)
 
     # The label: the name, and the keys that differ among the runs of that name (within one env).
     labels = pd.Series(runs["name"].astype(str), index=runs.index)
-    for (_env, _name), group in runs.groupby(["env_id", "name"], dropna=False):
+    for (env, _name), group in runs.groupby(["env_id", "name"], dropna=False):
         differ = [k for k in varying if group[k].astype(str).nunique() > 1]
+        # A budget that differs anywhere in the env is always named: runs of different lengths never compare.
+        budget = "train.total_steps"
+        if budget in varying and budget not in differ and runs.loc[runs["env_id"] == env, budget].nunique() > 1:
+            differ = [budget, *differ]
         if differ:
             for i in group.index:
                 labels[i] = str(runs.at[i, "name"]) + SEP + ", ".join(
@@ -212,4 +224,4 @@ def load_runs(path: str | Path, baseline: str = "baseline") -> Runs:
         return df[front + [c for c in df.columns if c not in front]]
 
     return Runs(runs=runs, episodes=tidy("episodes"), evals=tidy("evals"), losses=tidy("losses"),
-                varying=varying, order=ordered)
+                varying=varying, order=ordered, duplicates=duplicates)

@@ -131,6 +131,9 @@ def claims(summary: pd.DataFrame, table: pd.DataFrame) -> list[str]:
     t = table[table["included"]] if len(table) else table
     out = []
     for name, claim in STUDY_CLAIMS.items():
+        labels = [c for c in s.index if c.split(SEP)[0] == name]
+        if name not in s.index and len(labels) == 1:
+            name = labels[0]  # the study's configuration carries a label suffix here
         if name not in s.index or s.loc[name, "n"] == 0:
             out.append(f"**{name}** (the study: {claim}): no completed run yet.")
             continue
@@ -139,14 +142,15 @@ def claims(summary: pd.DataFrame, table: pd.DataFrame) -> list[str]:
         above0 = int((runs["steps_to_eval_0"].notna()).sum())
         line = (f"**{name}** (the study: {claim}): final score IQM {_num(r['iqm'])} [{_num(r['iqm_lo'])}, "
                 f"{_num(r['iqm_hi'])}] (n={n}); {above0} of {n} runs evaluated above 0")
-        if name == "baseline":
+        if name.split(SEP)[0] == "baseline":
             solved = int(runs["steps_to_eval_solve"].notna().sum())
             train = int(runs["episodes_to_solve"].notna().sum())
             line += (f"; {solved} of {n} reached an evaluation of 300, {train} of {n} a 100-episode training "
                      f"average of 300; episodes run: {', '.join(str(int(e)) for e in runs['episodes'])}")
         else:
             line += f"; P(> baseline) {_num(r.get('p_improve_vs_baseline'), 2)}"
-        base_dips = _num(s.loc["baseline", "dips"]) if "baseline" in s.index else "-"
+        base = s.loc[name, "baseline"] if "baseline" in s.columns else None
+        base_dips = _num(s.loc[base, "dips"]) if isinstance(base, str) and base in s.index else "-"
         line += f"; dips {_num(r['dips'])} a run (baseline {base_dips})."
         out.append(line)
     return out
@@ -199,7 +203,14 @@ def build(path: str | Path, include_running: bool = False, n_boot: int = N_BOOT,
     if not len(runs.evals):
         raise AnalysisError(f"no run under {path} has an evaluation yet")
     summary, table = summarize(runs, include_running=include_running, n_boot=n_boot)
-    curves = make_curves(runs, window)
+    # The figures show the runs the table counts (not failed ones), cut where the table compares them.
+    shown = runs.where(runs.runs["run_dir"].isin(table.loc[table["included"], "run_dir"]) if len(table)
+                       else runs.runs["run_dir"].isna())
+    for env_id, at in summary.dropna(subset=["compared_at_step"]).groupby("env_id")["compared_at_step"].first().items():
+        for name in ("episodes", "evals"):
+            df = getattr(shown, name)
+            setattr(shown, name, df[(df["env_id"] != env_id) | (df["global_step"] <= at)])
+    curves = make_curves(shown, window)
     profile = performance_profile(table[table["included"]] if len(table) else table, n_boot)
     return runs, summary, table, curves, profile
 
@@ -218,7 +229,7 @@ def write_report(path: str | Path, out: str | Path | None = None, n_boot: int = 
     summary.to_csv(out / "summary.csv", index=False)
     table.to_csv(out / "summary_runs.csv", index=False)
     pd.concat([curves, profile], ignore_index=True).to_csv(out / "curves.csv", index=False)
-    md, notes = [f"# {', '.join(studies)}\n"], []
+    md, notes = [f"# {', '.join(studies)}\n"], [f"read twice, counted once: {d}" for d in runs.duplicates]
     for env_id in runs.envs:
         s, t = summary[summary["env_id"] == env_id], table[table["env_id"] == env_id]
         lines = caption(s, t, n_boot)
@@ -236,7 +247,7 @@ def per_seed_table(table: pd.DataFrame) -> str:
     lines = ["| configuration | seed | state | final score (evals, steps) | first eval >= 0 | dips | value bias |",
              "|---|---|---|---|---|---|---|"]
     for r in table.sort_values(["configuration", "seed"]).itertuples():
-        window = (f"{_num(r.final_score)} ({r.final_evals}, {r.final_from_step:,}-{r.final_to_step:,})"
+        window = (f"{_num(r.final_score)} ({r.final_evals}, {int(r.final_from_step):,}-{int(r.final_to_step):,})"
                   if r.included and not pd.isna(r.final_score) else "-")
         first = "-" if r.steps_to_eval_0 is None or pd.isna(r.steps_to_eval_0) else f"{int(r.steps_to_eval_0):,}"
         lines.append(f"| {r.configuration} | {r.seed} | {r.state} | {window} | {first} | {r.dips} | "

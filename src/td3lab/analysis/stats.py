@@ -137,6 +137,13 @@ def mean_over_training(global_steps, eval_means) -> float:
     return float(np.trapezoid(y, s) / (s[-1] - s[0]))
 
 
+def value_bias_target(ev: pd.DataFrame) -> pd.Series:
+    """What the critic's Q is compared with: the discounted return, plus the critic's own estimate of the tail a
+    time-limit cut left out where evals.csv has it (mc_return_tail; rows of older runs have none)."""
+    tail = ev["mc_return_tail"].fillna(0.0) if "mc_return_tail" in ev.columns else 0.0
+    return ev["mc_return"] + tail
+
+
 def per_run(runs: Runs, last_n: int = 10, last_frac: float = 0.2, margin: float = 100.0,
             at_step: int | None = None) -> pd.DataFrame:
     """One row a run: its final score (and the evaluations and steps it covers), sample efficiency, stability,
@@ -158,7 +165,7 @@ def per_run(runs: Runs, last_n: int = 10, last_frac: float = 0.2, margin: float 
         window = final_window(ev["global_step"], reached, last_n, last_frac) if len(ev) else np.array([], int)
         used = ev.iloc[window] if len(window) else ev.iloc[0:0]
         has_tail = "mc_return_tail" in ev.columns and ev["mc_return_tail"].notna().all() and len(ev) > 0
-        target = used["mc_return"] + (used["mc_return_tail"] if has_tail else 0.0)
+        target = value_bias_target(used)
         rows.append({
             "run_dir": run.run_dir, "env_id": run.env_id, "configuration": run.configuration, "name": run.name,
             "seed": run.seed, "state": run.state, "error": run.error, "reached_step": reached,
@@ -179,6 +186,17 @@ def per_run(runs: Runs, last_n: int = 10, last_frac: float = 0.2, margin: float 
             "value_bias_tail_bootstrapped": bool(has_tail),
         })
     return pd.DataFrame(rows)
+
+
+def baseline_for(config: str, configs: list[str], budget: pd.Series, baseline: str = "baseline") -> str | None:
+    """The baseline a configuration is compared with: one named ``baseline`` with the same step budget (the
+    plain label first), else the first baseline-named one."""
+    named = [c for c in configs if c.split(" · ")[0] == baseline]
+    same = [c for c in named if budget.get(c) == budget.get(config)]
+    for pool in (same, named):
+        if pool:
+            return baseline if baseline in pool else pool[0]
+    return None
 
 
 def _k_of_n(values: pd.Series) -> tuple[int, float]:
@@ -215,17 +233,18 @@ def summarize(runs: Runs, baseline: str = "baseline", include_running: bool = Fa
         table_all = pd.concat([t for t in (table, others) if len(t)], ignore_index=True)
         tables.append(table_all)
 
-        configs = [c for c in r.configurations]
-        base_label = baseline if baseline in configs else next(
-            (c for c in configs if c.split(" · ")[0] == baseline), None)
+        configs = list(r.configurations)
         scored = table_all[table_all["included"] & table_all["final_score"].notna()] if len(table_all) else table_all
-        base = scored.loc[scored["configuration"] == base_label, "final_score"] if len(scored) else pd.Series([])
+        budget = r.runs.drop_duplicates("configuration").set_index("configuration")["total_steps"]
         for config in configs:
+            base_label = baseline_for(config, configs, budget, baseline)
+            base = scored.loc[scored["configuration"] == base_label, "final_score"] if len(scored) else pd.Series([])
             t = scored[scored["configuration"] == config] if len(scored) else scored
             everyone = table_all[table_all["configuration"] == config]
             scores = t["final_score"].to_numpy(float) if len(t) else np.array([])
             n = len(scores)
             row = {"env_id": env_id, "configuration": config, "name": config.split(" · ")[0], "n": n,
+                   "baseline": base_label,
                    "failed": int((everyone["state"] == schema.FAILED).sum()),
                    "not_included": int((~everyone["included"] & (everyone["state"] != schema.FAILED)).sum()),
                    "compared_at_step": at_step}
