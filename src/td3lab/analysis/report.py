@@ -260,6 +260,7 @@ def readme_block(study: str, summary_md: str) -> str:
     body = summary_md.split("\n### Columns", 1)[0].strip()
     if body.startswith("# "):  # the report's own title; the README has its own headings
         body = body.split("\n", 1)[1].strip() if "\n" in body else ""
+    body = "\n".join("#" + line if line.startswith("#") else line for line in body.splitlines())  # one level down
     return f"<!-- results:{study}:start (td3lab report --readme) -->\n{body}\n<!-- results:{study}:end -->"
 
 
