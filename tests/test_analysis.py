@@ -426,3 +426,15 @@ def test_the_same_run_read_twice_counts_once(tmp_path):
     fake_run(tmp_path / "results", "baseline", 0, evals=[(1200, 5.0)])
     runs = load_runs(tmp_path)
     assert len(runs.runs) == 1 and len(runs.duplicates) == 1 and len(runs.evals) == 1
+
+
+def test_the_final_score_window_is_configurable(tmp_path):
+    root = tmp_path / "s"
+    fake_run(root, "baseline", 0, evals=[(s, float(s)) for s in range(100, 1201, 100)])  # 12 evaluations
+    out = tmp_path / "r"
+    result = subprocess.run([TD3LAB, "report", str(root), "--out", str(out), "--final-evals", "3",
+                             "--final-fraction", "0.5"], capture_output=True, text=True)
+    assert result.returncode == 0, result.stderr
+    r = pd.read_csv(out / "summary_runs.csv").iloc[0]
+    assert r["final_evals"] == 3 and r["final_score"] == 1100.0  # 1000, 1100, 1200
+    assert "last <=3 evaluations within its last 50% of steps" in (out / "summary.md").read_text()

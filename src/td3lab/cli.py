@@ -187,7 +187,8 @@ def report_command(args) -> int:
     from td3lab.analysis.report import markdown_table, write_report
 
     try:
-        summary, out, notes = write_report(args.path, args.out, include_running=args.include_running)
+        summary, out, notes = write_report(args.path, args.out, include_running=args.include_running,
+                                           last_n=args.final_evals, last_frac=args.final_fraction)
     except AnalysisError as e:
         print(f"td3lab report: {e}", file=sys.stderr)
         return 2
@@ -254,6 +255,9 @@ def main(argv: list[str] | None = None) -> None:
     p.add_argument("--out", type=Path, help="output folder (default reports/<study>)")
     p.add_argument("--include-running", action="store_true",
                    help="also unfinished runs, every run cut at the largest step all of them reached")
+    p.add_argument("--final-evals", type=int, default=10, help="evaluations a final score averages (at most)")
+    p.add_argument("--final-fraction", type=float, default=0.2,
+                   help="the final score never reaches back past this fraction of a run's last steps")
     p.add_argument("--readme", type=Path, help="also put the table into this README, between its results markers")
     p.set_defaults(func=report_command)
     p = sub.add_parser("enjoy", help="render a run's policy into an animated GIF (or MP4)")

@@ -83,13 +83,15 @@ def markdown_table(summary: pd.DataFrame) -> str:
     return "\n".join(lines) + "\n"
 
 
-def caption(summary: pd.DataFrame, table: pd.DataFrame, n_boot: int) -> list[str]:
+def caption(summary: pd.DataFrame, table: pd.DataFrame, n_boot: int, last_n: int = 10,
+            last_frac: float = 0.2) -> list[str]:
     """What the table's numbers cover, in words."""
     s = summary[summary["n"] > 0]
     lines = []
     if len(s):
         evals = sorted({int(v) for v in s["final_evals_median"].dropna()})
-        lines.append(f"Final score: the mean of each run's last <=10 evaluations within its last 20% of steps; here "
+        lines.append(f"Final score: the mean of each run's last <={last_n} evaluations within its last "
+                     f"{last_frac:.0%} of steps; here "
                      f"{'/'.join(map(str, evals))} evaluations a run, from step "
                      f"{int(s['final_from_step_min'].min()):,} to {int(s['final_to_step_max'].max()):,}.")
     at = summary["compared_at_step"].dropna()
@@ -198,11 +200,13 @@ def figures(runs: Runs, summary: pd.DataFrame, table: pd.DataFrame, curves: pd.D
 
 
 def build(path: str | Path, include_running: bool = False, n_boot: int = N_BOOT,
-          window: int = 100) -> tuple[Runs, pd.DataFrame, pd.DataFrame, pd.DataFrame, pd.DataFrame]:
+          window: int = 100, last_n: int = 10,
+          last_frac: float = 0.2) -> tuple[Runs, pd.DataFrame, pd.DataFrame, pd.DataFrame, pd.DataFrame]:
     runs = load_runs(path)
     if not len(runs.evals):
         raise AnalysisError(f"no run under {path} has an evaluation yet")
-    summary, table = summarize(runs, include_running=include_running, n_boot=n_boot)
+    summary, table = summarize(runs, include_running=include_running, n_boot=n_boot, last_n=last_n,
+                               last_frac=last_frac)
     # The figures show the runs the table counts (not failed ones), cut where the table compares them.
     shown = runs.where(runs.runs["run_dir"].isin(table.loc[table["included"], "run_dir"]) if len(table)
                        else runs.runs["run_dir"].isna())
@@ -216,9 +220,11 @@ def build(path: str | Path, include_running: bool = False, n_boot: int = N_BOOT,
 
 
 def write_report(path: str | Path, out: str | Path | None = None, n_boot: int = N_BOOT,
-                 include_running: bool = False) -> tuple[pd.DataFrame, Path, list[str]]:
+                 include_running: bool = False, last_n: int = 10,
+                 last_frac: float = 0.2) -> tuple[pd.DataFrame, Path, list[str]]:
     """Load every run under ``path`` and write the report to ``out`` (default reports/<study>)."""
-    runs, summary, table, curves, profile = build(path, include_running, n_boot)
+    runs, summary, table, curves, profile = build(path, include_running, n_boot, last_n=last_n,
+                                                  last_frac=last_frac)
     studies = sorted({str(s) for s in runs.runs["study"]})
     out = Path(out) if out is not None else Path("reports") / "_".join(studies)
     out.mkdir(parents=True, exist_ok=True)
@@ -232,7 +238,7 @@ def write_report(path: str | Path, out: str | Path | None = None, n_boot: int = 
     md, notes = [f"# {', '.join(studies)}\n"], [f"read twice, counted once: {d}" for d in runs.duplicates]
     for env_id in runs.envs:
         s, t = summary[summary["env_id"] == env_id], table[table["env_id"] == env_id]
-        lines = caption(s, t, n_boot)
+        lines = caption(s, t, n_boot, last_n, last_frac)
         notes += [f"{env_id}: {line}" for line in lines if line.startswith(("Failed", "Not in"))]
         md += [f"\n## {env_id}\n\n", markdown_table(s), "\n", *(f"- {line}\n" for line in lines)]
         md += ["\n", per_seed_table(t)]
