@@ -47,6 +47,18 @@ def logs_of(run_dir: Path) -> dict[str, list[dict[str, str]]]:
     return {name: read_rows(run_dir / f"{name}.csv") for name in ("episodes", "evals", "losses")}
 
 
+def agent_tensors(agent_state: dict) -> dict:
+    """Every tensor of a TD3 state dict: the networks, the targets and both optimizers' state."""
+    out = {}
+    for key, sd in agent_state.items():
+        if key.endswith("_opt"):
+            for i, st in sd["state"].items():
+                out.update({f"{key}.{i}.{k}": v for k, v in st.items()})
+        elif isinstance(sd, dict):
+            out.update({f"{key}.{k}": v for k, v in sd.items()})
+    return out
+
+
 @pytest.fixture
 def tmp_cwd(tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)

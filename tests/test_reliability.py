@@ -48,7 +48,11 @@ def test_a_second_launch_into_a_running_run_dir_is_refused(tmp_cwd, reference):
     args = [*ARGS, "train.checkpoint_every=400", f"hydra.run.dir={run_dir}"]
     first = subprocess.Popen([TRAIN, *args], cwd=tmp_cwd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     _wait(lambda: (run_dir / "status.json").exists(), first)
-    second = run_cli(args, cwd=tmp_cwd)
+    first.send_signal(signal.SIGSTOP)  # frozen mid-run, its lock held: the second launch cannot race past it
+    try:
+        second = run_cli(args, cwd=tmp_cwd)
+    finally:
+        first.send_signal(signal.SIGCONT)
     assert second.returncode == 2
     (line,) = second.stderr.strip().splitlines()
     assert str(run_dir) in line and f"pid {first.pid}" in line and "started" in line

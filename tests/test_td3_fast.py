@@ -7,6 +7,7 @@ import io
 import numpy as np
 import pytest
 import torch
+from conftest import agent_tensors
 
 from td3lab.buffer import Batch
 from td3lab.config import AgentConfig
@@ -34,14 +35,7 @@ def _through_bytes(state: dict) -> dict:
 
 
 def _all_tensors(agent: TD3) -> dict[str, torch.Tensor]:
-    out = {}
-    for key, sd in agent.state_dict().items():
-        if key.endswith("_opt"):
-            for i, s in sd["state"].items():
-                out.update({f"{key}.{i}.{k}": v for k, v in s.items()})
-        elif isinstance(sd, dict):
-            out.update({f"{key}.{k}": v for k, v in sd.items()})
-    return out
+    return agent_tensors(agent.state_dict())
 
 
 @pytest.mark.parametrize("src, dst", [(TD3, FastTD3), (FastTD3, TD3), (FastTD3, FastTD3)],

@@ -12,7 +12,7 @@ import numpy as np
 import pandas as pd
 import pytest
 import torch
-from conftest import TINY, TRAIN, compose_cfg, logs_of, read_rows
+from conftest import TINY, TRAIN, agent_tensors, compose_cfg, logs_of, read_rows
 
 from td3lab import train
 from td3lab.rundir import EPISODE_COLUMNS, EVAL_COLUMNS, LOSS_COLUMNS, RunDir
@@ -131,16 +131,7 @@ def test_non_finite_loss_fails_the_run_with_a_message(tmp_cwd):
 
 
 def _final_tensors(run_dir) -> dict[str, torch.Tensor]:
-    """Every tensor of the final agent: networks, targets and both optimizers' state."""
-    agent = torch.load(run_dir / "checkpoints" / "latest.pt", weights_only=False)["agent"]
-    out = {}
-    for key, sd in agent.items():
-        if key.endswith("_opt"):
-            for i, st in sd["state"].items():
-                out.update({f"{key}.{i}.{k}": v for k, v in st.items()})
-        elif isinstance(sd, dict):
-            out.update({f"{key}.{k}": v for k, v in sd.items()})
-    return out
+    return agent_tensors(torch.load(run_dir / "checkpoints" / "latest.pt", weights_only=False)["agent"])
 
 
 def _status_less_times(run_dir) -> dict:

@@ -60,14 +60,20 @@ def _fsync_dir(path: Path) -> None:
         os.close(fd)
 
 
-def atomic_write(path: Path, write: Callable[[IO[bytes]], None]) -> None:
-    """Write ``path`` so that a crash at any point leaves either the old file or the new one."""
+def atomic_write(path: Path, write: Callable[[IO[bytes]], None], keep_old_as: Path | None = None) -> None:
+    """Write ``path`` so that a crash at any point leaves either the old file or the new one.
+
+    With ``keep_old_as``, the old file is first renamed there (a crash between the two renames leaves it
+    there and no ``path``: a reader falls back to it).
+    """
     tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
     try:
         with open(tmp, "wb") as f:
             write(f)
             f.flush()
             os.fsync(f.fileno())
+        if keep_old_as is not None and path.exists():
+            os.replace(path, keep_old_as)
         os.replace(tmp, path)
     except OSError as e:
         raise _name_path(e, path) from None
@@ -330,25 +336,8 @@ class RunDir:
         data = buf.getbuffer()
         self.checkpoint_dir.mkdir(exist_ok=True)
         target = path or self.latest_path
-        if target != self.latest_path:
-            atomic_write(target, lambda f: f.write(data))
-            return
-        tmp = self.checkpoint_dir / f".{target.name}.tmp{os.getpid()}"
-        try:
-            with open(tmp, "wb") as f:
-                f.write(data)
-                f.flush()
-                os.fsync(f.fileno())
-            # A crash between the two renames leaves previous.pt and no latest.pt: the load takes previous.
-            if self.latest_path.exists():
-                os.replace(self.latest_path, self.previous_path)
-            os.replace(tmp, self.latest_path)
-        except OSError as e:
-            raise _name_path(e, target) from None
-        finally:
-            if tmp.exists():
-                tmp.unlink()
-        _fsync_dir(self.checkpoint_dir)
+        atomic_write(target, lambda f: f.write(data),
+                     keep_old_as=self.previous_path if target == self.latest_path else None)
 
     def drop_previous_checkpoint(self) -> None:
         """A completed run keeps only its final checkpoint (the previous one holds a replay buffer)."""
