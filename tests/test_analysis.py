@@ -438,3 +438,12 @@ def test_the_final_score_window_is_configurable(tmp_path):
     r = pd.read_csv(out / "summary_runs.csv").iloc[0]
     assert r["final_evals"] == 3 and r["final_score"] == 1100.0  # 1000, 1100, 1200
     assert "last <=3 evaluations within its last 50% of steps" in (out / "summary.md").read_text()
+
+
+def test_configs_of_two_td3lab_versions_load_together(tmp_path):
+    """An older run's config lacks keys a newer one has (NaN in the table): loading and deduplicating work."""
+    fake_run(tmp_path, "baseline", 0, evals=[(1200, 5.0)])
+    newer = fake_run(tmp_path, "baseline", 1, evals=[(1200, 7.0)])
+    (newer / "config.yaml").write_text((newer / "config.yaml").read_text() + "  time_phases: false\n")
+    runs = load_runs(tmp_path)
+    assert len(runs.runs) == 2 and runs.configurations == ["baseline"]

@@ -3,7 +3,7 @@ hydra:
     dir: runs/${study}/${name}/seed_${seed}
   sweep:
     dir: runs/${study}
-    subdir: ${name}/seed_${seed}
+    subdir: ${name}/${hydra.job.override_dirname}/seed_${seed}
   launcher:
     _target_: hydra_plugins.hydra_joblib_launcher.joblib_launcher.JoblibLauncher
     n_jobs: -1
@@ -22,7 +22,7 @@ hydra:
     max_batch_size: null
     params:
       ablation: baseline,no_target_noise,no_exploration_noise,small_tau,policy_delay_1,policy_delay_3
-      seed: range(5)
+      seed: range(3)
   help:
     app_name: td3lab-train
     header: 'td3lab-train: train TD3 (Fujimoto et al. 2018) or one of its ablations.
@@ -84,9 +84,12 @@ hydra:
       \ train.total_steps continues it.\n  train.log_losses_every = 1000\n      One\
       \ losses.csv row, the mean over the window, every this many gradient updates\
       \ (updates).\n  train.progress_every_s = 30.0\n      Seconds between plain status\
-      \ lines when stderr is not a terminal (seconds).\n  train.time_phases = False\n\
-      \      Time each phase of the loop (acting, env step, buffer, update, logging,\
-      \ ...) into phase_times.json.\n\n== Composed config ==\n$CONFIG\n${hydra.help.footer}\n"
+      \ lines when stderr is not a terminal (seconds).\n  train.tensorboard = False\n\
+      \      Also write every CSV row into TensorBoard event files in the run dir\
+      \ (needs the tensorboard extra); the\n    CSVs stay the source of truth.\n \
+      \ train.time_phases = False\n      Time each phase of the loop (acting, env\
+      \ step, buffer, update, logging, ...) into phase_times.json.\n\n== Composed\
+      \ config ==\n$CONFIG\n${hydra.help.footer}\n"
   hydra_help:
     template: 'Hydra (${hydra.runtime.version})
 
@@ -154,15 +157,11 @@ hydra:
   overrides:
     hydra: []
     task:
-    - +sweep=ablation
-    - seed=range(3)
-    - train.total_steps=300000
-    - train.checkpoint_every=25000
-    - train.keep_buffer=true
+    - +sweep=ablation_300k
   job:
     name: cli
     chdir: false
-    override_dirname: +sweep=ablation,seed=range(3),train.checkpoint_every=25000,train.keep_buffer=true,train.total_steps=300000
+    override_dirname: ''
     id: ???
     num: ???
     config_name: config
@@ -172,7 +171,23 @@ hydra:
       override_dirname:
         kv_sep: '='
         item_sep: ','
-        exclude_keys: []
+        exclude_keys:
+        - seed
+        - ablation
+        - sweep
+        - name
+        - description
+        - study
+        - device
+        - threads
+        - flush_denormal
+        - train.progress_every_s
+        - train.checkpoint_every
+        - train.keep_buffer
+        - train.time_phases
+        - train.tensorboard
+        - train.snapshot_after_episode
+        - train.snapshot_every_episodes
   runtime:
     version: 1.3.8
     version_base: '1.3'
@@ -189,7 +204,7 @@ hydra:
       provider: schema
     output_dir: ???
     choices:
-      sweep: ablation
+      sweep: ablation_300k
       ablation: baseline
       env: bipedal_walker
       hydra/env: default
@@ -240,4 +255,5 @@ train:
   keep_buffer: true
   log_losses_every: 1000
   progress_every_s: 30.0
+  tensorboard: false
   time_phases: false

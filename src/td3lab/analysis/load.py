@@ -182,7 +182,7 @@ def load_runs(path: str | Path, baseline: str = "baseline") -> Runs:
     runs = pd.DataFrame(metas)
     configs = pd.DataFrame(flats)
     # The same run read twice (runs/ and its shipped copy in results/): the first path read counts, once.
-    key = configs.astype(str).apply(lambda r: "|".join(r.values), axis=1)
+    key = configs.apply(lambda r: "|".join(map(str, r.values)), axis=1)  # keys an older config lacks are NaN
     dup = key.duplicated()
     duplicates = runs.loc[dup, "run_dir"].tolist()
     runs, configs = runs[~dup].reset_index(drop=True), configs[~dup].reset_index(drop=True)
