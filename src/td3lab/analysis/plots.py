@@ -126,13 +126,13 @@ def final_scores(summary: pd.DataFrame, order: list[str], env_id: str = "") -> p
                               xerr=[[row["p_improve_vs_baseline"] - row["p_improve_lo"]],
                                     [row["p_improve_hi"] - row["p_improve_vs_baseline"]]], fmt="o", color=c, capsize=3)
         ax.set_yticks(y, names)
-        level = f"{CONFIDENCE:.0%} bootstrap CI over runs"
-        ax.set(title=f"{env_id} final score: IQM, {level}", xlabel="mean of the last <=10 evaluations (last 20%)",
-               ylabel="configuration")
+        ax.set(title=f"{env_id} final score\n(IQM, {CONFIDENCE:.0%} bootstrap CI over runs)",
+               xlabel="mean of the last <=10 evaluations (last 20%)", ylabel="configuration")
         ax_d.axvline(0.0, color="#999999", lw=0.8, ls="--")
-        ax_d.set(title="IQM - baseline IQM", xlabel="return")
+        ax_d.set(title="IQM - baseline IQM\n(X and Y resampled independently)", xlabel="return")
         ax_p.axvline(0.5, color="#999999", lw=0.8, ls="--")
-        ax_p.set(title="P(configuration > baseline)", xlabel="probability of improvement", xlim=(-0.05, 1.05))
+        ax_p.set(title="P(configuration > baseline)\n(with its bootstrap CI)", xlabel="probability of improvement",
+                 xlim=(-0.05, 1.05))
         ax.legend(frameon=False, loc="best")
     return fig
 
