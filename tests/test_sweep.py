@@ -204,3 +204,31 @@ def test_a_run_held_elsewhere_is_reported_never_run_twice(tmp_cwd):
     assert f"pid {os.getpid()}" in result.stderr
     assert sorted(p.name for p in held.iterdir()) == [".lock"]  # nothing written into the held run dir
     assert _status(held.with_name("seed_0"))["state"] == "completed"
+
+
+def test_status_table_shows_a_silent_run_and_a_run_whose_process_is_gone_as_stopped(tmp_path):
+    import socket
+    from datetime import UTC, timedelta
+
+    from td3lab.sweep import format_table
+
+    def row(seed, age_s=0.0, holder=None):
+        run_dir = tmp_path / f"seed_{seed}"
+        run_dir.mkdir()
+        if holder is not None:
+            (run_dir / ".lock").write_text(json.dumps({"pid": holder, "host": socket.gethostname(),
+                                                       "started_at": "then"}))
+        return {"name": "baseline", "seed": seed, "state": "running", "global_step": 10, "total_steps": 20,
+                "run_dir": str(run_dir), "steps_per_s": 5.0,
+                "updated_at": (datetime.now(UTC) - timedelta(seconds=age_s)).isoformat()}
+
+    ended = int(subprocess.run(["python3", "-c", "import os; print(os.getpid())"], capture_output=True,
+                               text=True).stdout)  # a pid whose process has exited
+    table = format_table([row(0, age_s=3600), row(1), row(2, holder=ended), row(3, holder=os.getpid())])
+    states = {int(line.split()[1]): line for line in table.splitlines()[1:-1]}
+    assert "stopped (silent 1:00:00)" in states[0]
+    assert "running" in states[1] and "stopped" not in states[1]
+    assert "stopped (its process is gone)" in states[2]
+    assert "running" in states[3] and "stopped" not in states[3]
+    # Not live (the sweep's own end-of-run table): the status is shown as written.
+    assert "stopped" not in format_table([row(4, age_s=3600)], live=False)

@@ -23,11 +23,11 @@ EVAL_COLUMNS = ("global_step", "episode", "eval_mean", "eval_std", "eval_min", "
 LOSS_COLUMNS = ("global_step", "updates", "critic_loss", "actor_loss", "q_mean")
 CSV_FILES = {"episodes": EPISODE_COLUMNS, "evals": EVAL_COLUMNS, "losses": LOSS_COLUMNS}
 
-# status.json's state. "stopped" is never written: readers show a "running" run whose status has been silent
-# for STALE_AFTER_S as stopped (its process is gone).
+# status.json's state. "stopped" is never written: readers show a "running" run as stopped when its process is
+# gone or its status has been silent for STALE_AFTER_S (stop_reason below, the one place that rule lives).
 RUNNING, COMPLETED, FAILED, INTERRUPTED, STOPPED = "running", "completed", "failed", "interrupted", "stopped"
-STATES = (RUNNING, COMPLETED, FAILED, INTERRUPTED)
 STALE_AFTER_S = 600
+PROCESS_GONE, SILENT = "process gone", "silent"
 
 # Keys that may change between the launches of one run: they do not change what is computed.
 RESUMABLE_KEYS = frozenset({"threads", "flush_denormal", "train.progress_every_s", "train.checkpoint_every",
@@ -59,3 +59,27 @@ def lock_holder_alive(run_dir) -> bool | None:
     except PermissionError:
         return True
     return True
+
+
+def status_age_s(status: dict, now: float | None = None) -> float | None:
+    """Seconds since status.json was last written (its updated_at); None when it has no stamp."""
+    import time
+    from datetime import datetime
+
+    stamp = status.get("updated_at")
+    if not stamp:
+        return None
+    return (now if now is not None else time.time()) - datetime.fromisoformat(stamp).timestamp()
+
+
+def stop_reason(status: dict, run_dir=None, now: float | None = None) -> str | None:
+    """Why a run whose status says "running" has in fact stopped: PROCESS_GONE (its lock's holder no longer
+    exists on this host) or SILENT (no status for STALE_AFTER_S); None when it has not, or is not running."""
+    if status.get("state") != RUNNING:
+        return None
+    if run_dir and lock_holder_alive(run_dir) is False:
+        return PROCESS_GONE
+    age = status_age_s(status, now)
+    if age is not None and age > STALE_AFTER_S:
+        return SILENT
+    return None

@@ -12,8 +12,6 @@ from __future__ import annotations
 import json
 import shutil
 import sys
-import time
-from datetime import datetime
 from pathlib import Path
 from typing import Any
 
@@ -21,7 +19,7 @@ from hydra.experimental.callback import Callback
 from omegaconf import DictConfig, OmegaConf
 
 from td3lab.rundir import atomic_write
-from td3lab.schema import STALE_AFTER_S, lock_holder_alive
+from td3lab.schema import PROCESS_GONE, SILENT, status_age_s, stop_reason
 
 JOBS_DIR = ".td3lab_jobs"
 
@@ -79,13 +77,6 @@ def _duration(seconds: float | None) -> str:
     return f"{h}:{m:02d}:{s:02d}"
 
 
-def _age_s(status: dict[str, Any]) -> float | None:
-    stamp = status.get("updated_at")
-    if not stamp:
-        return None
-    return time.time() - datetime.fromisoformat(stamp).timestamp()
-
-
 def format_table(rows: list[dict[str, Any]], live: bool = True) -> str:
     """One line a run, sorted by ablation then seed; ``live`` adds steps/s and ETA of running runs."""
     with_study = len({r.get("study") for r in rows}) > 1
@@ -98,12 +89,11 @@ def format_table(rows: list[dict[str, Any]], live: bool = True) -> str:
     for r in sorted(rows, key=lambda r: (str(r.get("study")), str(r.get("name")), str(r.get("overrides")),
                                          r.get("seed") or 0)):
         state = r.get("state", "?")
-        if live and state == "running":
-            age = _age_s(r)
-            if lock_holder_alive(r.get("run_dir", "")) is False:
-                state = "stopped (its process is gone)"
-            elif age is not None and age > STALE_AFTER_S:
-                state = f"stopped (silent {_duration(age)})"
+        reason = stop_reason(r, r.get("run_dir")) if live else None
+        if reason == PROCESS_GONE:
+            state = "stopped (its process is gone)"
+        elif reason == SILENT:
+            state = f"stopped (silent {_duration(status_age_s(r))})"
         steps = f"{r.get('global_step', 0)}/{r.get('total_steps', '?')}"
         line = [str(r.get("study"))] * with_study + [str(r.get("name"))]
         line += [str(r.get("overrides") or "-")] * with_overrides

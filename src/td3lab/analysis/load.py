@@ -13,7 +13,6 @@ import io
 import json
 import time
 from dataclasses import dataclass, field
-from datetime import datetime
 from pathlib import Path
 
 import pandas as pd
@@ -105,19 +104,11 @@ def find_run_dirs(path: str | Path) -> list[Path]:
 
 
 def run_state(status: dict, now: float | None = None, run_dir: Path | None = None) -> str:
-    """The state a reader should believe: a 'running' run whose process is gone (its lock's holder no longer
-    exists on this host) or whose status has been silent for STALE_AFTER_S is stopped."""
-    state = status.get("state", "unknown")
-    if state != schema.RUNNING:
-        return state
-    if run_dir is not None and schema.lock_holder_alive(run_dir) is False:
+    """The state a reader should believe: a 'running' run that has in fact stopped (schema.stop_reason) is
+    stopped."""
+    if schema.stop_reason(status, run_dir, now) is not None:
         return schema.STOPPED
-    stamp = status.get("updated_at")
-    if stamp:
-        age = (now if now is not None else time.time()) - datetime.fromisoformat(stamp).timestamp()
-        if age > schema.STALE_AFTER_S:
-            return schema.STOPPED
-    return state
+    return status.get("state", "unknown")
 
 
 def _fmt_value(v) -> str:
