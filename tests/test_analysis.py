@@ -447,3 +447,45 @@ def test_configs_of_two_td3lab_versions_load_together(tmp_path):
     (newer / "config.yaml").write_text((newer / "config.yaml").read_text() + "  time_phases: false\n")
     runs = load_runs(tmp_path)
     assert len(runs.runs) == 2 and runs.configurations == ["baseline"]
+
+
+def test_report_names_the_commits_cpu_and_versions_its_runs_came_from(tmp_path):
+    root = tmp_path / "s"
+
+    def launch(commit, dirty=False, cpu="Some CPU"):
+        return {"commit": commit, "dirty": dirty, "cpu": cpu, "cores": 2, "torch": "2.13.0+cpu",
+                "gymnasium": "1.4.0"}
+
+    for seed, launches, wall in [(0, [launch("a" * 40), launch("b" * 40)], 600.0),
+                                 (1, [launch("b" * 40), launch("c" * 40, dirty=True)], 1800.0)]:
+        d = fake_run(root, "baseline", seed, evals=[(1200, 60.0 + seed)])
+        (d / "provenance.json").write_text(json.dumps({"launches": launches}))
+        status = json.loads((d / "status.json").read_text())
+        (d / "status.json").write_text(json.dumps({**status, "wall_s": wall}))
+    fake_run(root, "small_tau", 0, evals=[(1200, 10.0)])  # made before provenance was recorded
+    _, runs, _, out = _report(root, tmp_path)
+    commits = runs.set_index(["configuration", "seed"])["commits"]
+    assert commits[("baseline", 0)] == "aaaaaaa, bbbbbbb"
+    assert commits[("baseline", 1)] == "bbbbbbb, ccccccc+dirty"
+    assert pd.isna(commits[("small_tau", 0)])
+    md = (out / "summary.md").read_text()
+    assert ("Made by td3lab commits aaaaaaa, bbbbbbb, ccccccc+dirty on Some CPU (2 cores), torch 2.13.0+cpu, "
+            "gymnasium 1.4.0; wall time a run 10-30 min (median 20)") in md
+    assert "| baseline | 1 | completed | 61.0 (1, 1,200-1,200) | 1,200 | 0 | 4.0 | bbbbbbb, ccccccc+dirty |" in md
+    assert "| small_tau | 0 | completed | 10.0 (1, 1,200-1,200) | 1,200 | 0 | 4.0 | - |" in md
+
+
+def test_mean_against_episodes_stops_where_a_seed_ends(tmp_path):
+    """Runs of one budget end at different episodes: the mean over seeds is drawn only over their common range,
+    never over fewer seeds past it (a seed dropping out would look like a jump in learning)."""
+    root = tmp_path / "s"
+    fake_run(root, "baseline", 0, evals=[(1200, 0.0)], episodes=6)  # returns -99 .. -94
+    fake_run(root, "baseline", 1, evals=[(1200, 0.0)], episodes=6)
+    fake_run(root, "baseline", 2, evals=[(1200, 0.0)], episodes=4)  # returns -99 .. -96
+    _, _, curves, _ = _report(root, tmp_path)
+    raw = curves[curves["curve"] == "train_return_episode"].set_index("x")
+    assert raw.loc[4.0, "centre"] == -96.0 and raw.loc[4.0, "n"] == 3
+    assert raw.loc[5.0, "n"] == 2 and pd.isna(raw.loc[5.0, "centre"]) and pd.isna(raw.loc[6.0, "centre"])
+    # Against env steps both runs span the budget's range, and the mean is drawn where both have data.
+    evals = curves[curves["curve"] == "eval_mean"]
+    assert evals["centre"].notna().all()

@@ -3,7 +3,9 @@
 Each run's series is interpolated onto the configuration's shared x values within the run's own range (never
 extrapolated); at each x: n (runs with a value there), the centre (the mean over those runs) and its 95%
 percentile-bootstrap interval over runs (stats.bootstrap_ci). Centre and band exist only where at least 2 runs
-have data; a configuration with a single run keeps that run's own line (n = 1), without a band.
+have data; a configuration with a single run keeps that run's own line (n = 1), without a band. Against
+episodes, where runs of one step budget end at different episodes, they exist only up to the last episode every
+run reached: a mean over fewer seeds past it would jump as a seed drops out, which reads as learning.
 """
 
 from __future__ import annotations
@@ -34,8 +36,9 @@ def on_grid(series: list[tuple[np.ndarray, np.ndarray]], grid: np.ndarray) -> np
 
 
 def aggregate(series: list[tuple[np.ndarray, np.ndarray]], grid: np.ndarray | None = None,
-              n_boot: int = 500, seed: int = 0) -> pd.DataFrame:
-    """x, n, centre, lo, hi of the runs' series on a shared grid (by default the union of their x values)."""
+              n_boot: int = 500, seed: int = 0, min_runs: int = 2) -> pd.DataFrame:
+    """x, n, centre, lo, hi of the runs' series on a shared grid (by default the union of their x values); with
+    several runs, centre and band only where at least ``min_runs`` of them have a value."""
     if grid is None:
         grid = np.unique(np.concatenate([np.asarray(x, float) for x, _ in series])) if series else np.array([])
         if len(grid) > MAX_POINTS:
@@ -49,7 +52,7 @@ def aggregate(series: list[tuple[np.ndarray, np.ndarray]], grid: np.ndarray | No
             warnings.simplefilter("ignore", RuntimeWarning)  # grid points no run reaches
             centre = np.nanmean(m, axis=0)
         lo, hi = bootstrap_ci(m, np.nanmean, n_boot, CONFIDENCE, seed)
-        few = n < 2
+        few = n < max(2, min_runs)
         centre, lo, hi = (np.where(few, np.nan, v) for v in (centre, lo, hi))
     keep = n > 0
     return pd.DataFrame({"x": grid[keep], "n": n[keep], "centre": centre[keep], "lo": lo[keep], "hi": hi[keep]})
@@ -89,7 +92,8 @@ def curves(runs: Runs, window: int = 100, n_boot: int = 500) -> pd.DataFrame:
                 if name == "train_return_ma_step":
                     hi = max(x[-1] for x, _ in series)
                     grid = np.linspace(0, hi, 300)
-                agg = aggregate(series, grid, n_boot)
+                every_run = name.endswith("_episode")  # runs end at different episodes: their common range
+                agg = aggregate(series, grid, n_boot, min_runs=len(series) if every_run else 2)
                 frames.append(agg.assign(env_id=env_id, configuration=config, curve=name))
     if not frames:
         return pd.DataFrame(columns=COLUMNS)

@@ -111,6 +111,24 @@ def run_state(status: dict, now: float | None = None, run_dir: Path | None = Non
     return status.get("state", "unknown")
 
 
+def read_provenance(run_dir: Path) -> dict:
+    """What made a run, from its provenance.json (one record a launch): the td3lab commits in launch order
+    (short, "+dirty" where the tree was), and the CPU, torch and gymnasium of its launches; empty strings for a
+    run dir without one (made before provenance was recorded, or by hand)."""
+    try:
+        launches = json.loads((run_dir / schema.PROVENANCE).read_text())["launches"]
+    except (OSError, ValueError, KeyError, TypeError):
+        launches = []
+
+    def distinct(key: str, fmt=str) -> str:
+        return ", ".join(dict.fromkeys(fmt(x) for x in launches if x.get(key) is not None))
+
+    return {"commits": distinct("commit", lambda x: str(x["commit"])[:7] + ("+dirty" if x.get("dirty") else "")),
+            "cpu": distinct("cpu", lambda x: f"{x['cpu']} ({x.get('cores', '?')} cores)"),
+            "torch": distinct("torch", lambda x: str(x["torch"])),
+            "gymnasium": distinct("gymnasium", lambda x: str(x["gymnasium"]))}
+
+
 def _fmt_value(v) -> str:
     if isinstance(v, tuple):
         return "[" + ",".join(_fmt_value(x) for x in v) + "]"
@@ -163,6 +181,7 @@ def load_runs(path: str | Path, baseline: str = "baseline") -> Runs:
             "total_steps": status.get("total_steps", flat.get("train.total_steps")),
             "solve_threshold": flat.get("env.solve_threshold"),
             "solve_window": flat.get("env.solve_window", 100), "gamma": flat.get("agent.gamma", 0.99),
+            "wall_s": status.get("wall_s"), **read_provenance(d),
         })
         for name in LOG_FILES:
             df = read_log(d / f"{name}.csv")

@@ -30,6 +30,12 @@ def colors(order: list[str], baseline: str = "baseline") -> dict[str, str]:
     return out
 
 
+def footer(fig: plt.Figure, text: str) -> None:
+    """Where a figure's runs came from, small, under the figure (kept inside it by the constrained layout)."""
+    with plt.rc_context(STYLE):
+        fig.supxlabel(text, fontsize=5.5, color="#666666", x=0.995, ha="right")
+
+
 def _n_label(label: str, n: int) -> str:
     return f"{label} (n={n})"
 
@@ -73,7 +79,8 @@ def training_returns(curves: pd.DataFrame, order: list[str], window: int = 100, 
         _curve_figure(curves, "train_return_ma_step", order, ax_st)
         fig.suptitle(f"{env_id} training return: {window}-episode moving average (full windows only)\n{BAND}",
                      fontsize=9.5)
-        ax_ep.set(title="against episodes (faint: the return per episode, mean over seeds)", xlabel="episode",
+        ax_ep.set(title="against episodes, to the last every seed reached\n(faint: the return per episode, mean over "
+                        "seeds)", xlabel="episode",
                   ylabel="return per episode")
         ax_st.set(title="against env steps", xlabel="env steps", ylabel="return per episode")
         ax_ep.legend(frameon=False, loc="best")

@@ -107,6 +107,9 @@ def caption(summary: pd.DataFrame, table: pd.DataFrame, n_boot: int, last_n: int
         lines.append(f"{k} configurations are each compared with one baseline: at a 5% level each, about "
                      f"{0.05 * k:.1f} spurious differences are expected; a Bonferroni level would be 5%/{k} = "
                      f"{5 / k:.1f}% a comparison.")
+    origin = made_by(table)
+    if origin:
+        lines.append(origin)
     if len(table):
         for r in table[table["state"] == schema.FAILED].itertuples():
             lines.append(f"Failed, left out: {r.configuration} seed {r.seed} at step {r.reached_step}: {r.error}")
@@ -114,6 +117,31 @@ def caption(summary: pd.DataFrame, table: pd.DataFrame, n_boot: int, last_n: int
         for r in unfinished.itertuples():
             lines.append(f"Not in the statistics ({r.state}): {r.configuration} seed {r.seed}")
     return lines
+
+
+def _union(values) -> list[str]:
+    """The distinct items of comma-joined strings, in order of first appearance (missing values skipped)."""
+    return list(dict.fromkeys(x for v in values if isinstance(v, str) and v for x in v.split(", ")))
+
+
+def made_by(table: pd.DataFrame, short: bool = False) -> str | None:
+    """Where the counted runs came from: td3lab commits, CPU, torch and gymnasium (their provenance.json), and
+    the wall time a run; ``short`` for a figure's footer. None when no counted run records it."""
+    t = table[table["included"]] if len(table) and "included" in table else table
+    if not len(t) or "commits" not in t:
+        return None
+    commits, cpus = _union(t["commits"]), _union(t["cpu"])
+    if not commits:
+        return None
+    torch, gym = ", ".join(_union(t["torch"])), ", ".join(_union(t["gymnasium"]))
+    if short:
+        shown = ", ".join(commits) if len(commits) <= 4 else f"{commits[0]} ... {commits[-1]} ({len(commits)} commits)"
+        return f"runs made by td3lab {shown} on {'; '.join(cpus)}, torch {torch}"
+    line = f"Made by td3lab commits {', '.join(commits)} on {'; '.join(cpus)}, torch {torch}, gymnasium {gym}"
+    wall = pd.to_numeric(t["wall_s"], errors="coerce").dropna() / 60.0
+    if len(wall):
+        line += f"; wall time a run {wall.min():.0f}-{wall.max():.0f} min (median {wall.median():.0f})"
+    return line + " (each run's provenance.json records every launch)."
 
 
 # The study of STUDY.md: what each configuration was found to do (the seed study's own words).
@@ -196,6 +224,11 @@ def figures(runs: Runs, summary: pd.DataFrame, table: pd.DataFrame, curves: pd.D
         for name, key in swept_keys(r):
             figs[f"dose_response_{_slug(name)}_{_slug(key)}{suffix}"] = plots.dose_response(s, r.runs, key, name,
                                                                                          env_id)
+        footer = made_by(table[table["env_id"] == env_id] if len(table) else table, short=True)
+        if footer:
+            for stem, fig in figs.items():
+                if stem.endswith(suffix) or not several:
+                    plots.footer(fig, footer)
     return figs
 
 
@@ -250,14 +283,16 @@ def write_report(path: str | Path, out: str | Path | None = None, n_boot: int = 
 
 
 def per_seed_table(table: pd.DataFrame) -> str:
-    lines = ["| configuration | seed | state | final score (evals, steps) | first eval >= 0 | dips | value bias |",
-             "|---|---|---|---|---|---|---|"]
+    lines = ["| configuration | seed | state | final score (evals, steps) | first eval >= 0 | dips | value bias | "
+             "td3lab commits |",
+             "|---|---|---|---|---|---|---|---|"]
     for r in table.sort_values(["configuration", "seed"]).itertuples():
         window = (f"{_num(r.final_score)} ({r.final_evals}, {int(r.final_from_step):,}-{int(r.final_to_step):,})"
                   if r.included and not pd.isna(r.final_score) else "-")
         first = "-" if r.steps_to_eval_0 is None or pd.isna(r.steps_to_eval_0) else f"{int(r.steps_to_eval_0):,}"
+        commits = r.commits if isinstance(getattr(r, "commits", None), str) and r.commits else "-"
         lines.append(f"| {r.configuration} | {r.seed} | {r.state} | {window} | {first} | {r.dips} | "
-                     f"{_num(r.value_bias)} |")
+                     f"{_num(r.value_bias)} | {commits} |")
     return "\n".join(lines) + "\n"
 
 

@@ -184,6 +184,8 @@ def per_run(runs: Runs, last_n: int = 10, last_frac: float = 0.2, margin: float 
                                   if threshold is not None and len(ep) else None),
             "value_bias": float((used["q_estimate"] - target).mean()) if len(used) else np.nan,
             "value_bias_tail_bootstrapped": bool(has_tail),
+            "wall_s": run.wall_s, "commits": run.commits, "cpu": run.cpu, "torch": run.torch,
+            "gymnasium": run.gymnasium,
         })
     return pd.DataFrame(rows)
 
