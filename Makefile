@@ -4,7 +4,7 @@ VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.td3lab-installed
 
-.PHONY: setup quickstart test lint clean study ship report
+.PHONY: setup quickstart test lint clean study ship report study-stage2 ship-stage2 report-stage2
 
 setup: $(STAMP)
 
@@ -34,6 +34,17 @@ ship: $(STAMP)
 
 report: $(STAMP)
 	$(BIN)/td3lab report results/ablation --out results/ablation/report --readme README.md
+
+# Stage 2: the baseline's Stage-1 runs extended in place to 1M steps, shipped apart (results/ablation_1m) so that
+# Stage 1's 300k comparison stays as shipped (td3lab ship refuses to replace a run with one of another budget).
+study-stage2: $(STAMP)
+	$(BIN)/td3lab-train +sweep=ablation_stage2
+
+ship-stage2: $(STAMP)
+	$(BIN)/td3lab ship runs/ablation --to results/ablation_1m --only baseline
+
+report-stage2: $(STAMP)
+	$(BIN)/td3lab report results/ablation_1m --out results/ablation_1m/report
 
 lint: $(STAMP)
 	$(BIN)/ruff check .

@@ -14,7 +14,7 @@ from conftest import REPO, TINY, compose_cfg
 from td3lab import train
 from td3lab.analysis.report import write_report
 from td3lab.enjoy import load_actor
-from td3lab.ship import SHIPPED, ship
+from td3lab.ship import SHIPPED, ShipConflict, ship
 
 COMMITTED = sorted((REPO / "results").glob("*/report/summary.csv"))
 
@@ -77,3 +77,43 @@ def test_update_readme_replaces_only_the_block(tmp_path):
     assert not update_readme(readme, "s", "# s\n\n| a |\n\n### Columns\n")
     with pytest.raises(AnalysisError, match="markers"):
         update_readme(readme, "other", "x")
+
+
+def test_ship_never_replaces_a_shipped_run_with_an_extended_one(tmp_path):
+    """Stage 2 extends Stage 1's runs in place (300k -> 1M): shipping the study again must not overwrite the
+    shipped shorter runs (the shipped report compares at their budget); the extended run ships elsewhere."""
+    study = tmp_path / "runs" / "s"
+    base = ["env=pendulum", *TINY, "train.keep_buffer=true"]
+    train.run(compose_cfg([*base, "train.total_steps=400"]), study / "baseline" / "seed_0")
+    train.run(compose_cfg([*base, "train.total_steps=400", "ablation=small_tau"]), study / "small_tau" / "seed_0")
+    dest = tmp_path / "results" / "s"
+    ship(study, dest, {"baseline"})
+    shipped = {p: p.read_bytes() for p in sorted(dest.rglob("*")) if p.is_file()}
+
+    train.run(compose_cfg([*base, "train.total_steps=600"]), study / "baseline" / "seed_0")  # extended in place
+    assert json.loads((study / "baseline" / "seed_0" / "status.json").read_text())["total_steps"] == 600
+    with pytest.raises(ShipConflict, match=r"baseline/seed_0 holds a 400-step run; .* is a 600-step run"):
+        ship(study, dest, {"baseline"})
+    assert {p: p.read_bytes() for p in sorted(dest.rglob("*")) if p.is_file()} == shipped  # nothing touched
+
+    elsewhere = tmp_path / "results" / "s_600"
+    lines = ship(study, elsewhere, {"baseline"}, only={"baseline"})
+    assert lines == ["baseline/seed_0: shipped (completed at step 600, last eval "
+                     f"{json.loads((study / 'baseline' / 'seed_0' / 'status.json').read_text())['last_eval']:.1f})"]
+    assert not (elsewhere / "small_tau").exists()
+    assert json.loads((elsewhere / "baseline" / "seed_0" / "status.json").read_text())["global_step"] == 600
+
+
+def test_ship_command_exits_1_on_a_conflict_and_names_it(tmp_path, capsys):
+    from td3lab.cli import main
+
+    for root, steps in ((tmp_path / "runs" / "s", 400), (tmp_path / "results" / "s", 200)):
+        d = root / "baseline" / "seed_0"
+        d.mkdir(parents=True)
+        (d / "status.json").write_text(json.dumps({"state": "completed", "name": "baseline", "total_steps": steps,
+                                                   "global_step": steps, "last_eval": 1.0}))
+    with pytest.raises(SystemExit) as e:
+        main(["ship", str(tmp_path / "runs" / "s"), "--to", str(tmp_path / "results" / "s")])
+    assert e.value.code == 1
+    err = capsys.readouterr().err
+    assert "td3lab ship: nothing copied:" in err and "holds a 200-step run" in err and "is a 400-step run" in err

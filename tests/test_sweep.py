@@ -60,12 +60,20 @@ def test_every_sweep_composes(sweep):
         assert set(cfg.hydra.sweeper.params) == {"agent.actor_lr", "agent.critic_lr", "agent.tau"}
         assert all(p.log for p in cfg.hydra.sweeper.params.values())
         return
-    assert cfg.study == {"ablation_300k": "ablation"}.get(sweep, sweep)
+    assert cfg.study == {"ablation_300k": "ablation", "ablation_stage2": "ablation"}.get(sweep, sweep)
     ablations = cfg.hydra.sweeper.params.ablation.split(",")
-    expected = {"ablation": 6, "ablation_300k": 6, "td3_paper": 5, "quick": 6, "quick_walker": 6}[sweep]
+    expected = {"ablation": 6, "ablation_300k": 6, "ablation_stage2": 1, "td3_paper": 5, "quick": 6,
+                "quick_walker": 6}[sweep]
     assert len(ablations) == expected
     for ablation in ablations:  # every named ablation exists and the sweep's budget composes with it
         compose_cfg([f"+sweep={sweep}", f"ablation={ablation}"])
+    if sweep.startswith("ablation_"):  # Stage 2 extends Stage 1's own run dirs: the same config, but the budget
+        stage1, stage2 = (compose_cfg(["+sweep=ablation_300k", "ablation=baseline"]),
+                          compose_cfg(["+sweep=ablation_stage2", "ablation=baseline"]))
+        assert stage1.train.keep_buffer and stage2.train.total_steps == 1_000_000
+        assert stage1.agent == stage2.agent
+        assert (stage1.env, stage1.study, stage1.train.eval_every) == (stage2.env, stage2.study,
+                                                                      stage2.train.eval_every)
 
 
 def test_tiny_sweep_runs_two_at_a_time(tmp_cwd):

@@ -224,13 +224,18 @@ def enjoy_command(args) -> int:
 
 
 def ship_command(args) -> int:
-    from td3lab.ship import ship
+    from td3lab.ship import ShipConflict, ship
 
     if not args.study.is_dir():
         print(f"td3lab ship: {args.study} is not a directory", file=sys.stderr)
         return 2
     dest = args.to or Path("results") / args.study.name
-    for line in ship(args.study, dest, set(args.actor or ["baseline"])):
+    try:
+        lines = ship(args.study, dest, set(args.actor or ["baseline"]), set(args.only) if args.only else None)
+    except ShipConflict as e:
+        print(f"td3lab ship: nothing copied: {e}", file=sys.stderr)
+        return 1
+    for line in lines:
         print(line)
     return 0
 
@@ -271,6 +276,7 @@ def main(argv: list[str] | None = None) -> None:
     p.add_argument("study", type=Path, help="a study's runs, e.g. runs/ablation")
     p.add_argument("--to", type=Path, help="destination (default results/<study name>)")
     p.add_argument("--actor", action="append", help="configurations whose final actor ships too (default: baseline)")
+    p.add_argument("--only", action="append", help="ship only the runs of this name (repeatable)")
     p.set_defaults(func=ship_command)
     p = sub.add_parser("bench", help="training speed on this machine: roofline, update, end to end vs SB3, two runs")
     p.add_argument("--quick", action="store_true", help="CI-sized: short timings, figures only indicative")
