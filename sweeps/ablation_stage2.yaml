@@ -8,6 +8,7 @@ study: ablation
 train:
   total_steps: 1000000
   checkpoint_every: 25000
+  keep_buffer: true  # the 1M checkpoint keeps its buffer too (about 215 MB), so a run can go further again
 hydra:
   mode: MULTIRUN
   sweeper:

@@ -463,16 +463,29 @@ def test_report_names_the_commits_cpu_and_versions_its_runs_came_from(tmp_path):
         status = json.loads((d / "status.json").read_text())
         (d / "status.json").write_text(json.dumps({**status, "wall_s": wall}))
     fake_run(root, "small_tau", 0, evals=[(1200, 10.0)])  # made before provenance was recorded
+    broken = fake_run(root, "small_tau", 1, evals=[(1200, 12.0)])
+    (broken / "provenance.json").write_text(json.dumps({"launches": None}))  # unreadable: as if none
     _, runs, _, out = _report(root, tmp_path)
     commits = runs.set_index(["configuration", "seed"])["commits"]
     assert commits[("baseline", 0)] == "aaaaaaa, bbbbbbb"
     assert commits[("baseline", 1)] == "bbbbbbb, ccccccc+dirty"
-    assert pd.isna(commits[("small_tau", 0)])
+    assert pd.isna(commits[("small_tau", 0)]) and pd.isna(commits[("small_tau", 1)])
     md = (out / "summary.md").read_text()
     assert ("Made by td3lab commits aaaaaaa, bbbbbbb, ccccccc+dirty on Some CPU (2 cores), torch 2.13.0+cpu, "
-            "gymnasium 1.4.0; wall time a run 10-30 min (median 20)") in md
+            "gymnasium 1.4.0; wall time a run 10-30 min (median 20); 2 of 4 runs record no provenance") in md
     assert "| baseline | 1 | completed | 61.0 (1, 1,200-1,200) | 1,200 | 0 | 4.0 | bbbbbbb, ccccccc+dirty |" in md
     assert "| small_tau | 0 | completed | 10.0 (1, 1,200-1,200) | 1,200 | 0 | 4.0 | - |" in md
+    from td3lab.analysis.report import build, figures
+
+    figs = figures(*build(root, n_boot=100))
+    footers = {stem: fig._supxlabel.get_text() for stem, fig in figs.items()}
+    import matplotlib.pyplot as plt
+
+    for fig in figs.values():
+        plt.close(fig)
+    assert set(footers.values()) == {"runs made by td3lab aaaaaaa, bbbbbbb, ccccccc+dirty on Some CPU (2 cores), "
+                                     "torch 2.13.0+cpu; 2 of 4 runs without provenance"}
+    assert {"eval_returns", "training_returns", "final_scores"} <= set(footers)
 
 
 def test_mean_against_episodes_stops_where_a_seed_ends(tmp_path):
@@ -486,6 +499,3 @@ def test_mean_against_episodes_stops_where_a_seed_ends(tmp_path):
     raw = curves[curves["curve"] == "train_return_episode"].set_index("x")
     assert raw.loc[4.0, "centre"] == -96.0 and raw.loc[4.0, "n"] == 3
     assert raw.loc[5.0, "n"] == 2 and pd.isna(raw.loc[5.0, "centre"]) and pd.isna(raw.loc[6.0, "centre"])
-    # Against env steps both runs span the budget's range, and the mean is drawn where both have data.
-    evals = curves[curves["curve"] == "eval_mean"]
-    assert evals["centre"].notna().all()

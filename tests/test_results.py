@@ -14,7 +14,7 @@ from conftest import REPO, TINY, compose_cfg
 from td3lab import train
 from td3lab.analysis.report import write_report
 from td3lab.enjoy import load_actor
-from td3lab.ship import SHIPPED, ShipConflict, ship
+from td3lab.ship import SHIPPED, ship
 
 COMMITTED = sorted((REPO / "results").glob("*/report/summary.csv"))
 
@@ -30,7 +30,7 @@ def test_ship_copies_completed_runs_only_with_the_final_actor(tmp_path):
     (unfinished / "status.json").write_text(json.dumps({**status, "state": "running", "global_step": 200}))
 
     dest = tmp_path / "results" / "s"
-    lines = ship(study, dest, {"baseline"})
+    lines = ship(study, dest, {"baseline"}).lines
     assert any("baseline/seed_1: running at step 200, not shipped" in ln for ln in lines)
     assert not (dest / "baseline" / "seed_1").exists()
     shipped = dest / "baseline" / "seed_0"
@@ -44,7 +44,7 @@ def test_ship_copies_completed_runs_only_with_the_final_actor(tmp_path):
     original = torch.load(study / "baseline" / "seed_0" / "checkpoints" / "latest.pt", weights_only=False)
     for k, v in original["agent"]["actor"].items():
         assert torch.equal(actor.state_dict()[k], v)
-    assert all("already shipped" in ln or "not shipped" in ln for ln in ship(study, dest, {"baseline"}))
+    assert all("already shipped" in ln or "not shipped" in ln for ln in ship(study, dest, {"baseline"}).lines)
 
 
 @pytest.mark.parametrize("summary_csv", COMMITTED, ids=[p.parts[-3] for p in COMMITTED])
@@ -81,39 +81,62 @@ def test_update_readme_replaces_only_the_block(tmp_path):
 
 def test_ship_never_replaces_a_shipped_run_with_an_extended_one(tmp_path):
     """Stage 2 extends Stage 1's runs in place (300k -> 1M): shipping the study again must not overwrite the
-    shipped shorter runs (the shipped report compares at their budget); the extended run ships elsewhere."""
+    shipped shorter runs (the shipped report compares at their budget), yet still ships the study's other runs;
+    the extended run ships elsewhere, and Stage 1's order of configurations stays."""
     study = tmp_path / "runs" / "s"
     base = ["env=pendulum", *TINY, "train.keep_buffer=true"]
     train.run(compose_cfg([*base, "train.total_steps=400"]), study / "baseline" / "seed_0")
-    train.run(compose_cfg([*base, "train.total_steps=400", "ablation=small_tau"]), study / "small_tau" / "seed_0")
+    (study / "multirun.yaml").write_text("hydra:\n  sweeper:\n    params:\n      ablation: baseline,small_tau\n")
     dest = tmp_path / "results" / "s"
     ship(study, dest, {"baseline"})
     shipped = {p: p.read_bytes() for p in sorted(dest.rglob("*")) if p.is_file()}
 
     train.run(compose_cfg([*base, "train.total_steps=600"]), study / "baseline" / "seed_0")  # extended in place
     assert json.loads((study / "baseline" / "seed_0" / "status.json").read_text())["total_steps"] == 600
-    with pytest.raises(ShipConflict, match=r"baseline/seed_0 holds a 400-step run; .* is a 600-step run"):
-        ship(study, dest, {"baseline"})
-    assert {p: p.read_bytes() for p in sorted(dest.rglob("*")) if p.is_file()} == shipped  # nothing touched
+    train.run(compose_cfg([*base, "train.total_steps=400", "ablation=small_tau"]), study / "small_tau" / "seed_0")
+    (study / "multirun.yaml").write_text("hydra:\n  sweeper:\n    params:\n      ablation: baseline\n")  # Stage 2's
+    result = ship(study, dest, {"baseline"})
+    assert len(result.conflicts) == 1
+    assert "baseline/seed_0 holds a 400-step run; " in result.conflicts[0]
+    assert result.conflicts[0].endswith("is a 600-step run: left as shipped")
+    assert [ln.split(":")[0] for ln in result.lines] == ["small_tau/seed_0"]  # the rest of the study still ships
+    assert {p: p.read_bytes() for p in shipped} == shipped  # the shipped baseline and the study's order, untouched
+    assert (dest / "small_tau" / "seed_0" / "evals.csv").is_file()
 
     elsewhere = tmp_path / "results" / "s_600"
-    lines = ship(study, elsewhere, {"baseline"}, only={"baseline"})
-    assert lines == ["baseline/seed_0: shipped (completed at step 600, last eval "
-                     f"{json.loads((study / 'baseline' / 'seed_0' / 'status.json').read_text())['last_eval']:.1f})"]
+    result = ship(study, elsewhere, {"baseline"}, only={"baseline"})
+    last_eval = json.loads((study / "baseline" / "seed_0" / "status.json").read_text())["last_eval"]
+    assert result.conflicts == []
+    assert result.lines == [f"baseline/seed_0: shipped (completed at step 600, last eval {last_eval:.1f})"]
     assert not (elsewhere / "small_tau").exists()
     assert json.loads((elsewhere / "baseline" / "seed_0" / "status.json").read_text())["global_step"] == 600
+    # The same budget ships again over an older copy (a run that changed, e.g. its provenance).
+    (elsewhere / "baseline" / "seed_0" / "status.json").write_text(
+        json.dumps({"state": "completed", "total_steps": 600, "global_step": 600}))
+    assert ship(study, elsewhere, {"baseline"}, only={"baseline"}).lines[0].startswith("baseline/seed_0: shipped")
 
 
-def test_ship_command_exits_1_on_a_conflict_and_names_it(tmp_path, capsys):
+def _fake_status(root, steps, name="baseline"):
+    d = root / name / "seed_0"
+    d.mkdir(parents=True)
+    (d / "status.json").write_text(json.dumps({"state": "completed", "name": name, "total_steps": steps,
+                                               "global_step": steps, "last_eval": 1.0}))
+    return d
+
+
+def test_ship_command_exits_1_naming_a_conflict_and_keeps_the_shipped_run(tmp_path, capsys):
     from td3lab.cli import main
 
-    for root, steps in ((tmp_path / "runs" / "s", 400), (tmp_path / "results" / "s", 200)):
-        d = root / "baseline" / "seed_0"
-        d.mkdir(parents=True)
-        (d / "status.json").write_text(json.dumps({"state": "completed", "name": "baseline", "total_steps": steps,
-                                                   "global_step": steps, "last_eval": 1.0}))
+    _fake_status(tmp_path / "runs" / "s", 400)
+    kept = _fake_status(tmp_path / "results" / "s", 200) / "status.json"
+    before = kept.read_bytes()
     with pytest.raises(SystemExit) as e:
         main(["ship", str(tmp_path / "runs" / "s"), "--to", str(tmp_path / "results" / "s")])
     assert e.value.code == 1
     err = capsys.readouterr().err
-    assert "td3lab ship: nothing copied:" in err and "holds a 200-step run" in err and "is a 400-step run" in err
+    assert "td3lab ship: not shipped:" in err and "holds a 200-step run" in err and "is a 400-step run" in err
+    assert kept.read_bytes() == before
+    with pytest.raises(SystemExit) as e:  # a name no run has: an error, not a silent success
+        main(["ship", str(tmp_path / "runs" / "s"), "--to", str(tmp_path / "elsewhere"), "--only", "basline"])
+    assert e.value.code == 1 and "no run named basline" in capsys.readouterr().err
+    assert not (tmp_path / "elsewhere").exists()

@@ -15,6 +15,7 @@ import pytest
 from conftest import TRAIN, compose_cfg, logs_of, run_cli
 
 from td3lab.cli import SWEEPS_DIR
+from td3lab.config import ConfigError
 from td3lab.rundir import RunDir
 
 SWEEPS = sorted(p.stem for p in SWEEPS_DIR.glob("*.yaml"))
@@ -67,13 +68,17 @@ def test_every_sweep_composes(sweep):
     assert len(ablations) == expected
     for ablation in ablations:  # every named ablation exists and the sweep's budget composes with it
         compose_cfg([f"+sweep={sweep}", f"ablation={ablation}"])
-    if sweep.startswith("ablation_"):  # Stage 2 extends Stage 1's own run dirs: the same config, but the budget
-        stage1, stage2 = (compose_cfg(["+sweep=ablation_300k", "ablation=baseline"]),
-                          compose_cfg(["+sweep=ablation_stage2", "ablation=baseline"]))
+    if sweep == "ablation_stage2":  # it extends Stage 1's own runs: their config but for the budget
+        from td3lab.train import check_same_run, config_yaml
+
+        stage1 = compose_cfg(["+sweep=ablation_300k", "ablation=baseline", "seed=1"])
+        stage2 = compose_cfg(["+sweep=ablation_stage2", "ablation=baseline", "seed=1"])
         assert stage1.train.keep_buffer and stage2.train.total_steps == 1_000_000
-        assert stage1.agent == stage2.agent
-        assert (stage1.env, stage1.study, stage1.train.eval_every) == (stage2.env, stage2.study,
-                                                                      stage2.train.eval_every)
+        assert check_same_run(config_yaml(stage1), config_yaml(stage2), Path("runs/ablation/baseline/seed_1"))
+        # ...and of the study's own sweep at any other key it would be another run, refused:
+        other = compose_cfg(["+sweep=ablation_stage2", "ablation=baseline", "seed=1", "agent.tau=0.001"])
+        with pytest.raises(ConfigError, match="agent.tau"):
+            check_same_run(config_yaml(stage1), config_yaml(other), Path("runs/ablation/baseline/seed_1"))
 
 
 def test_tiny_sweep_runs_two_at_a_time(tmp_cwd):

@@ -224,19 +224,24 @@ def enjoy_command(args) -> int:
 
 
 def ship_command(args) -> int:
-    from td3lab.ship import ShipConflict, ship
+    from td3lab.ship import ship
 
     if not args.study.is_dir():
         print(f"td3lab ship: {args.study} is not a directory", file=sys.stderr)
         return 2
     dest = args.to or Path("results") / args.study.name
-    try:
-        lines = ship(args.study, dest, set(args.actor or ["baseline"]), set(args.only) if args.only else None)
-    except ShipConflict as e:
-        print(f"td3lab ship: nothing copied: {e}", file=sys.stderr)
+    result = ship(args.study, dest, set(args.actor or ["baseline"]), set(args.only) if args.only else None)
+    if args.only and not result.lines and not result.conflicts:
+        print(f"td3lab ship: no run named {', '.join(args.only)} under {args.study}", file=sys.stderr)
         return 1
-    for line in lines:
+    for line in result.lines:
         print(line)
+    for line in result.conflicts:
+        print(f"td3lab ship: not shipped: {line}", file=sys.stderr)
+    if result.conflicts:
+        print("td3lab ship: a shipped run is never replaced by one of another budget; ship those runs elsewhere "
+              "(--to results/<study>_<budget> --only <name>)", file=sys.stderr)
+        return 1
     return 0
 
 

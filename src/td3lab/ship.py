@@ -6,65 +6,81 @@ configurations named, so ``td3lab enjoy`` can show the shipped policy. Runs that
 are left where they are; a run already shipped is copied again only if it changed.
 
 A shipped run is never replaced by a run of another step budget: a Stage-1 run extended in place (300k ->
-1M, ``train.keep_buffer``) ships elsewhere (``--to results/<study>_1m --only baseline``), and the 300k
-comparison the shipped report makes stays. Every conflict is named before anything is copied.
+1M, ``train.keep_buffer``) is left out, named, and ships elsewhere (``--to results/<study>_1m --only
+baseline``), so the 300k comparison the shipped report makes stays; the other runs ship as usual.
 """
 
 from __future__ import annotations
 
 import json
 import shutil
+from dataclasses import dataclass, field
 from pathlib import Path
+
+import yaml
 
 SHIPPED = ("config.yaml", "status.json", "provenance.json", "episodes.csv", "evals.csv", "losses.csv")
 FINAL_ACTOR = "actor_final.pt"
 
 
-class ShipConflict(ValueError):
-    """Shipping would replace a shipped run with a run of another step budget."""
-
-
-def _budget(status: dict) -> int | None:
-    return status.get("total_steps")
+def _budget(run: Path, status: dict) -> int | None:
+    """A run's step budget: its status's total_steps, else its config's train.total_steps."""
+    if status.get("total_steps") is not None:
+        return status["total_steps"]
+    try:
+        return (yaml.safe_load((run / "config.yaml").read_text()) or {}).get("train", {}).get("total_steps")
+    except (OSError, yaml.YAMLError, AttributeError):
+        return None
 
 
 def _steps(n: int | None) -> str:
     return "an unknown" if n is None else f"{n:,}"
 
 
-def ship(study: Path, dest: Path, actors: set[str], only: set[str] | None = None) -> list[str]:
+def _sweep_names(path: Path) -> list[str]:
+    try:
+        return str(yaml.safe_load(path.read_text())["hydra"]["sweeper"]["params"]["ablation"]).split(",")
+    except (OSError, yaml.YAMLError, KeyError, TypeError):
+        return []
+
+
+@dataclass
+class Shipped:
+    lines: list[str] = field(default_factory=list)  # one a run: shipped, already shipped, not shipped (why)
+    conflicts: list[str] = field(default_factory=list)  # runs left alone: a shipped run of another budget is there
+
+
+def ship(study: Path, dest: Path, actors: set[str], only: set[str] | None = None) -> Shipped:
     """Copy every completed run under ``study`` (of the names in ``only``, if given) to the same relative place
-    under ``dest``; one line a run. Raises ShipConflict, copying nothing, where a run shipped there before has
-    another step budget than the run that would replace it."""
+    under ``dest``. A run whose place holds a shipped run of another step budget is left alone, and named in
+    ``conflicts``: the shipped run stays as it was."""
     runs = []
     for status_path in sorted(Path(study).rglob("status.json")):
         status = json.loads(status_path.read_text())
         if only is None or status.get("name") in only:
             runs.append((status_path.parent, status))
-    conflicts = []
-    for run, status in runs:
-        shipped = Path(dest) / run.relative_to(study) / "status.json"
-        if status.get("state") == "completed" and shipped.is_file():
-            before = json.loads(shipped.read_text())
-            if _budget(before) != _budget(status):
-                conflicts.append(f"{shipped.parent} holds a {_steps(_budget(before))}-step run; {run} is a "
-                                 f"{_steps(_budget(status))}-step run")
-    if conflicts:
-        raise ShipConflict("; ".join(conflicts) + ". A shipped run is not replaced by one of another budget: ship "
-                           "it elsewhere (--to results/<study>_<budget>, with --only <name>)")
-    lines = []
-    if (Path(study) / "multirun.yaml").is_file():  # the sweep's own order of configurations, for the report
-        Path(dest).mkdir(parents=True, exist_ok=True)
-        shutil.copy2(Path(study) / "multirun.yaml", Path(dest) / "multirun.yaml")
+    result = Shipped()
+    source_order = Path(study) / "multirun.yaml"  # the sweep's own order of configurations, for the report
+    dest_order = Path(dest) / "multirun.yaml"
+    if runs and source_order.is_file() and not (
+            dest_order.is_file() and set(_sweep_names(source_order)) <= set(_sweep_names(dest_order))):
+        Path(dest).mkdir(parents=True, exist_ok=True)  # a sweep of fewer names (Stage 2) keeps the study's order
+        shutil.copy2(source_order, dest_order)
     for run, status in runs:
         rel = run.relative_to(study)
         if status.get("state") != "completed":
-            lines.append(f"{rel}: {status.get('state')} at step {status.get('global_step')}, not shipped")
+            result.lines.append(f"{rel}: {status.get('state')} at step {status.get('global_step')}, not shipped")
             continue
         out = Path(dest) / rel
-        if (out / "status.json").is_file() and (out / "status.json").read_bytes() == (run / "status.json").read_bytes():
-            lines.append(f"{rel}: already shipped")
-            continue
+        if (out / "status.json").is_file():
+            if (out / "status.json").read_bytes() == (run / "status.json").read_bytes():
+                result.lines.append(f"{rel}: already shipped")
+                continue
+            before = _budget(out, json.loads((out / "status.json").read_text()))
+            if before != _budget(run, status):
+                result.conflicts.append(f"{out} holds a {_steps(before)}-step run; {run} is a "
+                                        f"{_steps(_budget(run, status))}-step run: left as shipped")
+                continue
         tmp = out.with_name(f".{out.name}.shipping")
         shutil.rmtree(tmp, ignore_errors=True)
         tmp.mkdir(parents=True)
@@ -80,5 +96,6 @@ def ship(study: Path, dest: Path, actors: set[str], only: set[str] | None = None
             torch.save({"actor": actor}, tmp / "checkpoints" / FINAL_ACTOR)
         shutil.rmtree(out, ignore_errors=True)
         tmp.rename(out)
-        lines.append(f"{rel}: shipped (completed at step {status['global_step']}, last eval {status['last_eval']:.1f})")
-    return lines
+        result.lines.append(f"{rel}: shipped (completed at step {status['global_step']}, "
+                            f"last eval {status['last_eval']:.1f})")
+    return result

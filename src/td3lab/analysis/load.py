@@ -119,6 +119,7 @@ def read_provenance(run_dir: Path) -> dict:
         launches = json.loads((run_dir / schema.PROVENANCE).read_text())["launches"]
     except (OSError, ValueError, KeyError, TypeError):
         launches = []
+    launches = [x for x in launches if isinstance(x, dict)] if isinstance(launches, list) else []
 
     def distinct(key: str, fmt=str) -> str:
         return ", ".join(dict.fromkeys(fmt(x) for x in launches if x.get(key) is not None))

@@ -125,22 +125,28 @@ def _union(values) -> list[str]:
 
 
 def made_by(table: pd.DataFrame, short: bool = False) -> str | None:
-    """Where the counted runs came from: td3lab commits, CPU, torch and gymnasium (their provenance.json), and
-    the wall time a run; ``short`` for a figure's footer. None when no counted run records it."""
+    """Where the counted runs came from: td3lab commits, CPU, torch and gymnasium (their provenance.json), the
+    wall time a run, and how many runs record none; ``short`` for a figure's footer. None without any record."""
     t = table[table["included"]] if len(table) and "included" in table else table
     if not len(t) or "commits" not in t:
         return None
-    commits, cpus = _union(t["commits"]), _union(t["cpu"])
-    if not commits:
+    recorded = t["cpu"].map(lambda v: isinstance(v, str) and bool(v))
+    if not recorded.any():
         return None
+    commits, cpus = _union(t["commits"]), _union(t["cpu"])
     torch, gym = ", ".join(_union(t["torch"])), ", ".join(_union(t["gymnasium"]))
+    shown = ", ".join(commits) if len(commits) <= 4 else f"{commits[0]} ... {commits[-1]} ({len(commits)} commits)"
+    missing = int((~recorded).sum())
     if short:
-        shown = ", ".join(commits) if len(commits) <= 4 else f"{commits[0]} ... {commits[-1]} ({len(commits)} commits)"
-        return f"runs made by td3lab {shown} on {'; '.join(cpus)}, torch {torch}"
-    line = f"Made by td3lab commits {', '.join(commits)} on {'; '.join(cpus)}, torch {torch}, gymnasium {gym}"
+        line = f"runs made by td3lab {shown or '(commit not recorded)'} on {'; '.join(cpus)}, torch {torch}"
+        return line + (f"; {missing} of {len(t)} runs without provenance" if missing else "")
+    line = (f"Made by td3lab commits {', '.join(commits) or '(not recorded: an installed package)'} on "
+            f"{'; '.join(cpus)}, torch {torch}, gymnasium {gym}")
     wall = pd.to_numeric(t["wall_s"], errors="coerce").dropna() / 60.0
     if len(wall):
         line += f"; wall time a run {wall.min():.0f}-{wall.max():.0f} min (median {wall.median():.0f})"
+    if missing:
+        line += f"; {missing} of {len(t)} runs record no provenance"
     return line + " (each run's provenance.json records every launch)."
 
 
@@ -207,6 +213,7 @@ def figures(runs: Runs, summary: pd.DataFrame, table: pd.DataFrame, curves: pd.D
     figs = {}
     several = len(runs.envs) > 1
     for env_id in runs.envs:
+        before = set(figs)
         r = runs.env(env_id)
         order = r.configurations
         suffix = f"_{_slug(env_id)}" if several else ""
@@ -226,9 +233,8 @@ def figures(runs: Runs, summary: pd.DataFrame, table: pd.DataFrame, curves: pd.D
                                                                                          env_id)
         footer = made_by(table[table["env_id"] == env_id] if len(table) else table, short=True)
         if footer:
-            for stem, fig in figs.items():
-                if stem.endswith(suffix) or not several:
-                    plots.footer(fig, footer)
+            for stem in set(figs) - before:
+                plots.footer(figs[stem], footer)
     return figs
 
 
