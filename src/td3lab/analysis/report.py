@@ -100,7 +100,8 @@ def caption(summary: pd.DataFrame, table: pd.DataFrame, n_boot: int, last_n: int
                      "included runs reached.")
     lines.append(f"Intervals: {CONFIDENCE:.0%} percentile bootstrap over runs ({n_boot} resamples, seed 0).")
     if len(s) and s["n"].min() < 5:
-        lines.append(f"With fewer than 5 runs (here n = {int(s['n'].min())}-{int(s['n'].max())}) a percentile "
+        lo_n, hi_n = int(s["n"].min()), int(s["n"].max())
+        lines.append(f"With fewer than 5 runs (here n = {lo_n if lo_n == hi_n else f'{lo_n}-{hi_n}'}) a percentile "
                      "interval on n runs is close to [min, max] of the runs and under-covers; judge on counts too.")
     k = int((s["name"] != "baseline").sum()) if len(s) else 0
     if k > 1:
