@@ -5,6 +5,7 @@ from __future__ import annotations
 import pytest
 import torch
 
+from td3lab import schema
 from td3lab.rundir import RunDir
 
 
@@ -50,3 +51,17 @@ def test_status_is_replaced_whole(tmp_path):
     rd.write_status({"state": "completed", "global_step": 2})
     assert rd.read_status() == {"state": "completed", "global_step": 2}
     assert sorted(p.name for p in tmp_path.iterdir()) == ["status.json"]
+
+
+def test_sweep_ablations_reads_a_sweeps_order_and_nothing_else(tmp_path):
+    """One reader of multirun.yaml serves both `td3lab ship` and the analysis: the names in order, spaces dropped;
+    [] for a sweep over seeds only, a file that is not YAML, or none at all."""
+    path = tmp_path / schema.MULTIRUN
+    path.write_text("hydra:\n  sweeper:\n    params:\n      ablation: baseline, small_tau,policy_delay_1\n"
+                    "      seed: range(3)\n")
+    assert schema.sweep_ablations(path) == ["baseline", "small_tau", "policy_delay_1"]
+    path.write_text("hydra:\n  sweeper:\n    params:\n      seed: range(3)\n")
+    assert schema.sweep_ablations(path) == []
+    path.write_text("hydra: [unclosed\n")
+    assert schema.sweep_ablations(path) == []
+    assert schema.sweep_ablations(tmp_path / "missing.yaml") == []

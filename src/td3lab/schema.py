@@ -6,6 +6,10 @@ this module, so the two cannot drift. No torch, no pandas.
 
 from __future__ import annotations
 
+from pathlib import Path
+
+import yaml
+
 CONFIG = "config.yaml"
 STATUS = "status.json"
 PROVENANCE = "provenance.json"
@@ -13,6 +17,7 @@ PHASE_TIMES = "phase_times.json"
 CHECKPOINTS = "checkpoints"
 LOCK = ".lock"
 TB_PREFIX = "events.out.tfevents"  # TensorBoard's event files, in the run dir itself (one run = one logdir)
+MULTIRUN = "multirun.yaml"  # Hydra's record of a sweep, in the study dir: its ablations, in the order it lists them
 
 EPISODE_COLUMNS = ("episode", "global_step", "return", "length", "terminated", "wall_s")
 # mc_return: the discounted return the evaluation episodes obtained, cut where an episode was truncated by the
@@ -83,3 +88,12 @@ def stop_reason(status: dict, run_dir=None, now: float | None = None) -> str | N
     if age is not None and age > STALE_AFTER_S:
         return SILENT
     return None
+
+
+def sweep_ablations(multirun_yaml) -> list[str]:
+    """The ablation names one sweep's multirun.yaml lists, in its order; [] where it lists none or cannot be read."""
+    try:
+        params = yaml.safe_load(Path(multirun_yaml).read_text())["hydra"]["sweeper"]["params"] or {}
+    except (OSError, yaml.YAMLError, KeyError, TypeError):
+        return []
+    return [name.strip() for name in str(params.get("ablation", "")).split(",") if name.strip()]

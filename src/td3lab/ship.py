@@ -19,6 +19,8 @@ from pathlib import Path
 
 import yaml
 
+from td3lab import schema
+
 SHIPPED = ("config.yaml", "status.json", "provenance.json", "episodes.csv", "evals.csv", "losses.csv")
 FINAL_ACTOR = "actor_final.pt"
 
@@ -37,13 +39,6 @@ def _steps(n: int | None) -> str:
     return "an unknown" if n is None else f"{n:,}"
 
 
-def _sweep_names(path: Path) -> list[str]:
-    try:
-        return str(yaml.safe_load(path.read_text())["hydra"]["sweeper"]["params"]["ablation"]).split(",")
-    except (OSError, yaml.YAMLError, KeyError, TypeError):
-        return []
-
-
 @dataclass
 class Shipped:
     lines: list[str] = field(default_factory=list)  # one a run: shipped, already shipped, not shipped (why)
@@ -60,10 +55,10 @@ def ship(study: Path, dest: Path, actors: set[str], only: set[str] | None = None
         if only is None or status.get("name") in only:
             runs.append((status_path.parent, status))
     result = Shipped()
-    source_order = Path(study) / "multirun.yaml"  # the sweep's own order of configurations, for the report
-    dest_order = Path(dest) / "multirun.yaml"
-    if runs and source_order.is_file() and not (
-            dest_order.is_file() and set(_sweep_names(source_order)) <= set(_sweep_names(dest_order))):
+    source_order = Path(study) / schema.MULTIRUN  # the sweep's own order of configurations, for the report
+    dest_order = Path(dest) / schema.MULTIRUN
+    kept = dest_order.is_file() and set(schema.sweep_ablations(source_order)) <= set(schema.sweep_ablations(dest_order))
+    if runs and source_order.is_file() and not kept:
         Path(dest).mkdir(parents=True, exist_ok=True)  # a sweep of fewer names (Stage 2) keeps the study's order
         shutil.copy2(source_order, dest_order)
     for run, status in runs:

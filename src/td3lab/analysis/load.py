@@ -139,14 +139,10 @@ def _fmt_value(v) -> str:
 def sweep_order(path: Path) -> list[str]:
     """The ablation names in the order the study's sweeps list them (their multirun.yaml)."""
     names: list[str] = []
-    for p in sorted(Path(path).rglob("multirun.yaml")):
-        try:
-            params = yaml.safe_load(p.read_text())["hydra"]["sweeper"]["params"] or {}
-        except (yaml.YAMLError, KeyError, TypeError):
-            continue
-        for name in str(params.get("ablation", "")).split(","):
-            if name.strip() and name.strip() not in names:
-                names.append(name.strip())
+    for p in sorted(Path(path).rglob(schema.MULTIRUN)):
+        for name in schema.sweep_ablations(p):
+            if name not in names:
+                names.append(name)
     return names
 
 
