@@ -44,7 +44,7 @@ ship-stage2: $(STAMP)
 	$(BIN)/td3lab ship runs/ablation --to results/ablation_1m --only baseline
 
 report-stage2: $(STAMP)
-	$(BIN)/td3lab report results/ablation_1m --out results/ablation_1m/report
+	$(BIN)/td3lab report results/ablation_1m --out results/ablation_1m/report --readme README.md
 
 lint: $(STAMP)
 	$(BIN)/ruff check .

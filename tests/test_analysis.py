@@ -499,3 +499,26 @@ def test_mean_against_episodes_stops_where_a_seed_ends(tmp_path):
     raw = curves[curves["curve"] == "train_return_episode"].set_index("x")
     assert raw.loc[4.0, "centre"] == -96.0 and raw.loc[4.0, "n"] == 3
     assert raw.loc[5.0, "n"] == 2 and pd.isna(raw.loc[5.0, "centre"]) and pd.isna(raw.loc[6.0, "centre"])
+
+
+def test_the_claims_answered_are_those_of_the_configurations_run_or_swept(tmp_path):
+    """A study of the baseline alone (Stage 2) answers the baseline's claim, computed, and none of the ablations';
+    an ablation its sweep lists but that has no completed run yet is named as such."""
+    root = tmp_path / "s"
+    fake_run(root, "baseline", 0, evals=[(600, -20.0), (1200, 62.5)])
+    fake_run(root, "baseline", 1, evals=[(600, 10.0), (1200, 301.0)])
+    (root / "multirun.yaml").write_text("hydra:\n  sweeper:\n    params:\n      ablation: baseline\n")
+    out = _report(root, tmp_path)[3]
+    md = (out / "summary.md").read_text()
+    section = md.split("### The study's claims")[1].split("### Columns")[0]
+    claims = [ln for ln in section.splitlines() if ln.startswith("- ")]
+    # Seed 0's final evaluation is 62.5 >= the solve threshold of 50, seed 1's 301: both reached it; the training
+    # returns (-99..-94) never average 50 over the 2-episode window.
+    assert claims == ["- **baseline** (the study: 301.9 average test score by episode ~850, every test episode "
+                      "above 300): final score IQM 181.8 [62.5, 301.0] (n=2); 2 of 2 runs evaluated above 0; "
+                      "2 of 2 reached an evaluation of 50, 0 of 2 a 2-episode training average of 50; "
+                      "episodes run: 6, 6; dips 0.0 a run (baseline 0.0)."]
+    (root / "multirun.yaml").write_text("hydra:\n  sweeper:\n    params:\n      ablation: baseline,small_tau\n")
+    md = (_report(root, tmp_path)[3] / "summary.md").read_text()
+    assert "- **small_tau** (the study: never rises above 0): no completed run yet.\n" in md
+    assert "no_target_noise" not in md

@@ -34,7 +34,8 @@ class Runs:
     """Every run found under a path: one row a run in ``runs``; the logs long, with the run's identity.
 
     ``order`` lists the configurations: the baseline first, then the study's own order (its sweep's list of
-    ablations where a multirun.yaml says it), then by label.
+    ablations where a multirun.yaml says it), then by label. ``swept`` is that list of the sweeps themselves,
+    runs or not.
     """
 
     runs: pd.DataFrame
@@ -44,6 +45,7 @@ class Runs:
     varying: list[str]  # identity keys whose values differ between runs
     order: list[str]
     duplicates: list[str] = field(default_factory=list)  # run dirs left out: the same run read twice
+    swept: list[str] = field(default_factory=list)  # the ablation names the study's multirun.yaml files list
 
     @property
     def configurations(self) -> list[str]:
@@ -231,4 +233,4 @@ def load_runs(path: str | Path, baseline: str = "baseline") -> Runs:
         return df[front + [c for c in df.columns if c not in front]]
 
     return Runs(runs=runs, episodes=tidy("episodes"), evals=tidy("evals"), losses=tidy("losses"),
-                varying=varying, order=ordered, duplicates=duplicates)
+                varying=varying, order=ordered, duplicates=duplicates, swept=sweep)

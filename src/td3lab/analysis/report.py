@@ -162,8 +162,10 @@ STUDY_CLAIMS = {
 }
 
 
-def claims(summary: pd.DataFrame, table: pd.DataFrame) -> list[str]:
-    """Beside each claim of the study, what these runs show: counts over runs, the final score, the dips."""
+def claims(summary: pd.DataFrame, table: pd.DataFrame, swept: list[str] | tuple = ()) -> list[str]:
+    """Beside each claim of the study, what these runs show: counts over runs, the final score, the dips.
+    A claim is answered for each configuration with runs here, or that the study's sweeps list (``swept``):
+    a study of the baseline alone (Stage 2) says nothing of the ablations it never ran."""
     s = summary.set_index("configuration")
     t = table[table["included"]] if len(table) else table
     out = []
@@ -171,6 +173,8 @@ def claims(summary: pd.DataFrame, table: pd.DataFrame) -> list[str]:
         labels = [c for c in s.index if c.split(SEP)[0] == name]
         if name not in s.index and len(labels) == 1:
             name = labels[0]  # the study's configuration carries a label suffix here
+        if name not in s.index and name not in swept:
+            continue
         if name not in s.index or s.loc[name, "n"] == 0:
             out.append(f"**{name}** (the study: {claim}): no completed run yet.")
             continue
@@ -182,8 +186,11 @@ def claims(summary: pd.DataFrame, table: pd.DataFrame) -> list[str]:
         if name.split(SEP)[0] == "baseline":
             solved = int(runs["steps_to_eval_solve"].notna().sum())
             train = int(runs["episodes_to_solve"].notna().sum())
-            line += (f"; {solved} of {n} reached an evaluation of 300, {train} of {n} a 100-episode training "
-                     f"average of 300; episodes run: {', '.join(str(int(e)) for e in runs['episodes'])}")
+            thr, win = runs["solve_threshold"].dropna(), runs["solve_window"].dropna()
+            thr = f"{thr.iloc[0]:g}" if thr.nunique() == 1 else "the solve threshold"
+            win = f"{int(win.iloc[0])}-episode" if win.nunique() == 1 else "solve-window"
+            line += (f"; {solved} of {n} reached an evaluation of {thr}, {train} of {n} a {win} training "
+                     f"average of {thr}; episodes run: {', '.join(str(int(e)) for e in runs['episodes'])}")
         else:
             line += f"; P(> baseline) {_num(r.get('p_improve_vs_baseline'), 2)}"
         base = s.loc[name, "baseline"] if "baseline" in s.columns else None
@@ -283,7 +290,8 @@ def write_report(path: str | Path, out: str | Path | None = None, n_boot: int = 
         md += [f"\n## {env_id}\n\n", markdown_table(s), "\n", *(f"- {line}\n" for line in lines)]
         md += ["\n", per_seed_table(t)]
         if set(STUDY_CLAIMS) & set(s["configuration"]):
-            md += ["\n### The study's claims, against these runs\n\n", *(f"- {line}\n" for line in claims(s, t))]
+            answered = claims(s, t, runs.swept)
+            md += ["\n### The study's claims, against these runs\n\n", *(f"- {line}\n" for line in answered)]
     md += ["\n### Columns\n\n", *(f"- **{k}**: {v}\n" for k, v in COLUMNS_EXPLAINED)]
     (out / "summary.md").write_text("".join(md))
     return summary, out, notes

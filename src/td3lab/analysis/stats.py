@@ -177,6 +177,7 @@ def per_run(runs: Runs, last_n: int = 10, last_frac: float = 0.2, margin: float 
             "late_spread": float(used["eval_mean"].std(ddof=0)) if len(used) else np.nan,
             "dips": dips(ev["eval_mean"], margin) if len(ev) else 0,
             "steps_to_eval_0": steps_to_eval_solve(ev["global_step"], ev["eval_mean"], 0.0) if len(ev) else None,
+            "solve_threshold": threshold, "solve_window": run.solve_window,
             "steps_to_eval_solve": (steps_to_eval_solve(ev["global_step"], ev["eval_mean"], threshold)
                                     if threshold is not None and len(ev) else None),
             "mean_over_training": mean_over_training(ev["global_step"], ev["eval_mean"]),
