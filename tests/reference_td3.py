@@ -118,7 +118,7 @@ class ReferenceTD3:
         a = torch.as_tensor(action, dtype=torch.float32, device=self.device).unsqueeze(0)
         return float(self.critic.q1(o, a))
 
-    def update(self, batch) -> dict[str, torch.Tensor]:
+    def update(self, batch, block_index: int | None = None) -> dict[str, torch.Tensor]:
         """One critic step, and every ``policy_delay``-th call one actor step and the target updates.
 
         Returns detached scalar tensors (no host sync): ``critic_loss``, ``q_mean``,
@@ -146,7 +146,9 @@ class ReferenceTD3:
         out = {"critic_loss": critic_loss.detach(), "q_mean": current_qs[0].detach().mean()}
 
         # Delayed policy updates: the actor and all target networks move once every d critic updates.
-        if self.updates % self.policy_delay == 0:
+        # In an episode's block (the seed study's loop) the delay counts from the block's start: i % d == 0.
+        due = self.updates if block_index is None else block_index
+        if due % self.policy_delay == 0:
             actor_loss = -self.critic.q1(batch.obs, self.actor(batch.obs)).mean()
             self.actor_opt.zero_grad(set_to_none=True)
             actor_loss.backward()

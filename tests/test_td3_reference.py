@@ -27,10 +27,15 @@ def _critic_params_as_reference(agent: TD3, k: int) -> list[torch.Tensor]:
     return out
 
 
+# An update's index in its episode's block (train.update_every=episode): two blocks, of 4 and 5 updates.
+BLOCKS = [0, 1, 2, 3, 0, 1, 2, 3, 4]
+
+
+@pytest.mark.parametrize("schedule", ["per_step", "blocks"])
 @pytest.mark.parametrize("impl", [TD3, FastTD3], ids=["readable", "fast"])
 @pytest.mark.parametrize("twin, smoothing, delay", SWITCHES,
                          ids=[f"twin={t}-noise={s}-d={d}" for t, s, d in SWITCHES])
-def test_update_matches_reference(impl, twin, smoothing, delay):
+def test_update_matches_reference(impl, twin, smoothing, delay, schedule):
     cfg = AgentConfig(hidden_sizes=[16, 12], twin_critics=twin, target_policy_noise=smoothing, policy_delay=delay,
                       tau=0.05, actor_lr=3e-3, critic_lr=3e-3)
     low, high = np.array([-1.0, -2.0, 0.0]), np.array([1.0, 2.0, 1.0])
@@ -48,10 +53,11 @@ def test_update_matches_reference(impl, twin, smoothing, delay):
         batch = Batch(torch.randn(B, OBS, generator=g), torch.rand(B, ACT, generator=g) * 2 - 1,
                       torch.randn(B, 1, generator=g), torch.randn(B, OBS, generator=g),
                       (torch.rand(B, 1, generator=g) > 0.2).float())
+        block_index = BLOCKS[step] if schedule == "blocks" else None
         torch.manual_seed(100 + step)
-        out_ref = ref.update(batch)
+        out_ref = ref.update(batch, block_index)
         torch.manual_seed(100 + step)
-        out_opt = opt.update(batch)
+        out_opt = opt.update(batch, block_index)
         assert out_opt.keys() == out_ref.keys(), step
         for key in out_ref:
             torch.testing.assert_close(out_opt[key], out_ref[key], rtol=1e-5, atol=1e-6, msg=f"{key} step {step}")

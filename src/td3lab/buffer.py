@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Iterator
 from typing import NamedTuple
 
 import numpy as np
@@ -53,6 +54,15 @@ class ReplayBuffer:
         rows = self.data.index_select(0, idx)
         b = self._bounds
         return Batch(*(rows[:, lo:hi] for lo, hi in zip(b[:-1], b[1:], strict=True)))
+
+    def sample_block(self, n: int, batch_size: int) -> Iterator[Batch]:
+        """``n`` batches of ``batch_size``, drawn uniformly with replacement from the rows stored now; the indices
+        of all of them in one call (a block of updates adds no rows between its batches)."""
+        idx = torch.randint(0, self.size, (n, batch_size), device=self.device)
+        b = self._bounds
+        for i in range(n):
+            rows = self.data.index_select(0, idx[i])
+            yield Batch(*(rows[:, lo:hi] for lo, hi in zip(b[:-1], b[1:], strict=True)))
 
     def column(self, k: int) -> torch.Tensor:
         """Field ``k`` (0 obs, 1 action, 2 reward, 3 next_obs, 4 not_done) of the stored transitions."""

@@ -56,7 +56,7 @@ class AgentConfig:
     exploration_noise: float = 0.1
     """Std of the Gaussian noise added to the actor's action when acting (fraction of the action half-range)."""
     start_steps: int = 1000
-    """Env steps of uniformly random actions before the policy acts and updates begin (steps)."""
+    """Warm-up env steps before the first update (steps); what acts during them is train.warmup."""
     twin_critics: bool = True
     """Clipped double Q: two critics and min(Q1', Q2') in the target; false is a single critic."""
 
@@ -102,6 +102,21 @@ class TrainConfig:
     time_phases: bool = False
     """Time each phase of the loop (acting, env step, buffer, update, logging, ...) into phase_times.json."""
 
+    # The training protocol: td3lab's default loop (conf/protocol/per_step.yaml) or the seed study's
+    # (conf/protocol/seed_study.yaml); each difference is its own switch, so each can be tried alone.
+    update_every: str = "step"
+    """When TD3 updates. step: one update after every env step past the warm-up (sfujim's current code, SB3,
+    CleanRL). episode: none during an episode, then one block of as many updates as the episode had steps past
+    the warm-up, the policy delay counted from the block's start (i % d == 0), as in the seed study and the TD3
+    paper's 2018 code. Both make the same number of updates over a run (total_steps - start_steps)."""
+    truncation_as_terminal: bool = False
+    """Store a time-limit cut (truncated) as terminal, never bootstrapped: what code that stores gym < 0.26's
+    `done` did (the seed study's). false: only termination stops the target, as TD3 defines it."""
+    warmup: str = "uniform"
+    """What acts during the agent.start_steps warm-up. uniform: uniformly random actions (sfujim's code).
+    policy: the untrained policy plus the exploration noise (the seed study's), the pure policy when
+    agent.exploration_noise is 0."""
+
 
 @dataclass
 class Config:
@@ -126,6 +141,9 @@ class Config:
     env: EnvConfig = field(default_factory=EnvConfig)
     train: TrainConfig = field(default_factory=TrainConfig)
 
+
+UPDATE_EVERY = ("step", "episode")
+WARMUP = ("uniform", "policy")
 
 _NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]*$")
 
@@ -180,6 +198,8 @@ def validate(cfg: Config) -> None:
                "an integer >= 1")
     _check(t.snapshot_after_episode >= 0, "train.snapshot_after_episode", t.snapshot_after_episode,
            "an integer >= 0")
+    _check(t.update_every in UPDATE_EVERY, "train.update_every", t.update_every, " or ".join(UPDATE_EVERY))
+    _check(t.warmup in WARMUP, "train.warmup", t.warmup, " or ".join(WARMUP))
     _check(t.progress_every_s > 0, "train.progress_every_s", t.progress_every_s, "a number > 0")
 
     _check(_positive_int(cfg.env.solve_window), "env.solve_window", cfg.env.solve_window, "an integer >= 1")

@@ -88,11 +88,23 @@ class TD3:
         a = torch.as_tensor(action, dtype=torch.float32, device=self.device).unsqueeze(0)
         return float(self.critic.q1(o, a))
 
-    def update(self, batch: Batch) -> dict[str, torch.Tensor]:
-        """One critic step, and every ``policy_delay``-th call one actor step and the target updates.
+    def policy_due(self, block_index: int | None) -> bool:
+        """Whether this update (``self.updates`` already counts it) also moves the actor and the targets.
 
-        Returns detached scalar tensors (no host sync): ``critic_loss``, ``q_mean``,
-        and ``actor_loss`` on the calls that updated the actor.
+        Every d-th critic update, counted over the run (the 2nd, 4th, ... for d = 2, as sfujim's code counts),
+        or, for an update in an episode's block, by its index from the block's start (0, 2, 4, ...: the seed
+        study's ``i % d == 0``).
+        """
+        if block_index is None:
+            return self.updates % self.policy_delay == 0
+        return block_index % self.policy_delay == 0
+
+    def update(self, batch: Batch, block_index: int | None = None) -> dict[str, torch.Tensor]:
+        """One critic step, and every ``policy_delay``-th update one actor step and the target updates.
+
+        ``block_index``: this update's index in its episode's block (train.update_every=episode), None when
+        updates follow the env steps. Returns detached scalar tensors (no host sync): ``critic_loss``,
+        ``q_mean``, and ``actor_loss`` on the calls that updated the actor.
         """
         self.updates += 1
 
@@ -116,7 +128,7 @@ class TD3:
         out = {"critic_loss": critic_loss.detach(), "q_mean": current_qs[0].detach().mean()}
 
         # Delayed policy updates: the actor and all target networks move once every d critic updates.
-        if self.updates % self.policy_delay == 0:
+        if self.policy_due(block_index):
             # Maximise Q1(s, pi(s)); the critic's weights are constants here (no gradient computed for them).
             actor_loss = -self.critic.q1(batch.obs, self.actor(batch.obs), detach_weights=True).mean()
             self.actor_opt.zero_grad(set_to_none=True)

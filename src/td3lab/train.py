@@ -1,7 +1,8 @@
 """The training loop: the only place that knows the order of things in a run.
 
 It owns the RNGs, the counters and the schedule (evaluations, loss rows,
-checkpoints, policy snapshots). Per env step: act, step, store, one TD3 update.
+checkpoints, policy snapshots). Per env step: act, step, store, one TD3 update; or, with
+train.update_every=episode, an episode's updates in one block at its end.
 """
 
 from __future__ import annotations
@@ -353,8 +354,9 @@ class Trainer:
             ep_return, ep_length = 0.0, 0
             clock.lap("episode end and reset")
             while self.loop.global_step < t.total_steps:
-                # Uniform random actions for start_steps, then the policy plus Gaussian exploration noise.
-                if self.loop.global_step < a.start_steps:
+                # The warm-up acts uniformly at random (train.warmup=uniform) or with the untrained policy; after
+                # it, the policy plus Gaussian exploration noise.
+                if self.loop.global_step < a.start_steps and t.warmup == "uniform":
                     action = self.rng.uniform(low, high).astype(np.float32)
                 else:
                     noise = self.rng.normal(0.0, self.expl_std)
@@ -363,22 +365,29 @@ class Trainer:
 
                 next_obs, reward, terminated, truncated, _ = self.env.step(action)
                 clock.lap("env step")
-                # A truncated step (time limit) still bootstraps; only termination stops the target.
-                self.buffer.add(obs, action, float(reward), next_obs, terminated)
+                # Only termination stops the target: a time-limit cut bootstraps, unless it is stored as terminal
+                # the way gym < 0.26's `done` was (train.truncation_as_terminal).
+                self.buffer.add(obs, action, float(reward), next_obs,
+                                terminated or (truncated and t.truncation_as_terminal))
                 obs = next_obs
                 ep_return += float(reward)
                 ep_length += 1
                 self.loop.global_step += 1
                 clock.lap("buffer add")
 
-                # One gradient step per env step once the warm-up is over.
-                if self.loop.global_step > a.start_steps:
-                    batch = self.buffer.sample(a.batch_size)
-                    clock.lap("batch sampling")
-                    out = self.agent.update(batch)
-                    clock.lap("update: critic, actor, targets" if "actor_loss" in out else "update: critic only")
-                    self.record_losses(out)
-                    clock.lap("loss logging")
+                if t.update_every == "step":
+                    # One gradient step per env step once the warm-up is over.
+                    if self.loop.global_step > a.start_steps:
+                        batch = self.buffer.sample(a.batch_size)
+                        clock.lap("batch sampling")
+                        out = self.agent.update(batch)
+                        clock.lap("update: critic, actor, targets" if "actor_loss" in out else "update: critic only")
+                        self.record_losses(out)
+                        clock.lap("loss logging")
+                elif terminated or truncated or self.loop.global_step == t.total_steps:
+                    # The episode's updates in one block at its end: one for each of its steps past the warm-up.
+                    self.update_block(min(ep_length, self.loop.global_step - a.start_steps))
+                    clock.lap("update block")
 
                 if self.loop.global_step % t.eval_every == 0:
                     self.evaluate()
@@ -459,6 +468,14 @@ class Trainer:
             self.checkpoint()
         else:
             self.write_status("running")
+
+    def update_block(self, n: int) -> None:
+        """``n`` TD3 updates in a row (the seed study's end-of-episode block), the policy delay counted from the
+        block's start; the batches' indices are drawn in one call."""
+        if n <= 0:
+            return
+        for i, batch in enumerate(self.buffer.sample_block(n, self.cfg.agent.batch_size)):
+            self.record_losses(self.agent.update(batch, block_index=i))
 
     def evaluate(self) -> None:
         """Deterministic episodes on the eval env, each reset from the run's fixed eval seed sequence."""
