@@ -4,7 +4,8 @@ VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.td3lab-installed
 
-.PHONY: setup quickstart test lint clean study ship report study-stage2 ship-stage2 report-stage2
+.PHONY: setup quickstart test lint clean study ship report study-stage2 ship-stage2 report-stage2 \
+        study-stage3 ship-stage3 report-stage3
 
 setup: $(STAMP)
 
@@ -45,6 +46,20 @@ ship-stage2: $(STAMP)
 
 report-stage2: $(STAMP)
 	$(BIN)/td3lab report results/ablation_1m --out results/ablation_1m/report --readme README.md
+
+# Stage 3 (issue 17): Stage 1's six configurations x 3 seeds x 300k steps under the seed study's loop
+# (protocol=seed_study), in a study of their own so that Stage 1's per-step runs are never touched; rerun to resume.
+study-stage3: $(STAMP)
+	$(BIN)/td3lab-train +sweep=ablation_300k protocol=seed_study study=ablation_seed_study
+
+ship-stage3: $(STAMP)
+	$(BIN)/td3lab ship runs/ablation_seed_study --to results/ablation_seed_study
+
+# Its own report, then every claim under both loops side by side (results/loops: loops.md, loops_eval.png).
+report-stage3: $(STAMP)
+	$(BIN)/td3lab report results/ablation_seed_study --out results/ablation_seed_study/report --readme README.md
+	$(BIN)/td3lab compare per_step=results/ablation seed_study=results/ablation_seed_study --out results/loops \
+	    --readme README.md
 
 lint: $(STAMP)
 	$(BIN)/ruff check .

@@ -25,7 +25,7 @@ def test_bench_quick_writes_every_field(tmp_path):
     data = json.loads(out.read_text())
     for key in ("roofline_updates_per_s", "update_per_s", "readable_update_per_s", "roofline_fraction",
                 "td3lab_steps_per_s", "sb3_steps_per_s", "ratio_vs_sb3", "two_run_steps_per_s", "two_run_scaling",
-                "matmul_gflops"):
+                "matmul_gflops", "episode_schedule_steps_per_s", "episode_vs_step"):
         assert isinstance(data[key], float), key
     assert data["prefill_rows"] == 3000 and data["matmul_gflops"] == max(data["matmul_gflops_by_kind"].values())
     parts = data["step_breakdown_us"]
@@ -34,6 +34,9 @@ def test_bench_quick_writes_every_field(tmp_path):
     # The parts add up to the step the loop measured: the td3lab figure is that step's inverse.
     assert sum(parts.values()) == pytest.approx(1e6 / data["td3lab_steps_per_s"], rel=1e-6)
     assert set(data["targets"]) == {"ratio_vs_sb3", "roofline_fraction", "two_run_scaling"}
+    assert data["episode_vs_step"] == pytest.approx(
+        data["samples"]["episode_schedule"][0] / data["samples"]["td3lab"][0])
+    assert "train.update_every=episode" in result.stdout
     assert "td3lab / SB3" in result.stdout and "where the time goes" in result.stdout and "targets:" in result.stdout
 
 

@@ -10,6 +10,8 @@ reported apart, from real runs, with ``--run-dir``).
    (td3_fast.FastTD3) and the readable one (td3.TD3), interleaved, as a fraction of the roofline.
 3. td3lab end to end: a real ``td3lab-train`` process resumed from a checkpoint of that state, its loop
    timed phase by phase by the loop itself (``train.time_phases``): the phases add up to the step.
+   The same with the seed study's schedule (train.update_every=episode: the episode's updates in one block
+   at its end), alternated with per-step, and their ratio.
 4. Stable-Baselines3's TD3 end to end, its buffer filled alike, identical hyperparameters (the
    ``bench`` extra); td3lab / SB3 pair by pair over alternating runs, and the median.
 5. Two td3lab runs at once (one thread each): aggregate steps/s over one run alone.
@@ -131,12 +133,17 @@ def update_rates(cfg: AgentConfig, seconds: float, prefill: int) -> dict[str, fl
 
 # -- 3-5. end to end ----------------------------------------------------------------------------------
 
-def _overrides(total: int, threads: int) -> list[str]:
+# The update schedules timed side by side: td3lab's per-step loop, and the seed study's end-of-episode blocks.
+SCHEDULES = {"step": [], "episode": ["train.update_every=episode"]}
+
+
+def _overrides(total: int, threads: int, schedule: str = "step") -> list[str]:
     return [f"train.total_steps={total}", f"train.eval_every={10 * total}", "train.eval_episodes=1",
-            f"train.checkpoint_every={10 * total}", "train.time_phases=true", f"threads={threads}"]
+            f"train.checkpoint_every={10 * total}", "train.time_phases=true", f"threads={threads}",
+            *SCHEDULES[schedule]]
 
 
-def make_state(run_dir: Path, prefill: int, train_steps: int, threads: int) -> None:
+def make_state(run_dir: Path, prefill: int, train_steps: int, threads: int, schedule: str = "step") -> None:
     """A run dir whose checkpoint is a BipedalWalker baseline at step ``prefill`` with a filled buffer."""
     from hydra import compose, initialize_config_dir
     from omegaconf import OmegaConf
@@ -149,7 +156,8 @@ def make_state(run_dir: Path, prefill: int, train_steps: int, threads: int) -> N
 
     register_configs()
     with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
-        cfg = OmegaConf.to_object(compose(config_name="config", overrides=_overrides(prefill + train_steps, threads)))
+        cfg = OmegaConf.to_object(compose(config_name="config",
+                                          overrides=_overrides(prefill + train_steps, threads, schedule)))
     validate(cfg)
     rd = RunDir(run_dir)
     rd.create(config_yaml(cfg), {})
@@ -177,13 +185,15 @@ def _run_all(cmds: list[list[str]]) -> list[str]:
     return outs
 
 
-def td3lab_end_to_end(state: Path, prefill: int, train_steps: int, copies: int, threads: int) -> list[dict]:
-    """``copies`` real training processes at once, each resumed from a copy of ``state``; each one's phase times."""
+def td3lab_end_to_end(state: Path, prefill: int, train_steps: int, copies: int, threads: int,
+                      schedule: str = "step") -> list[dict]:
+    """``copies`` real training processes at once, each resumed from a copy of ``state`` (made for ``schedule``);
+    each one's phase times."""
     with tempfile.TemporaryDirectory(prefix="td3lab-bench-") as tmp:
         dirs = [Path(tmp) / f"run{i}" for i in range(copies)]
         for d in dirs:
             shutil.copytree(state, d)
-        _run_all([[TRAIN, f"hydra.run.dir={d}", *_overrides(prefill + train_steps, threads)] for d in dirs])
+        _run_all([[TRAIN, f"hydra.run.dir={d}", *_overrides(prefill + train_steps, threads, schedule)] for d in dirs])
         out = []
         for d in dirs:
             phases = json.loads((d / "phase_times.json").read_text())
@@ -285,23 +295,28 @@ def run_bench(quick: bool, repeats: int, threads: int, prefill: int, run_dirs: l
     r["update_per_s"], r["readable_update_per_s"] = rates["fast"], rates["readable"]
     r["roofline_fraction"] = r["update_per_s"] / r["roofline_updates_per_s"]
 
-    singles, sb3, pairs = [], [], []
+    singles, episode_singles, sb3, pairs = [], [], [], []
     with tempfile.TemporaryDirectory(prefix="td3lab-bench-state-") as tmp:
-        state = Path(tmp) / "state"
+        state, episode_state = Path(tmp) / "state", Path(tmp) / "episode_state"
         make_state(state, prefill, train_steps, threads)
+        make_state(episode_state, prefill, train_steps, threads, schedule="episode")
         for _ in range(repeats):  # alternate, so a drift of the machine hits every contender alike
             singles.append(td3lab_end_to_end(state, prefill, train_steps, 1, threads)[0])
+            episode_singles.append(td3lab_end_to_end(episode_state, prefill, train_steps, 1, threads, "episode")[0])
             if sb3_available():
                 sb3.append(sb3_end_to_end(prefill, train_steps, threads))
             pairs.append(td3lab_end_to_end(state, prefill, train_steps, 2, threads))
     td3lab = [p["steps_per_s"] for p in singles]
     pair_sums = [sum(p["steps_per_s"] for p in pair) for pair in pairs]
     r["td3lab_steps_per_s"] = float(np.median(td3lab))
+    episode = [p["steps_per_s"] for p in episode_singles]
+    r["episode_schedule_steps_per_s"] = float(np.median(episode))
+    r["episode_vs_step"] = float(np.median([e / s for e, s in zip(episode, td3lab, strict=True)]))
     r["sb3_steps_per_s"] = float(np.median(sb3)) if sb3 else None
     r["ratio_vs_sb3"] = float(np.median([a / b for a, b in zip(td3lab, sb3, strict=True)])) if sb3 else None
     r["two_run_steps_per_s"] = float(np.median(pair_sums))
     r["two_run_scaling"] = float(np.median([p / s for p, s in zip(pair_sums, td3lab, strict=True)]))
-    r["samples"] = {"td3lab": td3lab, "sb3": sb3, "two_run_aggregate": pair_sums,
+    r["samples"] = {"td3lab": td3lab, "episode_schedule": episode, "sb3": sb3, "two_run_aggregate": pair_sums,
                     "td3lab_episodes_csv": [p["episodes_csv_steps_per_s"] for p in singles]}
     median_run = sorted(singles, key=lambda p: p["steps_per_s"])[len(singles) // 2]
     r["step_breakdown_us"] = step_breakdown(median_run)
@@ -352,6 +367,9 @@ def format_results(r: dict) -> str:
                                            f"(fast = {r['update_per_s'] / r['readable_update_per_s']:.2f}x)"),
         ("td3lab end to end, BipedalWalker-v3", f"{r['td3lab_steps_per_s']:.1f} env steps/s ("
          + ", ".join(f"{x:.1f}" for x in r["samples"]["td3lab"]) + ")"),
+        ("td3lab, train.update_every=episode", f"{r['episode_schedule_steps_per_s']:.1f} env steps/s ("
+         + ", ".join(f"{x:.1f}" for x in r["samples"]["episode_schedule"])
+         + f"); / per-step {r['episode_vs_step']:.2f}x (median of pairs)"),
         ("SB3 TD3 end to end, same state", (f"{r['sb3_steps_per_s']:.1f} env steps/s ("
                                             + ", ".join(f"{x:.1f}" for x in r["samples"]["sb3"]) + ")")
          if r["sb3_steps_per_s"] else na),

@@ -209,6 +209,34 @@ def report_command(args) -> int:
     return 0
 
 
+def compare_command(args) -> int:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    from td3lab.analysis.load import AnalysisError
+    from td3lab.analysis.loops import write_loops
+    from td3lab.analysis.report import update_readme
+
+    paths = {}
+    for item in args.loops:
+        label, sep, path = item.partition("=")
+        if not sep or not label or not path:
+            print(f"td3lab compare: {item!r} is not LABEL=PATH (e.g. per_step=results/ablation)", file=sys.stderr)
+            return 2
+        paths[label] = Path(path)
+    try:
+        out, md = write_loops(paths, args.out)
+        if args.readme:
+            changed = update_readme(args.readme, args.out.name, md)
+            print(f"{args.readme}: the {args.out.name} block {'updated' if changed else 'already current'}")
+    except AnalysisError as e:
+        print(f"td3lab compare: {e}", file=sys.stderr)
+        return 2
+    print(md, end="")
+    print(f"written to {out}/ (loops.md, loops_eval.png/.pdf)")
+    return 0
+
+
 def enjoy_command(args) -> int:
     from td3lab.enjoy import EnjoyError, enjoy
 
@@ -270,6 +298,13 @@ def main(argv: list[str] | None = None) -> None:
                    help="the final score never reaches back past this fraction of a run's last steps")
     p.add_argument("--readme", type=Path, help="also put the table into this README, between its results markers")
     p.set_defaults(func=report_command)
+    p = sub.add_parser("compare", help="the seed study's claims and the evaluation curves under two training loops "
+                                       "(or any studies of the same configurations), side by side")
+    p.add_argument("loops", nargs="+", metavar="LABEL=PATH", help="a label and a study's runs, e.g. "
+                                                                 "per_step=results/ablation")
+    p.add_argument("--out", type=Path, required=True, help="output folder; its name names the README block")
+    p.add_argument("--readme", type=Path, help="also put the table into this README, between its markers")
+    p.set_defaults(func=compare_command)
     p = sub.add_parser("enjoy", help="render a run's policy into an animated GIF (or MP4)")
     p.add_argument("run_dir", type=Path)
     p.add_argument("--checkpoint", default="latest", help="a file stem in checkpoints/: latest, actor_ep400, ...")
