@@ -24,7 +24,7 @@ quickstart: $(STAMP)
 	$(BIN)/td3lab report runs/quick --out reports/quick
 	@echo "Open reports/quick/*.png; the table is reports/quick/summary.md. Watch a study: $(BIN)/td3lab status runs/quick"
 
-# The study of STUDY.md, Stage 1 (issue 11): six configurations x 3 seeds x 300k steps on BipedalWalker-v3,
+# The seed study (docs/study.md), Stage 1 (issue 11): six configurations x 3 seeds x 300k steps on BipedalWalker-v3,
 # two runs at a time; rerun to resume. keep_buffer lets a finished run be extended (train.total_steps=1000000).
 study: $(STAMP)
 	$(BIN)/td3lab-train +sweep=ablation_300k

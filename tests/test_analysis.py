@@ -33,7 +33,7 @@ from td3lab.analysis import (
     summarize,
     two_sample_ci,
 )
-from td3lab.analysis.report import write_report
+from td3lab.analysis.report import build, figures, write_report
 from td3lab.analysis.stats import iqm_difference, steps_to_eval_solve
 
 TD3LAB = str(Path(TRAIN).with_name("td3lab"))
@@ -111,12 +111,12 @@ EP_HEAD = "episode,global_step,return,length,terminated,wall_s\n"
 
 def fake_run(root: Path, name: str, seed: int, *, evals: list[tuple[int, float]], env: str = "Pendulum-v1",
              state: str = "completed", total: int = 1200, tau: float = 0.005, episodes: int = 6,
-             error: str | None = None, sub: str = "") -> Path:
+             error: str | None = None, sub: str = "", window: int = 2) -> Path:
     d = root / name / sub / f"seed_{seed}" if sub else root / name / f"seed_{seed}"
     d.mkdir(parents=True)
     (d / "config.yaml").write_text(
         f"name: {name}\ndescription: x\nstudy: s\nseed: {seed}\nthreads: 1\nagent:\n  tau: {tau}\n  gamma: 0.99\n"
-        f"env:\n  id: {env}\n  solve_threshold: 50.0\n  solve_window: 2\n"
+        f"env:\n  id: {env}\n  solve_threshold: 50.0\n  solve_window: {window}\n"
         f"train:\n  total_steps: {total}\n  checkpoint_every: {100 + seed}\n")
     step = max(total // max(episodes, 1), 1)
     (d / "episodes.csv").write_text(EP_HEAD + "".join(f"{i},{i * step},{-100.0 + i},{step},0,{i}.0\n"
@@ -170,6 +170,34 @@ def test_an_override_and_a_key_sweep_are_configurations(tmp_path):
     # No configuration is named exactly "baseline": the first baseline-named one is the reference.
     assert np.isnan(s.loc["baseline · agent.tau=0.001", "p_improve_vs_baseline"])
     assert s.loc["small_tau", "iqm_diff_vs_baseline"] == pytest.approx(10.5 - 20.0)
+
+
+def test_a_key_sweep_keeps_its_dose_response_beside_a_longer_baseline(tmp_path):
+    """A tau sweep at 1,200 steps and a baseline run to 2,400: two keys differ among the baselines (tau and the
+    budget), yet the sweep's figure is drawn, for its own budget, from its three configurations alone."""
+    root = tmp_path / "s"
+    for tau, score in ((0.005, 60.0), (0.002, 40.0), (0.001, 20.0)):
+        fake_run(root, "baseline", 0, evals=[(1200, score)], tau=tau, sub=f"agent.tau={tau}")
+    fake_run(root, "baseline", 1, evals=[(2400, 90.0)], total=2400, sub="long")
+    from td3lab.analysis.report import swept_keys
+
+    assert swept_keys(load_runs(root)) == [("baseline", "agent.tau", 1200)]
+    _, _, _, out = _report(root, tmp_path)
+    assert (out / "dose_response_baseline_agent.tau_1200_steps.png").exists()
+    assert not list(out.glob("dose_response_*2400*"))
+
+
+def test_the_moving_average_runs_over_the_envs_own_window(tmp_path):
+    """Pendulum's solve_window is 10: the quick study's 75 episodes fill it from episode 10 on, and the figure says
+    10-episode; the returns are -99, -98, ..., so the average at episode 10 is the mean of -99..-90."""
+    root = tmp_path / "s"
+    for seed in (0, 1):
+        fake_run(root, "baseline", seed, evals=[(20000, 40.0)], total=20000, episodes=75, window=10)
+    runs, summary, table, curves, profile = build(root, n_boot=50)
+    ma = curves[curves["curve"] == "train_return_ma_episode"].set_index("x")["centre"].dropna()
+    assert ma.index.min() == 10 and ma.loc[10] == pytest.approx(-94.5) and ma.index.max() == 75
+    fig = figures(runs, summary, table, curves, profile)["training_returns"]
+    assert "10-episode moving average" in fig._suptitle.get_text()
 
 
 def test_failed_and_interrupted_runs_stay_out_of_the_statistics(tmp_path):
@@ -236,7 +264,7 @@ def test_a_75_episode_run_has_no_moving_average_and_a_4_evaluation_run_scores_it
     root = tmp_path / "s"
     for seed in (0, 1):
         fake_run(root, "baseline", seed, evals=[(5000, 10.0), (10000, 20.0), (15000, 30.0), (20000, 40.0 + seed)],
-                 total=20000, episodes=75)
+                 total=20000, episodes=75, window=100)
     summary, runs, curves, out = _report(root, tmp_path)
     assert not len(curves[curves["curve"].str.startswith("train_return_ma")])  # no full 100-episode window
     raw = curves[curves["curve"] == "train_return_episode"]
@@ -250,15 +278,28 @@ def test_a_75_episode_run_has_no_moving_average_and_a_4_evaluation_run_scores_it
 
 def test_sample_efficiency_is_k_of_n_and_the_median_among_those(tmp_path):
     root = tmp_path / "s"
-    fake_run(root, "baseline", 0, evals=[(400, -5.0), (800, 60.0), (1200, 70.0)])  # >= 0 at 800, >= 50 at 800
-    fake_run(root, "baseline", 1, evals=[(400, 5.0), (800, 20.0), (1200, 55.0)])  # >= 0 at 400, >= 50 at 1200
-    fake_run(root, "baseline", 2, evals=[(400, -5.0), (800, -4.0), (1200, -3.0)])  # never
+    walker = "BipedalWalker-v3"  # the seed study's env: its measures (eval >= 0, dips) and claims are shown
+    fake_run(root, "baseline", 0, evals=[(400, -5.0), (800, 60.0), (1200, 70.0)], env=walker)  # >= 0, >= 50 at 800
+    fake_run(root, "baseline", 1, evals=[(400, 5.0), (800, 20.0), (1200, 55.0)], env=walker)  # at 400, at 1200
+    fake_run(root, "baseline", 2, evals=[(400, -5.0), (800, -4.0), (1200, -3.0)], env=walker)  # never
     summary, _, _, out = _report(root, tmp_path)
     s = summary.iloc[0]
     assert s["reached_eval_0"] == 2 and s["median_steps_to_eval_0"] == 600.0
     assert s["reached_eval_solve"] == 2 and s["median_steps_to_eval_solve"] == 1000.0
-    assert "| baseline | 3 |" in (out / "summary.md").read_text()
-    assert "2 of 3, median 600" in (out / "summary.md").read_text()
+    md = (out / "summary.md").read_text()
+    assert "| baseline | 3 |" in md and "2 of 3, median 600" in md
+    assert "| eval >= 0 |" in md and "The study's claims" in md
+
+
+def test_another_envs_table_leaves_out_the_seed_studys_measures_and_claims(tmp_path):
+    """On Pendulum every return is below 0: 'eval >= 0', dips of 100 and the BipedalWalker claims say nothing."""
+    root = tmp_path / "s"
+    for seed in (0, 1):
+        fake_run(root, "baseline", seed, evals=[(400, -900.0), (1200, -150.0 - seed)])
+    _, _, _, out = _report(root, tmp_path)
+    body = (out / "summary.md").read_text().split("### Columns")[0]
+    assert "| baseline | 2 |" in body and "eval >= solved" in body
+    assert "eval >= 0" not in body and "dips" not in body and "The study's claims" not in body
 
 
 def test_load_errors(tmp_path):
@@ -473,8 +514,9 @@ def test_report_names_the_commits_cpu_and_versions_its_runs_came_from(tmp_path):
     md = (out / "summary.md").read_text()
     assert ("Made by td3lab commits aaaaaaa, bbbbbbb, ccccccc+dirty on Some CPU (2 cores), torch 2.13.0+cpu, "
             "gymnasium 1.4.0; wall time a run 10-30 min (median 20); 2 of 4 runs record no provenance") in md
-    assert "| baseline | 1 | completed | 61.0 (1, 1,200-1,200) | 1,200 | 0 | 4.0 | bbbbbbb, ccccccc+dirty |" in md
-    assert "| small_tau | 0 | completed | 10.0 (1, 1,200-1,200) | 1,200 | 0 | 4.0 | - |" in md
+    # (Pendulum: the per-seed table leaves out the seed study's first eval >= 0 and dips.)
+    assert "| baseline | 1 | completed | 61.0 (1, 1,200-1,200) | 4.0 | bbbbbbb, ccccccc+dirty |" in md
+    assert "| small_tau | 0 | completed | 10.0 (1, 1,200-1,200) | 4.0 | - |" in md
     from td3lab.analysis.report import build, figures
 
     figs = figures(*build(root, n_boot=100))
@@ -505,8 +547,9 @@ def test_the_claims_answered_are_those_of_the_configurations_run_or_swept(tmp_pa
     """A study of the baseline alone (Stage 2) answers the baseline's claim, computed, and none of the ablations';
     an ablation its sweep lists but that has no completed run yet is named as such."""
     root = tmp_path / "s"
-    fake_run(root, "baseline", 0, evals=[(600, -20.0), (1200, 62.5)])
-    fake_run(root, "baseline", 1, evals=[(600, 10.0), (1200, 301.0)])
+    walker = "BipedalWalker-v3"  # the claims are the seed study's, on its env
+    fake_run(root, "baseline", 0, evals=[(600, -20.0), (1200, 62.5)], env=walker)
+    fake_run(root, "baseline", 1, evals=[(600, 10.0), (1200, 301.0)], env=walker)
     (root / "multirun.yaml").write_text("hydra:\n  sweeper:\n    params:\n      ablation: baseline\n")
     out = _report(root, tmp_path)[3]
     md = (out / "summary.md").read_text()

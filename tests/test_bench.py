@@ -70,6 +70,6 @@ def test_update_flops_by_hand():
     # target fa + fc = 20; critic fc + 2 fc = 36; actor fa + fc + fc + 2 fa = 48.
     cfg = AgentConfig(hidden_sizes=[2], batch_size=1, twin_critics=False, policy_delay=1)
     assert update_flops(cfg, obs_dim=1, act_dim=1) == 20 + 36 + 48
-    # The study's shapes: about 300 MFLOP (STUDY.md counts 316 with the critic weight gradients of the actor
+    # The study's shapes: about 300 MFLOP (316 counted with the critic weight gradients of the actor
     # step, which td3lab does not compute).
     assert 295e6 < update_flops(AgentConfig()) < 310e6

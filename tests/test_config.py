@@ -86,6 +86,17 @@ def test_cli_rejects_bad_config(tmp_cwd, overrides, expected):
     assert not run_dir.exists()
 
 
+def test_a_refused_launch_leaves_no_empty_folders(tmp_cwd):
+    """The default run dir is runs/<study>/<name>/seed_<k>: none of the folders Hydra made for it stays."""
+    (tmp_cwd / "kept").mkdir()  # a folder of the user's is never touched
+    result = run_cli(["agent.tau=2"], cwd=tmp_cwd)
+    assert result.returncode == 2 and "agent.tau=2.0" in result.stderr
+    assert sorted(p.name for p in tmp_cwd.iterdir()) == ["kept"]
+    (tmp_cwd / "runs" / "mine").mkdir(parents=True)  # a runs/ that holds something stays, with its contents
+    assert run_cli(["agent.tau=2"], cwd=tmp_cwd).returncode == 2
+    assert sorted(p.name for p in (tmp_cwd / "runs").iterdir()) == ["mine"]
+
+
 def test_cli_refuses_a_changed_config_in_an_existing_run_dir(tmp_cwd):
     run_dir = tmp_cwd / "run"
     args = ["env=pendulum", *TINY, "train.total_steps=400", f"hydra.run.dir={run_dir}"]

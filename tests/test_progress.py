@@ -27,3 +27,14 @@ def test_status_line_every_interval():
     assert [line.split(" | ")[0] for line in out.getvalue().splitlines()] == ["[x] step 100/1000",
                                                                               "[x] step 200/1000"]
     assert "ETA 0.3 min" in out.getvalue().splitlines()[-1]  # 800 steps at 50 steps/s
+
+
+def test_the_average_is_named_after_its_window_and_says_when_it_is_not_full():
+    """Pendulum's solve_window is 10: three episodes in, the average is of 3 returns, and says so."""
+    out = io.StringIO()
+    p = Progress(total=600, initial=0, label="x", every_s=1e-9, stream=out, window=10)
+    p.update(600, 3, -1500.0, -1575.5, None, 100.0, avg_of=3)
+    assert "| avg10 -1575.5 (3 ep) |" in out.getvalue()
+    p = Progress(total=600, initial=0, label="x", every_s=1e-9, stream=out, window=10)
+    p.update(600, 12, -150.0, -160.0, None, 100.0, avg_of=10)
+    assert out.getvalue().splitlines()[-1].count("| avg10 -160.0 | eval") == 1

@@ -140,3 +140,21 @@ def test_ship_command_exits_1_naming_a_conflict_and_keeps_the_shipped_run(tmp_pa
         main(["ship", str(tmp_path / "runs" / "s"), "--to", str(tmp_path / "elsewhere"), "--only", "basline"])
     assert e.value.code == 1 and "no run named basline" in capsys.readouterr().err
     assert not (tmp_path / "elsewhere").exists()
+
+
+# The loop comparison `make report-stage3` writes: its labels and studies, as the Makefile gives them.
+LOOPS = {"loops": {"per_step": "results/ablation", "seed_study": "results/ablation_seed_study"}}
+SHIPPED_LOOPS = [name for name in LOOPS if (REPO / "results" / name / "loops.md").is_file()]
+
+
+@pytest.mark.parametrize("name", SHIPPED_LOOPS)
+def test_committed_loop_comparison_is_what_the_committed_csvs_give(name, tmp_path, monkeypatch):
+    from pathlib import Path
+
+    from td3lab.analysis.loops import write_loops
+    from td3lab.analysis.report import readme_block
+
+    monkeypatch.chdir(REPO)  # the captions name the studies by their paths in the repository
+    _, md = write_loops({label: Path(p) for label, p in LOOPS[name].items()}, tmp_path / name)
+    assert (REPO / "results" / name / "loops.md").read_text() == md
+    assert readme_block(name, md) in (REPO / "README.md").read_text()

@@ -12,7 +12,7 @@ from datetime import datetime
 from pathlib import Path
 
 import pytest
-from conftest import TRAIN, compose_cfg, logs_of, run_cli
+from conftest import TINY, TRAIN, compose_cfg, logs_of, run_cli
 
 from td3lab.cli import SWEEPS_DIR
 from td3lab.config import ConfigError
@@ -245,3 +245,16 @@ def test_status_table_shows_a_silent_run_and_a_run_whose_process_is_gone_as_stop
     assert "running" in states[3] and "stopped" not in states[3]
     # Not live (the sweep's own end-of-run table): the status is shown as written.
     assert "stopped" not in format_table([row(4, age_s=3600)], live=False)
+
+
+@pytest.mark.parametrize("sweep_over", ["device=cpu,cuda", "train.snapshot_every_episodes=10,20", "threads=1,2"])
+def test_a_sweep_over_a_key_outside_the_run_identity_is_refused_up_front(tmp_cwd, sweep_over):
+    """Such a key is left out of the run dir's path: every value would land in one dir. One line, exit 2, nothing
+    written."""
+    result = run_cli(["+sweep=quick", "env=pendulum", *TINY, "train.total_steps=400", "seed=0", sweep_over],
+                     cwd=tmp_cwd)
+    assert result.returncode == 2, result.stderr
+    lines = result.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("td3lab-train: config error: a sweep over "
+                                                   f"{sweep_over.split('=')[0]} would put every value into one")
+    assert not (tmp_cwd / "runs").exists()

@@ -43,11 +43,17 @@ def _hydra_files(cfg: DictConfig) -> dict[str, str]:
     }
 
 
-def _remove_if_empty(path: Path) -> None:
-    try:
-        path.rmdir()
-    except OSError:
-        pass
+def _remove_if_empty(path: Path, stop: Path | None = None) -> None:
+    """Remove ``path`` and then each parent while it is empty, never ``stop`` (the launch's cwd) or above it:
+    the folders Hydra made for a launch that was refused (runs/<study>/<name>/seed_<k>)."""
+    stop = (stop or Path.cwd()).resolve()
+    path = path.resolve()
+    while path != stop and stop in path.parents:
+        try:
+            path.rmdir()
+        except OSError:
+            return
+        path = path.parent
 
 
 def _fmt(x: float | None) -> str:
@@ -184,7 +190,7 @@ def report_command(args) -> int:
 
     matplotlib.use("Agg")  # files only; the analysis itself leaves matplotlib's state alone
     from td3lab.analysis.load import AnalysisError
-    from td3lab.analysis.report import markdown_table, write_report
+    from td3lab.analysis.report import STUDY_ENV, markdown_table, write_report
 
     try:
         summary, out, notes = write_report(args.path, args.out, include_running=args.include_running,
@@ -193,7 +199,7 @@ def report_command(args) -> int:
         print(f"td3lab report: {e}", file=sys.stderr)
         return 2
     for env_id, s in summary.groupby("env_id", sort=False):
-        print(f"{env_id}\n{markdown_table(s)}", end="")
+        print(f"{env_id}\n{markdown_table(s, env_id == STUDY_ENV)}", end="")
     for note in notes:
         print(f"note: {note}")
     if args.readme:

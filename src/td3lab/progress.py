@@ -15,8 +15,9 @@ def _fmt(x: float | None) -> str:
 
 class Progress:
     def __init__(self, total: int, initial: int, label: str, every_s: float,
-                 stream: TextIO | None = None) -> None:
+                 stream: TextIO | None = None, window: int = 100) -> None:
         self.stream = stream or sys.stderr
+        self.window = window  # episodes in the moving average (env.solve_window): the field is named after it
         self.total = total
         self.label = label
         self.every_s = every_s
@@ -27,8 +28,10 @@ class Progress:
         self._shown = initial
 
     def update(self, global_step: int, episode: int, last_return: float | None, avg: float | None,
-               last_eval: float | None, steps_per_s: float | None) -> None:
-        fields = (f"ep {episode} | return {_fmt(last_return)} | avg100 {_fmt(avg)} | "
+               last_eval: float | None, steps_per_s: float | None, avg_of: int | None = None) -> None:
+        """``avg``: the mean of the last ``avg_of`` training returns (``window`` once the window is full)."""
+        partial = f" ({avg_of} ep)" if avg_of is not None and avg_of < self.window and avg is not None else ""
+        fields = (f"ep {episode} | return {_fmt(last_return)} | avg{self.window} {_fmt(avg)}{partial} | "
                   f"eval {_fmt(last_eval)}")
         if self._bar is not None:
             self._bar.update(global_step - self._shown)

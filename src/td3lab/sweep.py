@@ -52,6 +52,13 @@ class SweepReport(Callback):
     """
 
     def on_multirun_start(self, config: DictConfig, **kwargs: Any) -> None:
+        refused = refused_sweep_keys(config)
+        if refused:
+            print(f"td3lab-train: config error: a sweep over {', '.join(refused)} would put every value into one run "
+                  "dir: these keys are not part of a run's identity (conf/config.yaml, override_dirname's "
+                  "exclude_keys); sweep keys that change what is computed, or launch each value with its own "
+                  "study=", file=sys.stderr, flush=True)
+            raise SystemExit(2)
         shutil.rmtree(Path(config.hydra.sweep.dir) / JOBS_DIR, ignore_errors=True)
 
     def on_multirun_end(self, config: DictConfig, **kwargs: Any) -> None:
@@ -63,6 +70,32 @@ class SweepReport(Callback):
                   + "; ".join(f"{j['name']} seed {j['seed']}: {j.get('error')}" for j in bad), file=sys.stderr,
                   flush=True)
             raise SystemExit(1)
+
+
+# The keys a sweep may vary although override_dirname leaves them out: the run dir's path names them itself
+# (runs/<study>/<name>/<overrides>/seed_<seed>; an ablation sets the name).
+DIR_KEYS = frozenset({"seed", "ablation", "name"})
+
+
+def refused_sweep_keys(config: DictConfig) -> list[str]:
+    """Keys swept over several values (on the command line or in the sweep's params) that the run dir's path
+    leaves out: every value of such a key would land in one run dir."""
+    from hydra.core.override_parser.overrides_parser import OverridesParser
+    from hydra.errors import HydraException
+
+    excluded = set(config.hydra.job.config.override_dirname.exclude_keys) - DIR_KEYS
+    params = OmegaConf.select(config, "hydra.sweeper.params") or {}
+    lines = [*config.hydra.overrides.task, *(f"{k}={v}" for k, v in params.items() if isinstance(v, str))]
+    parser = OverridesParser.create()
+    refused = set()
+    for line in lines:
+        try:
+            (override,) = parser.parse_overrides([line])
+        except HydraException:
+            continue  # not ours to judge: Hydra reports it
+        if override.is_sweep_override() and override.key_or_group in excluded:
+            refused.add(override.key_or_group)
+    return sorted(refused)
 
 
 def _fmt(x: float | None, digits: int = 1) -> str:

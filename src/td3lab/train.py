@@ -340,7 +340,8 @@ class Trainer:
         self.session_step0 = self.loop.global_step
         self.rd.record_launch({**provenance(), "from_step": self.loop.global_step})
         self.write_status("running", force=True)
-        progress = Progress(t.total_steps, self.loop.global_step, f"{cfg.name} seed {cfg.seed}", t.progress_every_s)
+        progress = Progress(t.total_steps, self.loop.global_step, f"{cfg.name} seed {cfg.seed}", t.progress_every_s,
+                            window=cfg.env.solve_window)
         if note is not None:
             progress.note(note)
         if state is not None:
@@ -395,7 +396,7 @@ class Trainer:
                 if terminated or truncated:
                     self.end_episode(ep_return, ep_length, bool(terminated))
                     progress.update(self.loop.global_step, self.loop.episode, ep_return, self.moving_average(),
-                                    self.loop.last_eval, self.steps_per_s())
+                                    self.loop.last_eval, self.steps_per_s(), len(self.loop.recent_returns))
                     self.rd.log_speed(self.loop.global_step, self.steps_per_s())
                     if stop.signum is not None:  # at an episode's end: resuming from here is exact
                         self.checkpoint()
@@ -416,7 +417,7 @@ class Trainer:
             self.rd.save_checkpoint(self.state_dict(with_buffer=t.keep_buffer))
             self.rd.drop_previous_checkpoint()
             progress.update(self.loop.global_step, self.loop.episode, None, self.moving_average(), self.loop.last_eval,
-                            self.steps_per_s())
+                            self.steps_per_s(), len(self.loop.recent_returns))
             return self.write_status("completed", force=True)
         except Stopped:
             raise

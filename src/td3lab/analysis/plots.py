@@ -155,8 +155,10 @@ def performance_profile(profile: pd.DataFrame, order: list[str], env_id: str = "
     return fig
 
 
-def dose_response(summary: pd.DataFrame, runs_table: pd.DataFrame, key: str, name: str, env_id: str = "") -> plt.Figure:
-    """A swept numeric key against the final score of the configurations of one name (IQM and interval)."""
+def dose_response(summary: pd.DataFrame, runs_table: pd.DataFrame, key: str, name: str, env_id: str = "",
+                  budget: int | None = None) -> plt.Figure:
+    """A swept numeric key against the final score of the configurations of one name (IQM and interval); the
+    configurations of one step budget where the study holds several."""
     s = summary[(summary["name"] == name) & (summary["n"] > 0)]
     values = runs_table.drop_duplicates("configuration").set_index("configuration")[key]
     x = np.array([float(values[c]) for c in s["configuration"]])
@@ -167,7 +169,8 @@ def dose_response(summary: pd.DataFrame, runs_table: pd.DataFrame, key: str, nam
         ax.errorbar(x[order], iq, yerr=[iq - lo, hi - iq], fmt="o-", color=BASELINE_COLOR, capsize=3)
         for xi, yi, n in zip(x[order], iq, s["n"].to_numpy()[order], strict=True):
             ax.annotate(f"n={n}", (xi, yi), textcoords="offset points", xytext=(4, 4), fontsize=7)
-        ax.set(title=f"{env_id} {name}: final score against {key}\n(IQM, {CONFIDENCE:.0%} bootstrap CI over runs)",
+        at = f" at {budget:,} steps" if budget is not None else ""
+        ax.set(title=f"{env_id} {name}: final score against {key}{at}\n(IQM, {CONFIDENCE:.0%} bootstrap CI over runs)",
                xlabel=key, ylabel="final score")
         if np.all(x > 0) and x.max() / x.min() >= 10:
             ax.set_xscale("log")

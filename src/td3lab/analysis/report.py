@@ -59,11 +59,17 @@ def _k_of_n(row, k: str, median: str) -> str:
     return f"{int(row[k])} of {int(row['n'])}{med}"
 
 
-def markdown_table(summary: pd.DataFrame) -> str:
+# The seed study's own measures (a return of 0, dips of 100) are read on its env only: on Pendulum, whose every
+# return is below 0, they say nothing.
+STUDY_MEASURES = ("eval >= 0", "dips [95% CI]")
+
+
+def markdown_table(summary: pd.DataFrame, study_measures: bool = True) -> str:
     head = ["configuration", "n", "final score IQM [95% CI]", "mean [95% CI]", "IQM - baseline [95% CI]",
             "P(> baseline) [95% CI]", "eval >= 0", "eval >= solved", "mean eval over training [95% CI]",
             "dips [95% CI]", "late spread", "value bias"]
-    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    keep = [study_measures or h not in STUDY_MEASURES for h in head]
+    lines = ["| " + " | ".join(h for h, k in zip(head, keep, strict=True) if k) + " |", "|" + "---|" * sum(keep)]
     for _, r in summary.iterrows():
         extra = []
         if r.get("failed", 0):
@@ -71,7 +77,7 @@ def markdown_table(summary: pd.DataFrame) -> str:
         if r.get("not_included", 0):
             extra.append(f"{int(r['not_included'])} unfinished")
         n = f"{int(r['n'])}" + (f" (+{', '.join(extra)})" if extra else "")
-        lines.append("| " + " | ".join([
+        cells = [
             str(r["configuration"]), n, _ci(r, "iqm", "iqm_lo", "iqm_hi"), _ci(r, "mean", "mean_lo", "mean_hi"),
             _ci(r, "iqm_diff_vs_baseline", "iqm_diff_lo", "iqm_diff_hi"),
             _ci(r, "p_improve_vs_baseline", "p_improve_lo", "p_improve_hi", 2),
@@ -79,7 +85,8 @@ def markdown_table(summary: pd.DataFrame) -> str:
             _k_of_n(r, "reached_eval_solve", "median_steps_to_eval_solve"),
             _ci(r, "mean_over_training", "mean_over_training_lo", "mean_over_training_hi"),
             _ci(r, "dips", "dips_lo", "dips_hi"), _num(r.get("late_spread")), _num(r.get("value_bias")),
-        ]) + " |")
+        ]
+        lines.append("| " + " | ".join(c for c, k in zip(cells, keep, strict=True) if k) + " |")
     return "\n".join(lines) + "\n"
 
 
@@ -151,7 +158,8 @@ def made_by(table: pd.DataFrame, short: bool = False) -> str | None:
     return line + " (each run's provenance.json records every launch)."
 
 
-# The study of STUDY.md: what each configuration was found to do (the seed study's own words).
+# The seed study (docs/study.md): what each configuration was found to do, in its own words, on its env.
+STUDY_ENV = "BipedalWalker-v3"
 STUDY_CLAIMS = {
     "baseline": "301.9 average test score by episode ~850, every test episode above 300",
     "no_target_noise": "never rises above 0 reward",
@@ -204,20 +212,36 @@ def _slug(text: str) -> str:
     return re.sub(r"[^A-Za-z0-9_.-]+", "_", text).strip("_")
 
 
-def swept_keys(runs: Runs) -> list[tuple[str, str]]:
-    """(name, key) pairs where exactly one numeric key differs among the configurations of one name."""
+BUDGET = "train.total_steps"
+
+
+def swept_keys(runs: Runs) -> list[tuple[str, str, int | None]]:
+    """(name, key, budget) where exactly one numeric key differs among the configurations of one name and one
+    step budget; the budget is None when every run has the same one. A longer baseline beside a tau sweep
+    (Stage 2's 1M runs beside Stage 1's 300k) then leaves the sweep's figure in place, drawn per budget."""
+    by_budget = BUDGET in runs.varying
+    keys = [k for k in runs.varying if k != BUDGET]
     out = []
-    for (_env, name), g in runs.runs.groupby(["env_id", "name"]):
-        differ = [k for k in runs.varying if g[k].astype(str).nunique() > 1]
+    for group, g in runs.runs.groupby(["env_id", "name", *([BUDGET] if by_budget else [])]):
+        name, budget = group[1], (int(group[2]) if by_budget else None)
+        differ = [k for k in keys if g[k].astype(str).nunique() > 1]
         if len(differ) == 1 and pd.to_numeric(g[differ[0]], errors="coerce").notna().all() and \
                 g[differ[0]].nunique() >= 2:
-            out.append((name, differ[0]))
+            out.append((name, differ[0], budget))
     return out
 
 
+def env_window(runs: Runs, env_id: str, default: int = 100) -> int:
+    """The moving-average window of an env's training returns: its runs' env.solve_window (100 on BipedalWalker,
+    10 on Pendulum, where 75 episodes never fill 100), ``default`` where its runs disagree."""
+    w = runs.runs.loc[runs.runs["env_id"] == env_id, "solve_window"].dropna().astype(int).unique()
+    return int(w[0]) if len(w) == 1 else default
+
+
 def figures(runs: Runs, summary: pd.DataFrame, table: pd.DataFrame, curves: pd.DataFrame,
-            profile: pd.DataFrame, window: int = 100) -> dict[str, plt.Figure]:
-    """Every figure of the report, by file stem; a suffix per env when the study has several."""
+            profile: pd.DataFrame, window: int | None = None) -> dict[str, plt.Figure]:
+    """Every figure of the report, by file stem; a suffix per env when the study has several. ``window``: the
+    moving average's, each env's own solve_window when None."""
     figs = {}
     several = len(runs.envs) > 1
     for env_id in runs.envs:
@@ -229,16 +253,20 @@ def figures(runs: Runs, summary: pd.DataFrame, table: pd.DataFrame, curves: pd.D
         s = summary[summary["env_id"] == env_id]
         bootstrapped = bool(len(table)) and bool(table.loc[table["env_id"] == env_id,
                                                            "value_bias_tail_bootstrapped"].all())
-        figs[f"training_returns{suffix}"] = plots.training_returns(c, order, window, env_id)
+        figs[f"training_returns{suffix}"] = plots.training_returns(c, order, window or env_window(runs, env_id),
+                                                                 env_id)
         figs[f"eval_returns{suffix}"] = plots.eval_returns(c, order, env_id)
         if (s["n"] > 0).any():
             figs[f"final_scores{suffix}"] = plots.final_scores(s, order, env_id)
             figs[f"performance_profile{suffix}"] = plots.performance_profile(
                 profile[profile["env_id"] == env_id], order, env_id)
         figs[f"value_bias{suffix}"] = plots.value_bias(c, order, bootstrapped, env_id)
-        for name, key in swept_keys(r):
-            figs[f"dose_response_{_slug(name)}_{_slug(key)}{suffix}"] = plots.dose_response(s, r.runs, key, name,
-                                                                                         env_id)
+        for name, key, budget in swept_keys(r):
+            at = f"_{budget}_steps" if budget is not None else ""
+            configs = set(r.runs.loc[r.runs[BUDGET] == budget, "configuration"]) if budget is not None else None
+            s_at = s[s["configuration"].isin(configs)] if configs is not None else s
+            figs[f"dose_response_{_slug(name)}_{_slug(key)}{at}{suffix}"] = plots.dose_response(
+                s_at, r.runs, key, name, env_id, budget)
         footer = made_by(table[table["env_id"] == env_id] if len(table) else table, short=True)
         if footer:
             for stem in set(figs) - before:
@@ -247,7 +275,7 @@ def figures(runs: Runs, summary: pd.DataFrame, table: pd.DataFrame, curves: pd.D
 
 
 def build(path: str | Path, include_running: bool = False, n_boot: int = N_BOOT,
-          window: int = 100, last_n: int = 10,
+          window: int | None = None, last_n: int = 10,
           last_frac: float = 0.2) -> tuple[Runs, pd.DataFrame, pd.DataFrame, pd.DataFrame, pd.DataFrame]:
     runs = load_runs(path)
     if not len(runs.evals):
@@ -261,7 +289,8 @@ def build(path: str | Path, include_running: bool = False, n_boot: int = N_BOOT,
         for name in ("episodes", "evals"):
             df = getattr(shown, name)
             setattr(shown, name, df[(df["env_id"] != env_id) | (df["global_step"] <= at)])
-    curves = make_curves(shown, window)
+    curves = pd.concat([make_curves(shown.env(e), window or env_window(runs, e)) for e in shown.envs],
+                       ignore_index=True) if len(shown.runs) else make_curves(shown, window or 100)
     profile = performance_profile(table[table["included"]] if len(table) else table, n_boot)
     return runs, summary, table, curves, profile
 
@@ -287,9 +316,10 @@ def write_report(path: str | Path, out: str | Path | None = None, n_boot: int = 
         s, t = summary[summary["env_id"] == env_id], table[table["env_id"] == env_id]
         lines = caption(s, t, n_boot, last_n, last_frac)
         notes += [f"{env_id}: {line}" for line in lines if line.startswith(("Failed", "Not in"))]
-        md += [f"\n## {env_id}\n\n", markdown_table(s), "\n", *(f"- {line}\n" for line in lines)]
-        md += ["\n", per_seed_table(t)]
-        if set(STUDY_CLAIMS) & set(s["configuration"]):
+        ours = env_id == STUDY_ENV
+        md += [f"\n## {env_id}\n\n", markdown_table(s, ours), "\n", *(f"- {line}\n" for line in lines)]
+        md += ["\n", per_seed_table(t, ours)]
+        if ours and set(STUDY_CLAIMS) & set(s["configuration"]):
             answered = claims(s, t, runs.swept)
             md += ["\n### The study's claims, against these runs\n\n", *(f"- {line}\n" for line in answered)]
     md += ["\n### Columns\n\n", *(f"- **{k}**: {v}\n" for k, v in COLUMNS_EXPLAINED)]
@@ -297,17 +327,19 @@ def write_report(path: str | Path, out: str | Path | None = None, n_boot: int = 
     return summary, out, notes
 
 
-def per_seed_table(table: pd.DataFrame) -> str:
-    lines = ["| configuration | seed | state | final score (evals, steps) | first eval >= 0 | dips | value bias | "
-             "td3lab commits |",
-             "|---|---|---|---|---|---|---|---|"]
+def per_seed_table(table: pd.DataFrame, study_measures: bool = True) -> str:
+    head = ["configuration", "seed", "state", "final score (evals, steps)", "first eval >= 0", "dips", "value bias",
+            "td3lab commits"]
+    keep = [study_measures or h not in ("first eval >= 0", "dips") for h in head]
+    lines = ["| " + " | ".join(h for h, k in zip(head, keep, strict=True) if k) + " |", "|" + "---|" * sum(keep)]
     for r in table.sort_values(["configuration", "seed"]).itertuples():
         window = (f"{_num(r.final_score)} ({r.final_evals}, {int(r.final_from_step):,}-{int(r.final_to_step):,})"
                   if r.included and not pd.isna(r.final_score) else "-")
         first = "-" if r.steps_to_eval_0 is None or pd.isna(r.steps_to_eval_0) else f"{int(r.steps_to_eval_0):,}"
         commits = r.commits if isinstance(getattr(r, "commits", None), str) and r.commits else "-"
-        lines.append(f"| {r.configuration} | {r.seed} | {r.state} | {window} | {first} | {r.dips} | "
-                     f"{_num(r.value_bias)} | {commits} |")
+        cells = [str(r.configuration), str(r.seed), str(r.state), window, first, str(r.dips), _num(r.value_bias),
+                 commits]
+        lines.append("| " + " | ".join(c for c, k in zip(cells, keep, strict=True) if k) + " |")
     return "\n".join(lines) + "\n"
 
 
