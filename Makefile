@@ -3,6 +3,11 @@ PYTHON ?= python3
 VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.td3lab-installed
+# Where torch comes from: this project's machines serve the CPU build of 2.13.0 from disk. Elsewhere plain pip takes
+# PyPI's default build (CUDA on Linux, several GB); on a machine without a GPU, the CPU wheel is about 200 MB:
+#   make quickstart TORCH_PIP_ARGS="--index-url https://download.pytorch.org/whl/cpu"
+TORCH_VERSION  ?= 2.13.0
+TORCH_PIP_ARGS ?=
 
 .PHONY: setup quickstart test lint clean study ship report study-stage2 ship-stage2 report-stage2 \
         study-stage3 ship-stage3 report-stage3
@@ -13,7 +18,7 @@ setup: $(STAMP)
 $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
-	$(BIN)/python -m pip install --quiet torch==2.13.0
+	$(BIN)/python -m pip install --quiet torch==$(TORCH_VERSION) $(TORCH_PIP_ARGS)
 	$(BIN)/python -m pip install --quiet -e ".[dev,bench,tensorboard,tune]"
 	touch $(STAMP)
 

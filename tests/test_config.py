@@ -112,3 +112,16 @@ def test_cli_refuses_a_changed_config_in_an_existing_run_dir(tmp_cwd):
     again = run_cli(args, cwd=tmp_cwd)  # the unchanged command: already completed, nothing rerun
     assert again.returncode == 0 and "completed" in again.stdout
     assert {p: p.read_bytes() for p in run_dir.rglob("*") if p.is_file()} == before
+
+
+@pytest.mark.parametrize("overrides, threshold", [
+    ([], 300.0),  # BipedalWalker-v3: gymnasium's reward_threshold
+    (["env.id=LunarLanderContinuous-v3"], 200.0),  # another id under the default env group: its own, not 300
+    (["env.id=Pendulum-v1"], None),  # gymnasium sets none: no solved bookkeeping
+    (["env=pendulum"], -200.0),  # an env config may set its own
+    (["env.id=LunarLanderContinuous-v3", "env.solve_threshold=250"], 250.0),  # and the command line wins
+])
+def test_the_solve_threshold_is_gymnasiums_unless_a_config_sets_one(overrides, threshold):
+    cfg = compose_cfg(overrides)
+    validate(cfg)
+    assert cfg.env.solve_threshold == threshold

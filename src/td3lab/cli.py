@@ -285,8 +285,8 @@ def bench_command(args) -> int:
     return run(args)
 
 
-def main(argv: list[str] | None = None) -> None:
-    """``td3lab``: tools around the run directories (``td3lab-train`` trains)."""
+def build_parser():
+    """``td3lab``'s argument parser: every subcommand and its options."""
     import argparse
 
     parser = argparse.ArgumentParser(prog="td3lab", description=main.__doc__)
@@ -334,5 +334,10 @@ def main(argv: list[str] | None = None) -> None:
                    help="a real run to compare: its steps/s between evaluations past 100k steps (repeatable)")
     p.add_argument("--json", type=Path, help="also write the results here")
     p.set_defaults(func=bench_command)
-    args = parser.parse_args(argv)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> None:
+    """``td3lab``: tools around the run directories (``td3lab-train`` trains)."""
+    args = build_parser().parse_args(argv)
     raise SystemExit(args.func(args))

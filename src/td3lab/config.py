@@ -67,8 +67,9 @@ class EnvConfig:
 
     id: str = MISSING
     """gymnasium environment id, e.g. BipedalWalker-v3."""
-    solve_threshold: float | None = None
-    """Return that counts as solved (null: no solved bookkeeping)."""
+    solve_threshold: float | None = "${td3lab_reward_threshold:${env.id}}"  # type: ignore[assignment]
+    """Return that counts as solved (null: no solved bookkeeping). By default gymnasium's reward_threshold of
+    env.id (300 for BipedalWalker-v3, 200 for LunarLanderContinuous-v3), null where gymnasium sets none."""
     solve_window: int = 100
     """Episodes in the moving average of training returns that must reach solve_threshold (episodes)."""
 
@@ -208,6 +209,18 @@ def validate(cfg: Config) -> None:
                "a finite number or null")
 
 
+def reward_threshold(env_id: str) -> float | None:
+    """gymnasium's reward_threshold of a registered env id, the default solve_threshold; None where it sets none
+    or the id is unknown (the env check names that id when the run starts)."""
+    import gymnasium
+
+    try:
+        threshold = gymnasium.spec(env_id).reward_threshold
+    except gymnasium.error.Error:
+        return None
+    return None if threshold is None else float(threshold)
+
+
 def field_docs(cls: type) -> dict[str, str]:
     """The docstring under each field of a dataclass, read from its source."""
     tree = ast.parse(textwrap.dedent(inspect.getsource(cls)))
@@ -240,7 +253,9 @@ def describe(cls: type = Config, prefix: str = "") -> list[str]:
 def register_configs() -> None:
     """Register the schema (and a help page generated from it) in Hydra's ConfigStore."""
     from hydra.core.config_store import ConfigStore
+    from omegaconf import OmegaConf
 
+    OmegaConf.register_new_resolver("td3lab_reward_threshold", reward_threshold, replace=True)
     cs = ConfigStore.instance()
     cs.store(name="td3lab_schema", node=Config)
     header = (
