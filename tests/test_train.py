@@ -234,6 +234,20 @@ def test_completed_run_extends_to_a_larger_budget_exactly(tmp_path):
     assert [launch["from_step"] for launch in launches] == [0, 1000]
 
 
+def test_an_extension_keeps_the_evaluation_at_the_first_budgets_end(tmp_path):
+    """As the README says: 1,000 steps extended to 2,000 with eval_every=300 keeps the row at 1,000 that a run with
+    2,000 from the start lacks; every other row of every CSV is that run's."""
+    extended, straight = tmp_path / "extended", tmp_path / "straight"
+    for steps in (1000, 2000):
+        train.run(compose_cfg([*PENDULUM, f"train.total_steps={steps}", "train.keep_buffer=true",
+                               "train.eval_every=300"]), extended)
+    train.run(compose_cfg([*PENDULUM, "train.total_steps=2000", "train.eval_every=300"]), straight)
+    ext, ref = logs_of(extended), logs_of(straight)
+    assert [r["global_step"] for r in ext["evals"]] == ["300", "600", "900", "1000", "1200", "1500", "1800", "2000"]
+    assert [r for r in ext["evals"] if r["global_step"] != "1000"] == ref["evals"]
+    assert ext["episodes"] == ref["episodes"] and ext["losses"] == ref["losses"]
+
+
 def test_completed_run_without_its_buffer_cannot_be_extended(tmp_path):
     train.run(compose_cfg([*PENDULUM, "train.total_steps=600"]), tmp_path)
     before = {p.name: p.read_bytes() for p in tmp_path.iterdir() if p.is_file()}
