@@ -59,6 +59,10 @@ class AgentConfig:
     """Warm-up env steps before the first update (steps); what acts during them is train.warmup."""
     twin_critics: bool = True
     """Clipped double Q: two critics and min(Q1', Q2') in the target; false is a single critic."""
+    impl: str = "fast"
+    """Which update trains: fast (td3_fast.FastTD3, hand-written passes, the same numbers) or autograd (td3.TD3,
+    the readable one). A switch the fast update does not implement, away from its default, needs autograd: the
+    run is refused in one line naming it, never trained without it."""
 
 
 @dataclass
@@ -144,6 +148,7 @@ class Config:
 
 
 UPDATE_EVERY = ("step", "episode")
+IMPLS = ("fast", "autograd")
 WARMUP = ("uniform", "policy")
 
 _NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]*$")
@@ -186,6 +191,7 @@ def validate(cfg: Config) -> None:
     _check(0.0 <= a.gamma < 1.0, "agent.gamma", a.gamma, "a number in [0, 1)")
     _check(0.0 < a.tau <= 1.0, "agent.tau", a.tau, "a number in (0, 1]")
     _check(_positive_int(a.policy_delay), "agent.policy_delay", a.policy_delay, "an integer >= 1")
+    _check(a.impl in IMPLS, "agent.impl", a.impl, " or ".join(IMPLS))
     for noise_field in ("target_policy_noise", "target_noise_clip", "exploration_noise"):
         noise = getattr(a, noise_field)
         _check(math.isfinite(noise) and noise >= 0, f"agent.{noise_field}", noise, "a finite number >= 0")

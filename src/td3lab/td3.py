@@ -52,6 +52,7 @@ class TD3:
     def __init__(self, obs_dim: int, act_dim: int, low: np.ndarray, high: np.ndarray,
                  cfg: AgentConfig, device: torch.device | str = "cpu") -> None:
         self.device = torch.device(device)
+        self.cfg = cfg  # a switch added to AgentConfig is read here as self.cfg.<name>
         self.gamma = float(cfg.gamma)
         self.tau = float(cfg.tau)
         self.policy_delay = int(cfg.policy_delay)
@@ -99,6 +100,11 @@ class TD3:
             return self.updates % self.policy_delay == 0
         return block_index % self.policy_delay == 0
 
+    def actor_objective(self, obs: torch.Tensor) -> torch.Tensor:
+        """What the actor maximises: Q1(s, pi(s)), the critic's weights held constant (no gradient computed for
+        them). (B, 1)."""
+        return self.critic.q1(obs, self.actor(obs), detach_weights=True)
+
     def update(self, batch: Batch, block_index: int | None = None) -> dict[str, torch.Tensor]:
         """One critic step, and every ``policy_delay``-th update one actor step and the target updates.
 
@@ -129,8 +135,7 @@ class TD3:
 
         # Delayed policy updates: the actor and all target networks move once every d critic updates.
         if self.policy_due(block_index):
-            # Maximise Q1(s, pi(s)); the critic's weights are constants here (no gradient computed for them).
-            actor_loss = -self.critic.q1(batch.obs, self.actor(batch.obs), detach_weights=True).mean()
+            actor_loss = -self.actor_objective(batch.obs).mean()
             self.actor_opt.zero_grad(set_to_none=True)
             actor_loss.backward()
             self.actor_opt.step()

@@ -17,12 +17,14 @@ per-parameter format every td3lab version has written.
 
 from __future__ import annotations
 
+from dataclasses import MISSING, fields
+
 import numpy as np
 import torch
 from torch import nn
 
 from td3lab.buffer import Batch
-from td3lab.config import AgentConfig
+from td3lab.config import AgentConfig, ConfigError
 from td3lab.td3 import TD3
 
 _relu_backward = torch.ops.aten.threshold_backward
@@ -106,11 +108,35 @@ class FlatAdam:
         self.steps.fill_(float(per_param[0]["step"]))
 
 
+# The agent settings the hand-written passes below implement. A switch added to AgentConfig (and to td3.TD3) is
+# not in this list until its fast pass is written and tested against the oracle: away from its default it is
+# refused (check_implements), never trained without.
+IMPLEMENTS = frozenset({"hidden_sizes", "actor_lr", "critic_lr", "batch_size", "buffer_size", "gamma", "tau",
+                        "policy_delay", "target_policy_noise", "target_noise_clip", "exploration_noise",
+                        "start_steps", "twin_critics", "impl"})
+
+
+def _default(f):
+    return f.default_factory() if f.default_factory is not MISSING else f.default
+
+
+def check_implements(cfg: AgentConfig) -> None:
+    """ConfigError naming the first agent setting away from its default that the fast update does not implement."""
+    for f in fields(cfg):
+        value = getattr(cfg, f.name)
+        if f.name not in IMPLEMENTS and value != _default(f):
+            raise ConfigError(f"agent.{f.name}", value,
+                              f"{_default(f)!r} under agent.impl=fast: the fast update (td3_fast.py) does not "
+                              "implement it; use agent.impl=autograd, or implement it in td3_fast.py (and add it to "
+                              "IMPLEMENTS, with its case in tests/test_td3_reference.py)")
+
+
 class FastTD3(TD3):
     """TD3 with hand-written passes; the networks, the state dict and the results are ``TD3``'s."""
 
     def __init__(self, obs_dim: int, act_dim: int, low: np.ndarray, high: np.ndarray,
                  cfg: AgentConfig, device: torch.device | str = "cpu") -> None:
+        check_implements(cfg)
         super().__init__(obs_dim, act_dim, low, high, cfg, device)
         self.obs_dim = obs_dim
         self.n_layers = len(cfg.hidden_sizes) + 1

@@ -26,7 +26,8 @@ from td3lab.envs import EpisodeEnv, action_bounds, dims, eval_reset_seed, train_
 from td3lab.progress import Progress
 from td3lab.provenance import provenance
 from td3lab.rundir import NoLoadableCheckpoint, RunDir, io_error_message
-from td3lab.td3_fast import FastTD3
+from td3lab.td3 import TD3
+from td3lab.td3_fast import FastTD3, check_implements
 
 CHECKPOINT_VERSION = 1
 # Keys that may change between a run and its resume: they do not change what is computed on the CPU.
@@ -34,6 +35,8 @@ RESUMABLE_KEYS = schema.RESUMABLE_KEYS
 # A resume may raise the step budget: nothing computed before the old budget depends on it.
 EXTENDABLE_KEY = "train.total_steps"
 STATUS_EVERY_S = 10.0
+# agent.impl: the update that trains. Both give the same numbers (to float rounding; tests/test_td3_reference.py).
+AGENTS = {"fast": FastTD3, "autograd": TD3}
 
 
 class TrainingDiverged(RuntimeError):
@@ -163,6 +166,8 @@ def run(cfg: Config, run_dir: str | Path, hydra_files: dict[str, str] | None = N
     lock is held from before the first write to the end: a second launch into it raises RunDirBusy.
     """
     validate(cfg)
+    if cfg.agent.impl == "fast":
+        check_implements(cfg.agent)  # before anything is written: a switch is never trained without
     device = check_device(cfg.device)
     rd = RunDir(run_dir)
     new_yaml = config_yaml(cfg)
@@ -246,7 +251,7 @@ class Trainer:
         self.bounds = action_bounds(env)
         self.expl_std = self.bounds.scale * a.exploration_noise
         obs_dim, act_dim = dims(env)
-        self.agent = FastTD3(obs_dim, act_dim, self.bounds.low, self.bounds.high, a, device)
+        self.agent = AGENTS[a.impl](obs_dim, act_dim, self.bounds.low, self.bounds.high, a, device)
         # The capacity is the configured one, whatever total_steps is, so a run can be extended; memory is
         # only touched as rows are written.
         self.buffer = ReplayBuffer(obs_dim, act_dim, a.buffer_size, device)
