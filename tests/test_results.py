@@ -158,3 +158,20 @@ def test_committed_loop_comparison_is_what_the_committed_csvs_give(name, tmp_pat
     _, md = write_loops({label: Path(p) for label, p in LOOPS[name].items()}, tmp_path / name)
     assert (REPO / "results" / name / "loops.md").read_text() == md
     assert readme_block(name, md) in (REPO / "README.md").read_text()
+
+
+def test_enjoy_plays_a_shipped_runs_final_actor_when_it_has_no_latest(tmp_path):
+    """As the README suggests: td3lab enjoy results/ablation/baseline/seed_0 (no latest.pt there) takes the final
+    actor, and says so."""
+    import subprocess
+    from pathlib import Path
+
+    from conftest import TRAIN
+
+    run = REPO / "results" / "ablation" / "baseline" / "seed_0"
+    assert not (run / "checkpoints" / "latest.pt").exists()
+    out = tmp_path / "w.gif"
+    result = subprocess.run([str(Path(TRAIN).with_name("td3lab")), "enjoy", str(run), "--episodes", "1",
+                             "--max-steps", "5", "--out", str(out)], capture_output=True, text=True, timeout=300)
+    assert result.returncode == 0, result.stderr
+    assert "playing actor_final.pt" in result.stdout and "episode 0: return" in result.stdout and out.is_file()

@@ -244,8 +244,12 @@ def compare_command(args) -> int:
 
 
 def enjoy_command(args) -> int:
-    from td3lab.enjoy import EnjoyError, enjoy
+    from td3lab.enjoy import EnjoyError, checkpoint_path, enjoy
 
+    taken = checkpoint_path(args.run_dir, args.checkpoint)
+    if taken.stem != Path(args.checkpoint).stem and taken.is_file():
+        print(f"td3lab enjoy: no latest.pt in {args.run_dir / 'checkpoints'} (a shipped run keeps none): "
+              f"playing {taken.name}")
     try:
         results = enjoy(args.run_dir, args.checkpoint, args.episodes, args.out, args.max_steps)
     except EnjoyError as e:

@@ -9,6 +9,7 @@ import numpy as np
 import torch
 import yaml
 
+from td3lab import schema
 from td3lab.envs import EpisodeEnv, action_bounds, dims, eval_reset_seed
 from td3lab.networks import Actor
 
@@ -17,11 +18,24 @@ class EnjoyError(ValueError):
     """A run dir or checkpoint that is not there."""
 
 
+# A shipped run (results/) keeps no latest.pt, only its final actor: "latest" then means that actor.
+LATEST, FINAL_ACTOR = schema.LATEST, schema.FINAL_ACTOR
+
+
+def checkpoint_path(run_dir: Path, checkpoint: str) -> Path:
+    """The file ``checkpoint`` names in the run's checkpoints/ ("latest": latest.pt, else the final actor)."""
+    folder = Path(run_dir) / schema.CHECKPOINTS
+    path = folder / (checkpoint if checkpoint.endswith(".pt") else f"{checkpoint}.pt")
+    if path.name == LATEST and not path.is_file() and (folder / FINAL_ACTOR).is_file():
+        return folder / FINAL_ACTOR
+    return path
+
+
 def load_actor(run_dir: Path, checkpoint: str) -> tuple[Actor, dict]:
     config_path = run_dir / "config.yaml"
     if not config_path.is_file():
         raise EnjoyError(f"{run_dir} is not a td3lab run dir (no config.yaml)")
-    path = run_dir / "checkpoints" / (checkpoint if checkpoint.endswith(".pt") else f"{checkpoint}.pt")
+    path = checkpoint_path(run_dir, checkpoint)
     if not path.is_file():
         have = sorted(p.stem for p in (run_dir / "checkpoints").glob("*.pt"))
         raise EnjoyError(f"no checkpoint {path.name} in {run_dir / 'checkpoints'}; there are: "

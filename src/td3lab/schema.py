@@ -15,6 +15,8 @@ STATUS = "status.json"
 PROVENANCE = "provenance.json"
 PHASE_TIMES = "phase_times.json"
 CHECKPOINTS = "checkpoints"
+LATEST = "latest.pt"  # in checkpoints/: everything needed to continue exactly
+FINAL_ACTOR = "actor_final.pt"  # in a shipped run's checkpoints/: its final actor alone (no latest.pt)
 LOCK = ".lock"
 TB_PREFIX = "events.out.tfevents"  # TensorBoard's event files, in the run dir itself (one run = one logdir)
 MULTIRUN = "multirun.yaml"  # Hydra's record of a sweep, in the study dir: its ablations, in the order it lists them

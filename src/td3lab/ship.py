@@ -22,7 +22,7 @@ import yaml
 from td3lab import schema
 
 SHIPPED = ("config.yaml", "status.json", "provenance.json", "episodes.csv", "evals.csv", "losses.csv")
-FINAL_ACTOR = "actor_final.pt"
+FINAL_ACTOR = schema.FINAL_ACTOR
 
 
 def _budget(run: Path, status: dict) -> int | None:
