@@ -565,3 +565,13 @@ def test_the_claims_answered_are_those_of_the_configurations_run_or_swept(tmp_pa
     md = (_report(root, tmp_path)[3] / "summary.md").read_text()
     assert "- **small_tau** (the study: never rises above 0): no completed run yet.\n" in md
     assert "no_target_noise" not in md
+
+
+def test_a_final_score_without_steps_is_the_mean_of_the_last_evaluations():
+    """Twelve evaluations 1..12: the last 10 average 7.5 (the first 10 would be 5.5); with 3 of them, 11."""
+    from td3lab.analysis.stats import final_score
+
+    x = list(range(1, 13))
+    assert final_score(x) == 7.5
+    assert final_score(x, last_n=3) == 11.0
+    assert final_score(x, global_steps=[1000 * i for i in x]) == 11.0  # only the last 20% of 12k steps: 10k-12k

@@ -35,3 +35,16 @@ def test_ring_overwrites_the_oldest_and_state_round_trips():
     other = ReplayBuffer(obs_dim=2, act_dim=1, capacity=4)
     other.load_state_dict(buf.state_dict())
     assert torch.equal(other.data, buf.data) and (other.ptr, other.size) == (2, 4)
+
+
+def test_after_the_ring_wraps_every_stored_row_is_sampled_both_ways():
+    """Capacity 4 after 6 adds holds transitions 4, 5, 2, 3 (ptr 2): sampling must reach the rows at and past ptr
+    (2 and 3), not only those written last ([0, ptr)); sample and sample_block alike."""
+    buf = ReplayBuffer(obs_dim=2, act_dim=1, capacity=4)
+    _fill(buf, 6)
+    torch.manual_seed(0)
+    assert set(buf.sample(200).obs[:, 0].tolist()) == {2.0, 3.0, 4.0, 5.0}
+    block = list(buf.sample_block(5, 40))
+    assert len(block) == 5 and all(b.obs.shape == (40, 2) for b in block)
+    assert set(torch.cat([b.obs[:, 0] for b in block]).tolist()) == {2.0, 3.0, 4.0, 5.0}
+    assert all(torch.equal(b.reward[:, 0], 10 * b.obs[:, 0]) for b in block)  # whole rows, not mixed ones

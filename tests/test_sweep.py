@@ -258,3 +258,18 @@ def test_a_sweep_over_a_key_outside_the_run_identity_is_refused_up_front(tmp_cwd
     assert len(lines) == 1 and lines[0].startswith("td3lab-train: config error: a sweep over "
                                                    f"{sweep_over.split('=')[0]} would put every value into one")
     assert not (tmp_cwd / "runs").exists()
+
+
+def test_the_run_dirs_path_leaves_out_exactly_the_schemas_non_identity_keys():
+    """conf/config.yaml's override_dirname exclusions and schema.NON_IDENTITY_KEYS are one list: were they to drift,
+    a resumed sweep would write into new dirs (or two configurations into one)."""
+    import yaml
+
+    from td3lab import schema
+    from td3lab.cli import CONF_DIR
+    from td3lab.sweep import DIR_KEYS
+
+    hydra = yaml.safe_load((CONF_DIR / "config.yaml").read_text())["hydra"]
+    excluded = set(hydra["job"]["config"]["override_dirname"]["exclude_keys"])
+    # The path names the seed and the name (an ablation sets it) itself; a sweep file is a group, not a key.
+    assert excluded == set(schema.NON_IDENTITY_KEYS) | DIR_KEYS | {"sweep"}
