@@ -61,8 +61,8 @@ def verdict(name: str, runs: pd.DataFrame, row: pd.Series | None, evals: pd.Data
         thr = float(thr.iloc[0]) if len(thr) else 300.0
         reached = headline_reached(evals, thr)
         episodes = runs["episodes"].astype(int)
-        counts = (f"{reached} of {n} evaluated >= {thr:g} by episode {HEADLINE_EPISODE}; episodes run "
-                  f"{episodes.min()}-{episodes.max()}; {counts}")
+        ran = f"{episodes.min()}" if episodes.min() == episodes.max() else f"{episodes.min()}-{episodes.max()}"
+        counts = f"{reached} of {n} evaluated >= {thr:g} by episode {HEADLINE_EPISODE}; episodes run {ran}; {counts}"
         if reached == n:
             return "confirmed", counts
         if (episodes >= HEADLINE_EPISODE).all():
