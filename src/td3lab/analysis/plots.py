@@ -11,6 +11,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 import pandas as pd
 
+from td3lab.analysis.load import SEP
 from td3lab.analysis.stats import CONFIDENCE
 
 _PALETTE = ["#d62728", "#1f77b4", "#2ca02c", "#ff7f0e", "#9467bd", "#8c564b", "#e377c2", "#17becf", "#bcbd22",
@@ -26,7 +27,7 @@ def colors(order: list[str], baseline: str = "baseline") -> dict[str, str]:
     out, palette = {}, iter(_PALETTE * 4)
     for label in order:
         out[label] = BASELINE_COLOR if label == baseline or (
-            label.split(" · ")[0] == baseline and BASELINE_COLOR not in out.values()) else next(palette)
+            label.split(SEP)[0] == baseline and BASELINE_COLOR not in out.values()) else next(palette)
     return out
 
 

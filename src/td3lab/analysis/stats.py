@@ -11,7 +11,7 @@ import pandas as pd
 from scipy import stats
 
 from td3lab import schema
-from td3lab.analysis.load import Runs
+from td3lab.analysis.load import SEP, Runs
 
 CONFIDENCE = 0.95
 N_BOOT = 2000
@@ -194,7 +194,7 @@ def per_run(runs: Runs, last_n: int = 10, last_frac: float = 0.2, margin: float 
 def baseline_for(config: str, configs: list[str], budget: pd.Series, baseline: str = "baseline") -> str | None:
     """The baseline a configuration is compared with: one named ``baseline`` with the same step budget (the
     plain label first), else the first baseline-named one."""
-    named = [c for c in configs if c.split(" · ")[0] == baseline]
+    named = [c for c in configs if c.split(SEP)[0] == baseline]
     same = [c for c in named if budget.get(c) == budget.get(config)]
     for pool in (same, named):
         if pool:
@@ -246,7 +246,7 @@ def summarize(runs: Runs, baseline: str = "baseline", include_running: bool = Fa
             everyone = table_all[table_all["configuration"] == config]
             scores = t["final_score"].to_numpy(float) if len(t) else np.array([])
             n = len(scores)
-            row = {"env_id": env_id, "configuration": config, "name": config.split(" · ")[0], "n": n,
+            row = {"env_id": env_id, "configuration": config, "name": config.split(SEP)[0], "n": n,
                    "baseline": base_label,
                    "failed": int((everyone["state"] == schema.FAILED).sum()),
                    "not_included": int((~everyone["included"] & (everyone["state"] != schema.FAILED)).sum()),
