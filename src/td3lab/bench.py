@@ -148,9 +148,9 @@ def make_state(run_dir: Path, prefill: int, train_steps: int, threads: int, sche
     from hydra import compose, initialize_config_dir
     from omegaconf import OmegaConf
 
-    from td3lab.cli import CONF_DIR
     from td3lab.config import register_configs, validate
     from td3lab.envs import EpisodeEnv
+    from td3lab.paths import CONF_DIR
     from td3lab.rundir import RunDir
     from td3lab.train import Trainer, config_yaml
 

@@ -20,18 +20,9 @@ from omegaconf import DictConfig, OmegaConf
 from omegaconf.errors import OmegaConfBaseException
 
 from td3lab.config import ConfigError, register_configs
+from td3lab.paths import CONF_DIR, SWEEPS_DIR
 from td3lab.rundir import NoLoadableCheckpoint, RunDir, RunDirBusy, io_error_message
 from td3lab.sweep import record_job, register_sweeps
-
-
-def _shipped(name: str) -> Path:
-    """conf/ or sweeps/: inside the package when installed from a wheel, else at the repository root (editable)."""
-    here = Path(__file__).resolve().parent
-    return here / name if (here / name).is_dir() else here.parents[1] / name
-
-
-CONF_DIR = _shipped("conf")
-SWEEPS_DIR = _shipped("sweeps")
 
 
 def _hydra_files(cfg: DictConfig) -> dict[str, str]:
