@@ -51,6 +51,11 @@ def _fmt(x: float | None) -> str:
     return "-" if x is None else f"{x:.1f}"
 
 
+def _with_status(record: dict, run_dir: Path, error: str) -> dict:
+    """A sweep's record of a run that ended early: what its status.json says (where it has one), and the error."""
+    return {**record, **(RunDir(run_dir).read_status() or {}), "error": error}
+
+
 def _train_one(cfg: DictConfig, run_dir: Path) -> tuple[int, dict]:
     """Train one run; return its exit code and the record a sweep's table shows."""
     from td3lab import train
@@ -66,28 +71,30 @@ def _train_one(cfg: DictConfig, run_dir: Path) -> tuple[int, dict]:
     except train.Stopped as e:
         print(f"td3lab-train: {run_dir}: {e}", file=sys.stderr, flush=True)
         e.hand_over()
-        return 128 + e.signum, {**record, **(RunDir(run_dir).read_status() or {}), "error": str(e)}
+        return 128 + e.signum, _with_status(record, run_dir, str(e))
     except NoLoadableCheckpoint as e:
         print(f"td3lab-train: run failed in {run_dir}: {e}", file=sys.stderr)
-        return 1, {**record, **(RunDir(run_dir).read_status() or {}), "error": str(e)}
+        return 1, _with_status(record, run_dir, str(e))
     except OSError as e:
         message = io_error_message(e, run_dir)
         print(f"td3lab-train: {message}", file=sys.stderr)
-        return 1, {**record, **(RunDir(run_dir).read_status() or {}), "error": message}
+        return 1, _with_status(record, run_dir, message)
     except (ConfigError, OmegaConfBaseException) as e:
         print(f"td3lab-train: config error: {e}", file=sys.stderr)
         _remove_if_empty(run_dir)  # Hydra made it for this launch; leave nothing behind
         return 2, {**record, "error": f"config error: {e}"}
     except train.TrainingDiverged as e:
         print(f"td3lab-train: run failed in {run_dir}: {e}", file=sys.stderr)
-        return 1, {**record, **(RunDir(run_dir).read_status() or {}), "error": str(e)}
+        return 1, _with_status(record, run_dir, str(e))
     except KeyboardInterrupt:
         print(f"td3lab-train: interrupted; run the same command to resume {run_dir}", file=sys.stderr)
         raise SystemExit(130) from None
     except Exception as e:
         traceback.print_exc()
-        print(f"td3lab-train: run failed in {run_dir} (status.json has the error)", file=sys.stderr)
-        return 1, {**record, **(RunDir(run_dir).read_status() or {}), "error": f"{type(e).__name__}: {e}"}
+        recorded = (RunDir(run_dir).read_status() or {}).get("error")  # said only where it is true
+        where = "status.json has the error" if recorded else "the traceback above is all there is"
+        print(f"td3lab-train: run failed in {run_dir} ({where})", file=sys.stderr)
+        return 1, _with_status(record, run_dir, f"{type(e).__name__}: {e}")
 
     state = "already completed" if already else status["state"]
     print(f"td3lab-train: {run_dir}: {state} at step {status['global_step']}, "
