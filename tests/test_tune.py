@@ -13,7 +13,7 @@ from pathlib import Path
 import pytest
 from conftest import TRAIN, run_cli
 
-from td3lab.cli import final_score_of
+from td3lab.analysis.stats import final_score_of
 
 optuna = pytest.importorskip("optuna")
 

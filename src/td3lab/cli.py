@@ -103,21 +103,6 @@ def _train_one(cfg: DictConfig, run_dir: Path) -> tuple[int, dict]:
     return 0, {**record, **status, "run_dir": str(run_dir), "overrides": record["overrides"]}
 
 
-def final_score_of(run_dir: Path) -> float | None:
-    """A completed run's final score, as the report defines it (for a tuning sweeper to optimise); NaN for a
-    failed run, None for one that has not finished."""
-    from td3lab.analysis.load import read_log
-    from td3lab.analysis.stats import final_score
-
-    status = RunDir(run_dir).read_status() or {}
-    evals = read_log(run_dir / "evals.csv") if (run_dir / "evals.csv").exists() else None
-    if status.get("state") == "failed":
-        return float("nan")  # a result: this configuration fails
-    if status.get("state") != "completed" or evals is None or evals.empty:
-        return None  # no result yet (interrupted, held elsewhere): a tuner should ask again
-    return final_score(evals["eval_mean"], evals["global_step"], status["total_steps"])
-
-
 def _train_task(cfg: DictConfig) -> float | None:
     """One run; returns its final score (None unless it completed), which Hydra's tuning sweepers optimise."""
     hc = HydraConfig.get()
@@ -128,6 +113,8 @@ def _train_task(cfg: DictConfig) -> float | None:
         record_job(hc.sweep.dir, hc.job.num, record)
     elif code:
         raise SystemExit(code)
+    from td3lab.analysis.stats import final_score_of
+
     return final_score_of(run_dir)
 
 

@@ -283,3 +283,24 @@ def summarize(runs: Runs, baseline: str = "baseline", include_running: bool = Fa
             summaries.append(row)
     summary = pd.DataFrame(summaries)
     return summary, pd.concat(tables, ignore_index=True) if tables else pd.DataFrame()
+
+
+def final_score_of(run_dir) -> float | None:
+    """A completed run's final score, as the report defines it (what a tuning sweeper optimises); NaN for a failed
+    run (a result: this configuration fails), None for one that has not finished (a tuner should ask again)."""
+    import json
+    from pathlib import Path
+
+    from td3lab.analysis.load import read_log
+
+    run_dir = Path(run_dir)
+    try:
+        status = json.loads((run_dir / schema.STATUS).read_text())
+    except (OSError, ValueError):
+        status = {}
+    if status.get("state") == schema.FAILED:
+        return float("nan")
+    evals = read_log(run_dir / "evals.csv")
+    if status.get("state") != schema.COMPLETED or evals.empty:
+        return None
+    return final_score(evals["eval_mean"], evals["global_step"], status["total_steps"])
