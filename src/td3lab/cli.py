@@ -23,6 +23,7 @@ from td3lab.config import ConfigError, register_configs
 from td3lab.paths import CONF_DIR, SWEEPS_DIR
 from td3lab.rundir import NoLoadableCheckpoint, RunDir, RunDirBusy, io_error_message
 from td3lab.sweep import record_job, register_sweeps
+from td3lab.text import num as _num
 
 
 def _hydra_files(cfg: DictConfig) -> dict[str, str]:
@@ -45,10 +46,6 @@ def _remove_if_empty(path: Path, stop: Path | None = None) -> None:
         except OSError:
             return
         path = path.parent
-
-
-def _fmt(x: float | None) -> str:
-    return "-" if x is None else f"{x:.1f}"
 
 
 def _with_status(record: dict, run_dir: Path, error: str) -> dict:
@@ -98,8 +95,8 @@ def _train_one(cfg: DictConfig, run_dir: Path) -> tuple[int, dict]:
 
     state = "already completed" if already else status["state"]
     print(f"td3lab-train: {run_dir}: {state} at step {status['global_step']}, "
-          f"{status['episodes']} episodes, last eval {_fmt(status['last_eval'])}, "
-          f"best eval {_fmt(status['best_eval'])}, {status['wall_s']:.0f} s", flush=True)
+          f"{status['episodes']} episodes, last eval {_num(status['last_eval'])}, "
+          f"best eval {_num(status['best_eval'])}, {status['wall_s']:.0f} s", flush=True)
     return 0, {**record, **status, "run_dir": str(run_dir), "overrides": record["overrides"]}
 
 

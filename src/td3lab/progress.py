@@ -8,9 +8,7 @@ from typing import TextIO
 
 from tqdm import tqdm
 
-
-def _fmt(x: float | None) -> str:
-    return "-" if x is None else f"{x:.1f}"
+from td3lab.text import num as _num
 
 
 class Progress:
@@ -31,8 +29,8 @@ class Progress:
                last_eval: float | None, steps_per_s: float | None, avg_of: int | None = None) -> None:
         """``avg``: the mean of the last ``avg_of`` training returns (``window`` once the window is full)."""
         partial = f" ({avg_of} ep)" if avg_of is not None and avg_of < self.window and avg is not None else ""
-        fields = (f"ep {episode} | return {_fmt(last_return)} | avg{self.window} {_fmt(avg)}{partial} | "
-                  f"eval {_fmt(last_eval)}")
+        fields = (f"ep {episode} | return {_num(last_return)} | avg{self.window} {_num(avg)}{partial} | "
+                  f"eval {_num(last_eval)}")
         if self._bar is not None:
             self._bar.update(global_step - self._shown)
             self._shown = global_step

@@ -20,6 +20,7 @@ from omegaconf import DictConfig, OmegaConf
 
 from td3lab.rundir import atomic_write
 from td3lab.schema import PROCESS_GONE, SILENT, status_age_s, stop_reason
+from td3lab.text import num as _num
 
 JOBS_DIR = ".td3lab_jobs"
 
@@ -98,10 +99,6 @@ def refused_sweep_keys(config: DictConfig) -> list[str]:
     return sorted(refused)
 
 
-def _fmt(x: float | None, digits: int = 1) -> str:
-    return "-" if x is None else f"{x:.{digits}f}"
-
-
 def _duration(seconds: float | None) -> str:
     if seconds is None:
         return "-"
@@ -130,13 +127,13 @@ def format_table(rows: list[dict[str, Any]], live: bool = True) -> str:
         steps = f"{r.get('global_step', 0)}/{r.get('total_steps', '?')}"
         line = [str(r.get("study"))] * with_study + [str(r.get("name"))]
         line += [str(r.get("overrides") or "-")] * with_overrides
-        line += [str(r.get("seed")), state, steps, _fmt(r.get("last_eval")),
-                 _fmt(r.get("best_eval")), _duration(r.get("wall_s"))]
+        line += [str(r.get("seed")), state, steps, _num(r.get("last_eval")),
+                 _num(r.get("best_eval")), _duration(r.get("wall_s"))]
         if live:
             rate = r.get("steps_per_s")
             running = r.get("state") == "running" and rate
             eta = (r["total_steps"] - r["global_step"]) / rate if running else None
-            line += [_fmt(rate, 0) if running else "-", _duration(eta)]
+            line += [_num(rate, 0) if running else "-", _duration(eta)]
         lines.append(line)
     widths = [max(len(row[i]) for row in lines) for i in range(len(header))]
     out = ["  ".join(cell.ljust(w) for cell, w in zip(row, widths, strict=True)).rstrip() for row in lines]

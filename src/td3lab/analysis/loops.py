@@ -15,8 +15,9 @@ import pandas as pd
 
 from td3lab.analysis import plots
 from td3lab.analysis.load import SEP, AnalysisError, load_runs
-from td3lab.analysis.report import STUDY_CLAIMS, _num, made_by
+from td3lab.analysis.report import STUDY_CLAIMS, made_by
 from td3lab.analysis.stats import summarize
+from td3lab.text import num as _num
 
 # The seed study reports its baseline "by episode ~850".
 HEADLINE_EPISODE = 850

@@ -18,6 +18,7 @@ from td3lab.analysis.curves import curves as make_curves
 from td3lab.analysis.curves import performance_profile
 from td3lab.analysis.load import SEP, AnalysisError, Runs, load_runs
 from td3lab.analysis.stats import CONFIDENCE, N_BOOT, summarize
+from td3lab.text import num as _num
 
 COLUMNS_EXPLAINED = [
     ("configuration", "the run's name, and the config keys that differ among runs of that name"),
@@ -40,10 +41,6 @@ COLUMNS_EXPLAINED = [
                    "(plus the critic's estimate of a tail cut by the time limit, where logged), over the final "
                    "score's evaluations"),
 ]
-
-
-def _num(x, digits: int = 1) -> str:
-    return "-" if x is None or (isinstance(x, float) and np.isnan(x)) else f"{x:.{digits}f}"
 
 
 def _ci(row, key: str, lo: str, hi: str, digits: int = 1) -> str:
