@@ -44,6 +44,18 @@ NON_IDENTITY_KEYS = RESUMABLE_KEYS | {"name", "description", "study", "seed", "d
                                      "train.snapshot_after_episode", "train.snapshot_every_episodes"}
 
 
+def flatten(config: dict, hashable: bool = False, prefix: str = "") -> dict:
+    """A config as dotted keys (``agent.tau``), the names identity keys are written in; ``hashable`` turns lists
+    into tuples, so that values can be grouped and compared as identities."""
+    out: dict = {}
+    for k, v in config.items():
+        if isinstance(v, dict):
+            out.update(flatten(v, hashable, f"{prefix}{k}."))
+        else:
+            out[f"{prefix}{k}"] = tuple(v) if hashable and isinstance(v, list) else v
+    return out
+
+
 def lock_holder_alive(run_dir) -> bool | None:
     """Whether the process named in a run dir's .lock still exists: None when that cannot be told (no lock
     file, another host, unreadable). Reading never takes the lock, so it cannot get in a launch's way."""

@@ -118,24 +118,14 @@ def config_yaml(cfg: Config) -> str:
     return OmegaConf.to_yaml(OmegaConf.structured(cfg), resolve=True)
 
 
-def _flatten(d: dict, prefix: str = "") -> dict:
-    out = {}
-    for k, v in d.items():
-        if isinstance(v, dict):
-            out.update(_flatten(v, f"{prefix}{k}."))
-        else:
-            out[f"{prefix}{k}"] = v
-    return out
-
-
 def check_same_run(stored_yaml: str, new_yaml: str, run_dir: Path) -> bool:
     """A run dir resumes only the run it holds: any other differing key is a ConfigError.
 
     Returns whether the new config extends the run (a larger train.total_steps, the only key that may grow).
     """
-    old, new = _flatten(yaml.safe_load(stored_yaml)), _flatten(yaml.safe_load(new_yaml))
+    old, new = schema.flatten(yaml.safe_load(stored_yaml)), schema.flatten(yaml.safe_load(new_yaml))
     # A key this td3lab version added, at its default, is the behaviour the run had before the key existed.
-    defaults = _flatten(OmegaConf.to_container(OmegaConf.structured(Config)))
+    defaults = schema.flatten(OmegaConf.to_container(OmegaConf.structured(Config)))
     old.update({k: v for k, v in new.items() if k not in old and k in defaults and defaults[k] == v})
     extends = False
     for key in sorted(set(old) | set(new)):
@@ -179,7 +169,7 @@ def run(cfg: Config, run_dir: str | Path, hydra_files: dict[str, str] | None = N
         completed = status is not None and status.get("state") == "completed"
         if completed and not extends:
             return status, True  # nothing to do, nothing written (not even the lock's holder)
-        if completed and not _flatten(yaml.safe_load(stored)).get("train.keep_buffer", False):
+        if completed and not schema.flatten(yaml.safe_load(stored)).get("train.keep_buffer", False):
             raise ConfigError("train.total_steps", cfg.train.total_steps,
                               f"{status.get('total_steps')}, the budget of the completed run in {rd.path}: it was "
                               "not started with train.keep_buffer=true, so it kept no replay buffer to continue from")

@@ -70,16 +70,6 @@ class Runs:
         return self.where(self.runs["env_id"] == env_id)
 
 
-def _flatten(d: dict, prefix: str = "") -> dict:
-    out: dict = {}
-    for k, v in d.items():
-        if isinstance(v, dict):
-            out.update(_flatten(v, f"{prefix}{k}."))
-        else:
-            out[f"{prefix}{k}"] = tuple(v) if isinstance(v, list) else v
-    return out
-
-
 def read_log(path: Path) -> pd.DataFrame:
     """A run's CSV as written so far; a torn last line (no newline yet) is dropped."""
     try:
@@ -171,7 +161,7 @@ def load_runs(path: str | Path, baseline: str = "baseline") -> Runs:
             status = json.loads((d / schema.STATUS).read_text())
         except (FileNotFoundError, json.JSONDecodeError):
             status = {}
-        flat = _flatten(config)
+        flat = schema.flatten(config, hashable=True)
         flats.append(flat)
         metas.append({
             "run_dir": str(d), "study": config.get("study"), "env_id": flat.get("env.id"),
