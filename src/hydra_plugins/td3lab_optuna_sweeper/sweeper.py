@@ -84,16 +84,17 @@ class TD3labOptunaSweeper(Sweeper):
         # its first random trials again, the very values (and run dirs) it finished before.
         study.sampler = optuna.samplers.TPESampler(seed=self.seed + len(study.trials))
         # Trials left running by a killed search: asked again with the same values (the same run dir resumes).
+        # A trial asked again is marked by its successor's "resumes" attribute, through Optuna's public API only.
         for t in study.get_trials(deepcopy=False, states=(TrialState.RUNNING,)):
-            study._storage.set_trial_user_attr(t._trial_id, "requeued", True)
-            study._storage.set_trial_state_values(t._trial_id, TrialState.FAIL)
+            study.tell(t.number, state=TrialState.FAIL)
             study.enqueue_trial(t.params, user_attrs={"resumes": t.number})
         distributions = self._distributions()
 
         def counted() -> int:
-            return sum(t.state == TrialState.COMPLETE or (t.state == TrialState.FAIL
-                                                         and not t.user_attrs.get("requeued"))
-                       for t in study.get_trials(deepcopy=False))
+            trials = study.get_trials(deepcopy=False)
+            asked_again = {t.user_attrs.get("resumes") for t in trials}
+            return sum(t.state == TrialState.COMPLETE or (t.state == TrialState.FAIL and t.number not in asked_again)
+                       for t in trials)
 
         job_idx, returns, unfinished = len(study.trials), [], 0
         while counted() < self.n_trials and not unfinished:
@@ -108,7 +109,6 @@ class TD3labOptunaSweeper(Sweeper):
                     value = float("nan")
                 if value is None:  # not finished (stopped, or its run dir held elsewhere): asked again next time
                     study.tell(trial, state=TrialState.FAIL)
-                    study._storage.set_trial_user_attr(trial._trial_id, "requeued", True)
                     study.enqueue_trial(trial.params, user_attrs={"resumes": trial.number})
                     unfinished += 1
                 elif not math.isfinite(float(value)):
