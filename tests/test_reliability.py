@@ -6,6 +6,7 @@ from __future__ import annotations
 import errno
 import json
 import os
+import re
 import shutil
 import signal
 import subprocess
@@ -276,3 +277,34 @@ def test_an_extension_that_cannot_load_a_buffer_changes_nothing(tmp_path):
         train.run(compose_cfg([*ARGS, "train.total_steps=2000", "train.keep_buffer=true"]), run_dir)
     assert {p.name: p.read_bytes() for p in run_dir.iterdir() if p.is_file() and p.name != ".lock"} == files
     assert ckpt.exists()
+
+
+DAMAGE = {  # a file td3lab reads back, broken, and what its one line must say to do
+    "config.yaml": (b"agent: [unclosed\n", "restore it (the run's .hydra/config.yaml"),
+    "status.json": (b'{"state": "runn', "move it aside: the run then resumes from its checkpoint"),
+    "provenance.json": (b"{not json", "restore it, or move it aside"),
+}
+
+
+@pytest.mark.parametrize("name", list(DAMAGE))
+def test_a_damaged_file_is_named_in_one_line_and_nothing_is_overwritten(tmp_cwd, name):
+    """A run, then one of its files damaged: the same command again exits 1 with one line naming the file and what
+    to do; every file of the run dir keeps its bytes. The analysis names the file too."""
+    run_dir = tmp_cwd / "run"
+    args = ["env=pendulum", *TINY, "train.total_steps=800", "train.checkpoint_every=200", f"hydra.run.dir={run_dir}"]
+    assert run_cli(args, cwd=tmp_cwd).returncode == 0
+    data, todo = DAMAGE[name]
+    (run_dir / name).write_bytes(data)
+    before = {p: p.read_bytes() for p in run_dir.rglob("*") if p.is_file() and p.name != ".lock"}
+    result = run_cli(args, cwd=tmp_cwd)
+    assert result.returncode == 1, result.stderr
+    lines = result.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith(f"td3lab-train: {run_dir / name} does not parse (")
+    assert todo in lines[0] and lines[0].endswith("nothing in the run dir was changed")
+    assert {p: p.read_bytes() for p in run_dir.rglob("*") if p.is_file() and p.name != ".lock"} == before
+    if name != "provenance.json":  # the analysis reads a damaged provenance as none (it is metadata only)
+        from td3lab.analysis.load import AnalysisError, load_runs
+
+        with pytest.raises(AnalysisError, match=f"cannot read {re.escape(str(run_dir / name))}: .*; ") as info:
+            load_runs(run_dir)
+        assert "\n" not in str(info.value)

@@ -21,7 +21,7 @@ from omegaconf.errors import OmegaConfBaseException
 
 from td3lab.config import ConfigError, register_configs
 from td3lab.paths import CONF_DIR, SWEEPS_DIR
-from td3lab.rundir import NoLoadableCheckpoint, RunDir, RunDirBusy, io_error_message
+from td3lab.rundir import DamagedFile, NoLoadableCheckpoint, RunDir, RunDirBusy, io_error_message
 from td3lab.sweep import record_job, register_sweeps
 from td3lab.text import num as _num
 
@@ -69,6 +69,9 @@ def _train_one(cfg: DictConfig, run_dir: Path) -> tuple[int, dict]:
         print(f"td3lab-train: {run_dir}: {e}", file=sys.stderr, flush=True)
         e.hand_over()
         return 128 + e.signum, _with_status(record, run_dir, str(e))
+    except DamagedFile as e:
+        print(f"td3lab-train: {e}", file=sys.stderr)
+        return 1, {**record, "error": str(e)}
     except NoLoadableCheckpoint as e:
         print(f"td3lab-train: run failed in {run_dir}: {e}", file=sys.stderr)
         return 1, _with_status(record, run_dir, str(e))

@@ -137,6 +137,15 @@ class NoLoadableCheckpoint(RuntimeError):
     """Checkpoints exist but none of them loads."""
 
 
+class DamagedFile(ValueError):
+    """A file of the run dir that td3lab reads back does not parse: one line naming it and what to do."""
+
+    def __init__(self, path: Path, detail: str, todo: str) -> None:
+        detail = " ".join(str(detail).split())  # parsers' messages span lines
+        super().__init__(f"{path} does not parse ({detail}); {todo}; nothing in the run dir was changed")
+        self.path = path
+
+
 def io_error_message(e: OSError, run_dir: Path) -> str:
     """An OS error as one line: the path, the error and what to do."""
     path = e.filename or run_dir
@@ -201,6 +210,30 @@ class RunDir:
     # -- the config and the status -------------------------------------------------
     def stored_config(self) -> str | None:
         return self.config_path.read_text(encoding="utf-8") if self.config_path.exists() else None
+
+    def check_readable(self) -> None:
+        """Raise DamagedFile for the first file a launch reads back (config.yaml, status.json, provenance.json)
+        that exists but does not parse, before anything is written."""
+        import yaml
+
+        checks = [
+            (self.config_path, lambda t: isinstance(yaml.safe_load(t), dict),
+             "restore it (the run's .hydra/config.yaml holds Hydra's copy) or move the run dir aside to start anew"),
+            (self.status_path, lambda t: isinstance(json.loads(t), dict),
+             "move it aside: the run then resumes from its checkpoint and writes a new one"),
+            (self.provenance_path, lambda t: isinstance(json.loads(t).get("launches"), list),
+             "restore it, or move it aside to record the launches from now on only"),
+        ]
+        for path, parses, todo in checks:
+            if not path.exists():
+                continue
+            try:
+                ok = parses(path.read_text(encoding="utf-8"))
+                detail = "not the structure td3lab writes"
+            except (ValueError, UnicodeDecodeError, AttributeError, yaml.YAMLError) as e:
+                ok, detail = False, str(e)
+            if not ok:
+                raise DamagedFile(path, detail, todo)
 
     def create(self, config_yaml: str, hydra_files: dict[str, str]) -> None:
         """Start a new run here: the resolved config, Hydra's files, an empty checkpoints/."""

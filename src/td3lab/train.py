@@ -156,6 +156,7 @@ def run(cfg: Config, run_dir: str | Path, hydra_files: dict[str, str] | None = N
     lock is held from before the first write to the end: a second launch into it raises RunDirBusy.
     """
     validate(cfg)
+    RunDir(run_dir).check_readable()  # a damaged file is named, and nothing is written
     if cfg.agent.impl == "fast":
         check_implements(cfg.agent)  # before anything is written: a switch is never trained without
     device = check_device(cfg.device)

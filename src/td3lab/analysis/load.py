@@ -155,12 +155,19 @@ def load_runs(path: str | Path, baseline: str = "baseline") -> Runs:
     for d in dirs:
         try:
             config = yaml.safe_load((d / schema.CONFIG).read_text())
+            if not isinstance(config, dict):
+                raise yaml.YAMLError("not a mapping of config keys")
         except yaml.YAMLError as e:
-            raise AnalysisError(f"cannot read {d / schema.CONFIG}: {e}") from None
+            raise AnalysisError(f"cannot read {d / schema.CONFIG}: {' '.join(str(e).split())}; restore it (the "
+                                "run's .hydra/config.yaml holds Hydra's copy) or move the run dir out of the study"
+                                ) from None
         try:
             status = json.loads((d / schema.STATUS).read_text())
-        except (FileNotFoundError, json.JSONDecodeError):
+        except FileNotFoundError:
             status = {}
+        except (json.JSONDecodeError, UnicodeDecodeError) as e:
+            raise AnalysisError(f"cannot read {d / schema.STATUS}: {e}; move it aside (resuming the run writes a "
+                                "new one) or move the run dir out of the study") from None
         flat = schema.flatten(config, hashable=True)
         flats.append(flat)
         metas.append({
