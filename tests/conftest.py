@@ -30,6 +30,22 @@ def compose_cfg(overrides: list[str]) -> Config:
     return OmegaConf.to_object(cfg)
 
 
+def make_trainer(cfg: Config, run_dir: Path):
+    """A Trainer in a new run dir, in the state train.run puts the process in (torch threads, denormals flushed),
+    for tests that drive the loop or look inside it."""
+    import torch
+
+    from td3lab import train
+    from td3lab.envs import EpisodeEnv
+    from td3lab.rundir import RunDir
+
+    rd = RunDir(run_dir)
+    rd.create(train.config_yaml(cfg), {})
+    torch.set_num_threads(cfg.threads)
+    torch.set_flush_denormal(cfg.flush_denormal)
+    return train.Trainer(cfg, rd, EpisodeEnv(cfg.env.id), EpisodeEnv(cfg.env.id), torch.device("cpu"))
+
+
 def run_cli(args: list[str], cwd: Path, timeout: float = 300, **kwargs) -> subprocess.CompletedProcess:
     env = {**os.environ, "HYDRA_FULL_ERROR": ""}
     env.pop("HYDRA_FULL_ERROR")

@@ -7,20 +7,12 @@ import numpy as np
 import pandas as pd
 import pytest
 import torch
-from conftest import ABLATIONS, TINY, compose_cfg, logs_of
+from conftest import ABLATIONS, TINY, compose_cfg, logs_of, make_trainer
 
 from td3lab import train
-from td3lab.envs import EpisodeEnv
-from td3lab.rundir import RunDir
 from td3lab.td3_fast import FastTD3
 
 PENDULUM = ["env=pendulum", *TINY]
-
-
-def _trainer(cfg, run_dir) -> train.Trainer:
-    rd = RunDir(run_dir)
-    rd.create(train.config_yaml(cfg), {})
-    return train.Trainer(cfg, rd, EpisodeEnv(cfg.env.id), EpisodeEnv(cfg.env.id), torch.device("cpu"))
 
 
 @pytest.mark.parametrize("ablation, std", [("baseline", 0.2), ("no_exploration_noise", 0.0)])
@@ -30,7 +22,7 @@ def test_exploration_is_uniform_then_policy_plus_scaled_clipped_noise(tmp_path, 
     The policy is pinned to 1.7 so that the noise alone is seen, and the clip at 2.0 bites.
     """
     cfg = compose_cfg([*PENDULUM, f"ablation={ablation}", "train.total_steps=3000", "agent.start_steps=1000"])
-    trainer = _trainer(cfg, tmp_path)
+    trainer = make_trainer(cfg, tmp_path)
     monkeypatch.setattr(FastTD3, "act", lambda self, obs: np.array([1.7], dtype=np.float32))
     trainer.train()
     trainer.rd.close()
@@ -53,7 +45,7 @@ def test_exploration_is_uniform_then_policy_plus_scaled_clipped_noise(tmp_path, 
 def test_evaluation_is_fixed_and_does_not_touch_training(tmp_path):
     """Two evaluations of an unchanged actor are equal; the training CSVs do not depend on eval_episodes."""
     cfg = compose_cfg([*PENDULUM, "train.total_steps=600", "train.eval_every=600"])
-    trainer = _trainer(cfg, tmp_path / "a")
+    trainer = make_trainer(cfg, tmp_path / "a")
     trainer.train()
     first = pd.read_csv(tmp_path / "a" / "evals.csv").iloc[-1]
     trainer.evaluate()
@@ -126,7 +118,7 @@ STRUCTURE = {  # critics, policy delay, smoothing, exploration std (x half-range
 @pytest.mark.parametrize("ablation", ABLATIONS)
 def test_each_ablation_builds_the_agent_it_names(tmp_path, ablation):
     cfg = compose_cfg([f"ablation={ablation}", "agent.hidden_sizes=[8]"])
-    trainer = _trainer(cfg, tmp_path)
+    trainer = make_trainer(cfg, tmp_path)
     critics, delay, smoothing, expl, tau = STRUCTURE[ablation]
     agent = trainer.agent
     assert agent.critic.n == critics and agent.critic_target.n == critics

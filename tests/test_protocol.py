@@ -9,24 +9,17 @@ import math
 import numpy as np
 import pytest
 import torch
-from conftest import TINY, compose_cfg, logs_of
+from conftest import TINY, compose_cfg, logs_of, make_trainer
 
 from td3lab import train
 from td3lab.config import ConfigError, validate
 from td3lab.envs import EpisodeEnv, train_reset_seed
-from td3lab.rundir import RunDir
 from td3lab.td3 import TD3
 from td3lab.td3_fast import FastTD3
 
 PENDULUM = ["env=pendulum", *TINY]
 EPISODE = 200  # Pendulum-v1's time limit: every episode is cut there
 SEED_LOOP = ["train.update_every=episode"]
-
-
-def _trainer(cfg, run_dir) -> train.Trainer:
-    rd = RunDir(run_dir)
-    rd.create(train.config_yaml(cfg), {})
-    return train.Trainer(cfg, rd, EpisodeEnv(cfg.env.id), EpisodeEnv(cfg.env.id), torch.device("cpu"))
 
 
 def _spy_updates(trainer: train.Trainer) -> list[tuple[int, int | None, bool]]:
@@ -73,7 +66,7 @@ def test_an_episode_is_followed_by_exactly_its_updates_and_none_happen_during_it
     has 100 steps past it, episodes 3-4 have 200, and the budget cuts episode 5 after 100 steps: its block runs
     at the cut. Every update runs at an episode's last step: 600 in all, total_steps - start_steps, as per-step."""
     cfg = compose_cfg([*PENDULUM, *SEED_LOOP, "agent.start_steps=300", "train.total_steps=900"])
-    trainer = _trainer(cfg, tmp_path)
+    trainer = make_trainer(cfg, tmp_path)
     calls = _spy_updates(trainer)
     trainer.train()
     trainer.rd.close()
@@ -87,7 +80,7 @@ def test_an_episode_is_followed_by_exactly_its_updates_and_none_happen_during_it
     assert [i for s, i, _ in calls if s == 600] == list(range(200))
 
     ref = compose_cfg([*PENDULUM, "agent.start_steps=300", "train.total_steps=900"])
-    trainer = _trainer(ref, tmp_path / "per_step")
+    trainer = make_trainer(ref, tmp_path / "per_step")
     per_step_calls = _spy_updates(trainer)
     trainer.train()
     trainer.rd.close()
@@ -99,7 +92,7 @@ def test_an_episode_is_followed_by_exactly_its_updates_and_none_happen_during_it
 def test_actor_updates_within_a_block_count_from_its_start(tmp_path, delay, per_block):
     """A 200-update block moves the actor at i = 0, d, 2d, ...: ceil(200 / d) times (67 for d = 3, i = 0..198)."""
     cfg = compose_cfg([*PENDULUM, *SEED_LOOP, f"agent.policy_delay={delay}", "train.total_steps=800"])
-    trainer = _trainer(cfg, tmp_path)
+    trainer = make_trainer(cfg, tmp_path)
     calls = _spy_updates(trainer)
     trainer.train()
     trainer.rd.close()
@@ -138,7 +131,7 @@ def test_actor_and_targets_move_on_the_updates_the_schedule_names(impl, delay, i
 @pytest.mark.parametrize("as_terminal", [True, False])
 def test_a_truncated_transition_is_stored_terminal_only_under_the_switch(tmp_path, as_terminal):
     cfg = compose_cfg([*PENDULUM, "train.total_steps=600", f"train.truncation_as_terminal={as_terminal}"])
-    trainer = _trainer(cfg, tmp_path)
+    trainer = make_trainer(cfg, tmp_path)
     trainer.train()
     trainer.rd.close()
     not_done = trainer.buffer.column(4)[:, 0].numpy()
@@ -153,7 +146,7 @@ def test_policy_warmup_acts_with_the_untrained_policy_plus_the_exploration_noise
     noise redrawn here from the run's own generator; at noise 0 the pure policy."""
     cfg = compose_cfg([*PENDULUM, "train.warmup=policy", f"agent.exploration_noise={noise}",
                        "agent.start_steps=300", "train.total_steps=300"])
-    trainer = _trainer(cfg, tmp_path)
+    trainer = make_trainer(cfg, tmp_path)
     torch.manual_seed(cfg.seed)
     initial = FastTD3(3, 1, np.array([-2.0]), np.array([2.0]), cfg.agent, "cpu")
     initial.load_state_dict(trainer.agent.state_dict())
@@ -175,7 +168,7 @@ def test_policy_warmup_acts_with_the_untrained_policy_plus_the_exploration_noise
 def test_uniform_warmup_is_not_the_policy(tmp_path):
     """The default warm-up draws from U(-2, 2) whatever the actor says (its std 4 / sqrt(12) = 1.15)."""
     cfg = compose_cfg([*PENDULUM, "agent.start_steps=400", "train.total_steps=400"])
-    trainer = _trainer(cfg, tmp_path)
+    trainer = make_trainer(cfg, tmp_path)
     trainer.train()
     trainer.rd.close()
     assert trainer.buffer.column(1).numpy().std() == pytest.approx(4 / np.sqrt(12), rel=0.15)
