@@ -9,7 +9,7 @@ STAMP  := $(VENV)/.td3lab-installed
 TORCH_VERSION  ?= 2.13.0
 TORCH_PIP_ARGS ?=
 
-.PHONY: setup quickstart test lint clean study ship report study-stage2 ship-stage2 report-stage2 \
+.PHONY: setup quickstart test test-quick lint clean study ship report study-stage2 ship-stage2 report-stage2 \
         study-stage3 ship-stage3 report-stage3
 
 setup: $(STAMP)
@@ -72,6 +72,10 @@ lint: $(STAMP)
 # pytest's exit code 5 (no tests collected) is a failure here, not a pass.
 test: $(STAMP) lint
 	$(BIN)/pytest; rc=$$?; if [ $$rc -eq 5 ]; then echo "pytest collected no tests"; exit 1; fi; exit $$rc
+
+# The quick tier, for working on the code (the whole suite is make test, which CI runs).
+test-quick: $(STAMP)
+	$(BIN)/pytest -m quick -q
 
 clean:
 	rm -rf $(VENV) runs outputs multirun reports

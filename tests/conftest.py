@@ -18,6 +18,23 @@ from td3lab.config import Config, register_configs
 REPO = Path(__file__).resolve().parents[1]
 ABLATIONS = sorted(p.stem for p in (CONF_DIR / "ablation").glob("*.yaml"))
 TRAIN = str(Path(sys.executable).with_name("td3lab-train"))
+# The quick tier (make test-quick, pytest -m quick): the math, the loop in-process, the configs and the README's
+# commands, for working on the code; every other module (subprocess launches, SIGKILLs, sweeps, the learning check,
+# the packaging) runs in the whole suite (make test, CI). Every test module is in one list or the other.
+QUICK_MODULES = {"test_td3", "test_td3_fast", "test_td3_reference", "test_buffer", "test_protocol", "test_loop",
+                 "test_progress", "test_extending", "test_readme", "test_envs", "test_rundir", "test_loops",
+                 "test_ablations"}
+FULL_ONLY_MODULES = {"test_analysis", "test_bench", "test_config", "test_learning", "test_packaging",
+                     "test_reliability", "test_results", "test_sweep", "test_tensorboard", "test_train", "test_tune",
+                     "test_tiers"}
+
+
+def pytest_collection_modifyitems(config, items) -> None:
+    for item in items:
+        if item.module.__name__ in QUICK_MODULES:
+            item.add_marker(pytest.mark.quick)
+
+
 # Small networks and budgets: the tests check behaviour, not learning (test_learning.py does that).
 TINY = ["agent.hidden_sizes=[32,32]", "agent.start_steps=200", "agent.batch_size=32",
         "train.eval_every=500", "train.eval_episodes=2", "train.log_losses_every=100"]
