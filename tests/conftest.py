@@ -4,8 +4,10 @@ from __future__ import annotations
 
 import csv
 import os
+import signal
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import pytest
@@ -68,6 +70,30 @@ def run_cli(args: list[str], cwd: Path, timeout: float = 300, **kwargs) -> subpr
     env.pop("HYDRA_FULL_ERROR")
     return subprocess.run([TRAIN, *args], cwd=cwd, capture_output=True, text=True, timeout=timeout, env=env,
                           **kwargs)
+
+
+def wait_until(predicate, proc: subprocess.Popen, timeout: float = 240.0, poll_s: float = 0.02) -> None:
+    """Poll ``predicate`` until it holds; fail if ``proc`` ends first or ``timeout`` seconds pass."""
+    deadline = time.monotonic() + timeout
+    while not predicate():
+        assert proc.poll() is None, "the process ended before the test could act"
+        assert time.monotonic() < deadline, f"timed out after {timeout:.0f} s"
+        time.sleep(poll_s)
+
+
+def kill_when(args: list[str], cwd: Path, predicate, timeout: float = 240.0) -> None:
+    """td3lab-train ``args`` in a process group of its own, SIGKILLed (the whole group: a sweep's workers too) as
+    soon as ``predicate`` holds: a crash at the moment a test chooses."""
+    proc = subprocess.Popen([TRAIN, *args], cwd=cwd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                            start_new_session=True)
+    try:
+        wait_until(predicate, proc, timeout)
+    finally:
+        try:
+            os.killpg(proc.pid, signal.SIGKILL)
+        except ProcessLookupError:
+            pass
+        proc.wait()
 
 
 def read_rows(path: Path, drop: tuple[str, ...] = ("wall_s",)) -> list[dict[str, str]]:

@@ -10,12 +10,11 @@ import re
 import shutil
 import signal
 import subprocess
-import time
 import uuid
 from pathlib import Path
 
 import pytest
-from conftest import TINY, TRAIN, compose_cfg, logs_of, run_cli
+from conftest import TINY, TRAIN, compose_cfg, logs_of, run_cli, wait_until
 
 from td3lab import train
 from td3lab.rundir import RunDir
@@ -25,14 +24,6 @@ ARGS = ["env=pendulum", *TINY, "train.total_steps=3000"]
 
 def _status(run_dir: Path) -> dict:
     return json.loads((run_dir / "status.json").read_text())
-
-
-def _wait(predicate, proc: subprocess.Popen, timeout: float = 120) -> None:
-    deadline = time.monotonic() + timeout
-    while not predicate():
-        assert proc.poll() is None, "the run ended before the test could act"
-        assert time.monotonic() < deadline, "timed out"
-        time.sleep(0.02)
 
 
 @pytest.fixture(scope="module")
@@ -48,7 +39,7 @@ def test_a_second_launch_into_a_running_run_dir_is_refused(tmp_cwd, reference):
     run_dir = tmp_cwd / "run"
     args = [*ARGS, "train.checkpoint_every=400", f"hydra.run.dir={run_dir}"]
     first = subprocess.Popen([TRAIN, *args], cwd=tmp_cwd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    _wait(lambda: (run_dir / "status.json").exists(), first)
+    wait_until(lambda: (run_dir / "status.json").exists(), first)
     first.send_signal(signal.SIGSTOP)  # frozen mid-run, its lock held: the second launch cannot race past it
     try:
         second = run_cli(args, cwd=tmp_cwd)
@@ -67,7 +58,7 @@ def test_a_sigkilled_owner_leaves_no_stale_lock(tmp_cwd, reference):
     run_dir = tmp_cwd / "run"
     args = [*ARGS, "train.checkpoint_every=400", f"hydra.run.dir={run_dir}"]
     proc = subprocess.Popen([TRAIN, *args], cwd=tmp_cwd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    _wait(lambda: (run_dir / "checkpoints" / "latest.pt").exists(), proc)
+    wait_until(lambda: (run_dir / "checkpoints" / "latest.pt").exists(), proc)
     proc.kill()
     proc.wait()
     result = run_cli(args, cwd=tmp_cwd)
@@ -80,7 +71,7 @@ def test_a_torn_latest_checkpoint_resumes_from_the_previous_one(tmp_cwd, referen
     args = [*ARGS, "train.checkpoint_every=400", f"hydra.run.dir={run_dir}"]
     proc = subprocess.Popen([TRAIN, *args], cwd=tmp_cwd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     ckpt = run_dir / "checkpoints"
-    _wait(lambda: (ckpt / "previous.pt").exists() and _status(run_dir)["global_step"] >= 1300, proc)
+    wait_until(lambda: (ckpt / "previous.pt").exists() and _status(run_dir)["global_step"] >= 1300, proc)
     proc.kill()
     proc.wait()
     with open(ckpt / "latest.pt", "r+b") as f:
@@ -99,7 +90,7 @@ def test_no_loadable_checkpoint_is_one_line_exit_1_and_status_failed(tmp_cwd):
     run_dir = tmp_cwd / "run"
     args = [*ARGS, "train.total_steps=1000", "train.checkpoint_every=400", f"hydra.run.dir={run_dir}"]
     proc = subprocess.Popen([TRAIN, *args], cwd=tmp_cwd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    _wait(lambda: (run_dir / "checkpoints" / "previous.pt").exists(), proc)
+    wait_until(lambda: (run_dir / "checkpoints" / "previous.pt").exists(), proc)
     proc.kill()
     proc.wait()
     for name in ("latest.pt", "previous.pt"):
@@ -172,7 +163,7 @@ def test_sigterm_checkpoints_at_the_episode_end_and_the_resume_repeats_nothing(t
     run_dir = tmp_cwd / "run"
     args = [*ARGS, "train.checkpoint_every=400", f"hydra.run.dir={run_dir}"]
     proc = subprocess.Popen([TRAIN, *args], cwd=tmp_cwd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    _wait(lambda: (run_dir / "status.json").exists() and _status(run_dir)["global_step"] >= 700, proc)
+    wait_until(lambda: (run_dir / "status.json").exists() and _status(run_dir)["global_step"] >= 700, proc)
     proc.send_signal(signal.SIGTERM)
     _, err = proc.communicate(timeout=120)
     assert proc.returncode == 128 + signal.SIGTERM

@@ -5,14 +5,13 @@ from __future__ import annotations
 import json
 import os
 import re
-import signal
 import subprocess
 import time
 from datetime import datetime
 from pathlib import Path
 
 import pytest
-from conftest import TINY, TRAIN, compose_cfg, logs_of, run_cli
+from conftest import TINY, TRAIN, compose_cfg, kill_when, logs_of, run_cli
 
 from td3lab.cli import SWEEPS_DIR
 from td3lab.config import ConfigError
@@ -105,23 +104,13 @@ def test_sigkill_of_the_whole_sweep_then_rerun_equals_uninterrupted(tmp_path):
     assert run_cli(args, cwd=reference).returncode == 0
 
     study = killed / "runs" / "quick"
-    proc = subprocess.Popen([TRAIN, *args], cwd=killed, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
-                            start_new_session=True)
-
     def one_done_one_checkpointed() -> bool:
         states = [RunDir(_run_dir(study, n, s)).read_status() for n, s in RUNS]
         done = sum(s is not None and s["state"] == "completed" for s in states)
         mid = sum(s is not None and s["state"] == "running" and s["global_step"] >= 1300 for s in states)
         return done >= 1 and mid >= 1
 
-    deadline = time.monotonic() + 240
-    try:
-        while not one_done_one_checkpointed():
-            assert time.monotonic() < deadline and proc.poll() is None, "sweep ended before the kill"
-            time.sleep(0.05)
-    finally:
-        os.killpg(proc.pid, signal.SIGKILL)
-        proc.wait()
+    kill_when(args, killed, one_done_one_checkpointed)
     before = {(n, s): RunDir(_run_dir(study, n, s)).read_status() for n, s in RUNS}
     completed = [k for k, st in before.items() if st and st["state"] == "completed"]
     unfinished = [k for k, st in before.items() if st and st["state"] == "running"]
@@ -158,19 +147,11 @@ def test_submitit_local_sweep_completes_and_a_killed_run_resumes(tmp_cwd):
             "agent.hidden_sizes=[32,32]", "agent.start_steps=200", "agent.batch_size=32", "train.eval_episodes=2",
             "train.total_steps=3000", "train.checkpoint_every=600"]
     study = tmp_cwd / "runs" / "quick"
-    proc = subprocess.Popen([TRAIN, *args], cwd=tmp_cwd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
-                            start_new_session=True)
-    deadline = time.monotonic() + 240
-    try:
-        while True:
-            s = RunDir(_run_dir(study, "baseline", 0)).read_status()
-            if s is not None and s["global_step"] >= 1300:
-                break
-            assert time.monotonic() < deadline and proc.poll() is None
-            time.sleep(0.05)
-    finally:
-        os.killpg(proc.pid, signal.SIGKILL)
-        proc.wait()
+    def past_its_checkpoint() -> bool:
+        s = RunDir(_run_dir(study, "baseline", 0)).read_status()
+        return s is not None and s["global_step"] >= 1300
+
+    kill_when(args, tmp_cwd, past_its_checkpoint)
     # submitit's job processes run in their own sessions: make sure none survived.
     subprocess.run(["pkill", "-9", "-f", f"submitit.*{tmp_cwd}"], check=False)
     time.sleep(0.5)

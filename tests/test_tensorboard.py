@@ -3,12 +3,9 @@ a SIGKILL + resume leaves one point a step, like an uninterrupted run."""
 
 from __future__ import annotations
 
-import subprocess
-import time
-
 import pandas as pd
 import pytest
-from conftest import TINY, TRAIN, compose_cfg, run_cli
+from conftest import TINY, compose_cfg, kill_when, run_cli
 
 from td3lab import train
 
@@ -62,14 +59,8 @@ def test_sigkill_and_resume_leave_one_point_a_step(tmp_cwd):
     args = [*ARGS, "train.total_steps=3000", "train.checkpoint_every=600", f"hydra.run.dir={run_dir}"]
     reference = tmp_cwd / "ref"
     assert run_cli([*args[:-1], f"hydra.run.dir={reference}"], cwd=tmp_cwd).returncode == 0
-    proc = subprocess.Popen([TRAIN, *args, "train.progress_every_s=0.1"], cwd=tmp_cwd, stdout=subprocess.DEVNULL,
-                            stderr=subprocess.DEVNULL)
-    deadline = time.monotonic() + 120
-    while not (run_dir / "checkpoints" / "latest.pt").exists() or len(pd.read_csv(run_dir / "episodes.csv")) < 5:
-        assert time.monotonic() < deadline and proc.poll() is None
-        time.sleep(0.05)
-    proc.kill()
-    proc.wait()
+    kill_when([*args, "train.progress_every_s=0.1"], tmp_cwd, lambda: (run_dir / "checkpoints" / "latest.pt").exists()
+              and len(pd.read_csv(run_dir / "episodes.csv")) >= 5, timeout=120)
     result = run_cli(args, cwd=tmp_cwd)
     assert result.returncode == 0, result.stderr
     assert "resumed from" in result.stderr

@@ -3,16 +3,13 @@
 from __future__ import annotations
 
 import json
-import os
-import signal
 import subprocess
-import time
 
 import numpy as np
 import pandas as pd
 import pytest
 import torch
-from conftest import TINY, TRAIN, agent_tensors, compose_cfg, logs_of, read_rows
+from conftest import TINY, agent_tensors, compose_cfg, kill_when, logs_of, read_rows
 
 from td3lab import train
 from td3lab.rundir import EPISODE_COLUMNS, EVAL_COLUMNS, LOSS_COLUMNS, RunDir
@@ -175,14 +172,6 @@ def test_resume_after_crash_in_process_equals_uninterrupted_bipedal_walker(tmp_p
         assert torch.equal(got_t[k], ref_t[k]), k
 
 
-def _wait_for(predicate, timeout: float) -> None:
-    deadline = time.monotonic() + timeout
-    while not predicate():
-        if time.monotonic() > deadline:
-            raise TimeoutError
-        time.sleep(0.05)
-
-
 def test_sigkill_then_same_command_resumes_identically(tmp_cwd):
     args = ["env=pendulum", *TINY, "train.total_steps=3000", "train.checkpoint_every=600"]
     reference, killed = tmp_cwd / "ref", tmp_cwd / "killed"
@@ -190,18 +179,11 @@ def test_sigkill_then_same_command_resumes_identically(tmp_cwd):
 
     assert run_cli([*args, f"hydra.run.dir={reference}"], cwd=tmp_cwd).returncode == 0
 
-    proc = subprocess.Popen([TRAIN, *args, f"hydra.run.dir={killed}"], cwd=tmp_cwd,
-                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-
     def past_second_checkpoint() -> bool:
         status = RunDir(killed).read_status()
         return status is not None and status["global_step"] >= 1400
 
-    try:
-        _wait_for(past_second_checkpoint, timeout=120)
-    finally:
-        os.kill(proc.pid, signal.SIGKILL)
-        proc.wait()
+    kill_when([*args, f"hydra.run.dir={killed}"], tmp_cwd, past_second_checkpoint, timeout=120)
     checkpoint_step = torch.load(killed / "checkpoints" / "latest.pt", weights_only=False)["loop"]["global_step"]
     assert 1200 <= checkpoint_step < 3000
     # A torn last line, as a kill in the middle of a write leaves it.

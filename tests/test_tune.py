@@ -4,14 +4,10 @@ finished trials (the killed one resumes its run dir), and reports the best trial
 from __future__ import annotations
 
 import json
-import os
-import signal
-import subprocess
-import time
 from pathlib import Path
 
 import pytest
-from conftest import TRAIN, run_cli
+from conftest import kill_when, run_cli
 
 from td3lab.analysis.stats import final_score_of
 
@@ -28,23 +24,13 @@ def _states(study: Path) -> dict[Path, dict]:
 
 def test_a_killed_search_continues_to_its_n_trials_and_reports_the_best(tmp_cwd):
     study = tmp_cwd / "runs" / "tune_baseline"
-    proc = subprocess.Popen([TRAIN, *ARGS], cwd=tmp_cwd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
-                            start_new_session=True)
-    deadline = time.monotonic() + 240
-
     def one_done_one_checkpointed() -> bool:
         states = _states(study) if study.exists() else {}
         done = [d for d, s in states.items() if s["state"] == "completed"]
         mid = [d for d, s in states.items() if s["state"] == "running" and (d / "checkpoints" / "latest.pt").exists()]
         return len(done) >= 1 and len(mid) >= 1
 
-    try:
-        while not one_done_one_checkpointed():
-            assert time.monotonic() < deadline and proc.poll() is None, "the search ended before the kill"
-            time.sleep(0.02)
-    finally:
-        os.killpg(proc.pid, signal.SIGKILL)
-        proc.wait()
+    kill_when(ARGS, tmp_cwd, one_done_one_checkpointed)
     before = _states(study)
     finished = {d: s for d, s in before.items() if s["state"] == "completed"}
     killed = [d for d, s in before.items() if s["state"] == "running"]
