@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import pandas as pd
 import pytest
-from conftest import ABLATIONS, compose_cfg, run_cli
+from helpers import ABLATIONS, compose_cfg, run_cli
 
 from td3lab import train
 

@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 import pytest
-from conftest import REPO, TRAIN, run_cli
+from helpers import REPO, TRAIN, run_cli
 
 from td3lab.analysis import (
     AnalysisError,

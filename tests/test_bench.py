@@ -10,7 +10,7 @@ import subprocess
 from pathlib import Path
 
 import pytest
-from conftest import TINY, TRAIN, compose_cfg
+from helpers import TINY, TRAIN, compose_cfg
 
 from td3lab import train
 from td3lab.bench import episodes_steps_per_s, step_breakdown, update_flops

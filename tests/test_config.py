@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import pytest
-from conftest import TINY, compose_cfg, run_cli
+from helpers import TINY, compose_cfg, run_cli
 
 from td3lab.config import ConfigError, field_docs, validate
 

@@ -9,7 +9,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 import pytest
 import torch
-from conftest import TINY, compose_cfg, logs_of
+from helpers import TINY, compose_cfg, logs_of
 
 from td3lab import train
 from td3lab.buffer import Batch

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import pandas as pd
 import pytest
-from conftest import compose_cfg
+from helpers import compose_cfg
 
 from td3lab import train
 

@@ -7,7 +7,7 @@ import numpy as np
 import pandas as pd
 import pytest
 import torch
-from conftest import ABLATIONS, TINY, compose_cfg, logs_of, make_trainer
+from helpers import ABLATIONS, TINY, compose_cfg, logs_of, make_trainer
 
 from td3lab import train
 from td3lab.td3_fast import FastTD3

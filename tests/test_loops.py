@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 import pytest
-from conftest import REPO, TRAIN
+from helpers import REPO, TRAIN
 
 from td3lab.analysis.loops import headline_reached, verdict
 

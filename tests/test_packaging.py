@@ -7,7 +7,7 @@ import sys
 import sysconfig
 from pathlib import Path
 
-from conftest import REPO
+from helpers import REPO
 
 
 def test_wheel_in_a_fresh_venv_trains_and_reports(tmp_path):

@@ -9,7 +9,7 @@ import math
 import numpy as np
 import pytest
 import torch
-from conftest import TINY, compose_cfg, logs_of, make_trainer
+from helpers import TINY, compose_cfg, logs_of, make_trainer
 
 from td3lab import train
 from td3lab.config import ConfigError, validate

@@ -17,7 +17,7 @@ import subprocess
 from pathlib import Path
 
 import pytest
-from conftest import REPO, TRAIN, compose_cfg
+from helpers import REPO, TRAIN, compose_cfg
 
 from td3lab.cli import build_parser
 from td3lab.config import validate

@@ -14,7 +14,7 @@ import uuid
 from pathlib import Path
 
 import pytest
-from conftest import TINY, TRAIN, compose_cfg, logs_of, run_cli, wait_until
+from helpers import TINY, TRAIN, compose_cfg, logs_of, run_cli, wait_until
 
 from td3lab import train
 from td3lab.rundir import RunDir

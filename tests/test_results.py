@@ -9,7 +9,7 @@ import shutil
 import pandas as pd
 import pytest
 import torch
-from conftest import REPO, TINY, compose_cfg
+from helpers import REPO, TINY, compose_cfg
 
 from td3lab import train
 from td3lab.analysis.report import write_report
@@ -166,7 +166,7 @@ def test_enjoy_plays_a_shipped_runs_final_actor_when_it_has_no_latest(tmp_path):
     import subprocess
     from pathlib import Path
 
-    from conftest import TRAIN
+    from helpers import TRAIN
 
     run = REPO / "results" / "ablation" / "baseline" / "seed_0"
     assert not (run / "checkpoints" / "latest.pt").exists()

@@ -11,7 +11,7 @@ from datetime import datetime
 from pathlib import Path
 
 import pytest
-from conftest import TINY, TRAIN, compose_cfg, kill_when, logs_of, run_cli
+from helpers import TINY, TRAIN, compose_cfg, kill_when, logs_of, run_cli
 
 from td3lab.cli import SWEEPS_DIR
 from td3lab.config import ConfigError

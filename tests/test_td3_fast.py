@@ -7,7 +7,7 @@ import io
 import numpy as np
 import pytest
 import torch
-from conftest import agent_tensors
+from helpers import agent_tensors
 
 from td3lab.buffer import Batch
 from td3lab.config import AgentConfig

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import pandas as pd
 import pytest
-from conftest import TINY, compose_cfg, kill_when, run_cli
+from helpers import TINY, compose_cfg, kill_when, run_cli
 
 from td3lab import train
 

@@ -1,8 +1,8 @@
-"""Every test module is in the quick tier or the whole suite only (tests/conftest.py): a new module is classified."""
+"""Every test module is in the quick tier or the whole suite only (tests/helpers.py): a new module is classified."""
 
 from __future__ import annotations
 
-from conftest import FULL_ONLY_MODULES, QUICK_MODULES, REPO
+from helpers import FULL_ONLY_MODULES, QUICK_MODULES, REPO
 
 
 def test_every_test_module_is_in_one_tier():

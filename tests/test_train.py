@@ -9,7 +9,7 @@ import numpy as np
 import pandas as pd
 import pytest
 import torch
-from conftest import TINY, agent_tensors, compose_cfg, kill_when, logs_of, read_rows
+from helpers import TINY, agent_tensors, compose_cfg, kill_when, logs_of, read_rows
 
 from td3lab import train
 from td3lab.rundir import EPISODE_COLUMNS, EVAL_COLUMNS, LOSS_COLUMNS, RunDir
@@ -115,7 +115,7 @@ def test_truncation_bootstraps_termination_does_not(tmp_path):
 
 def test_non_finite_loss_fails_the_run_with_a_message(tmp_cwd):
     run_dir = tmp_cwd / "nan"
-    from conftest import run_cli
+    from helpers import run_cli
 
     result = run_cli(["env=pendulum", *TINY, "train.total_steps=2000", "agent.critic_lr=1e30",
                       f"hydra.run.dir={run_dir}"], cwd=tmp_cwd)
@@ -175,7 +175,7 @@ def test_resume_after_crash_in_process_equals_uninterrupted_bipedal_walker(tmp_p
 def test_sigkill_then_same_command_resumes_identically(tmp_cwd):
     args = ["env=pendulum", *TINY, "train.total_steps=3000", "train.checkpoint_every=600"]
     reference, killed = tmp_cwd / "ref", tmp_cwd / "killed"
-    from conftest import run_cli
+    from helpers import run_cli
 
     assert run_cli([*args, f"hydra.run.dir={reference}"], cwd=tmp_cwd).returncode == 0
 
@@ -241,7 +241,7 @@ def test_completed_run_without_its_buffer_cannot_be_extended(tmp_path):
 
 
 def test_provenance_names_the_commit_libraries_and_machine(tmp_path):
-    from conftest import REPO
+    from helpers import REPO
 
     train.run(compose_cfg([*PENDULUM, "train.total_steps=400"]), tmp_path)
     (launch,) = json.loads((tmp_path / "provenance.json").read_text())["launches"]

@@ -7,7 +7,7 @@ import json
 from pathlib import Path
 
 import pytest
-from conftest import kill_when, run_cli
+from helpers import kill_when, run_cli
 
 from td3lab.analysis.stats import final_score_of
 

@@ -1,0 +1,112 @@
+"""The tests' shared helpers (tests/conftest.py keeps only pytest's hooks and fixtures): compose configs in-process,
+drive the loop, run the CLI in a subprocess and kill it at a chosen moment, compare run dirs."""
+
+from __future__ import annotations
+
+import csv
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+from hydra import compose, initialize_config_dir
+from omegaconf import OmegaConf
+
+from td3lab.cli import CONF_DIR
+from td3lab.config import Config, register_configs
+
+REPO = Path(__file__).resolve().parents[1]
+ABLATIONS = sorted(p.stem for p in (CONF_DIR / "ablation").glob("*.yaml"))
+TRAIN = str(Path(sys.executable).with_name("td3lab-train"))
+# The quick tier (make test-quick, pytest -m quick): the math, the loop in-process, the configs and the README's
+# commands, for working on the code; every other module (subprocess launches, SIGKILLs, sweeps, the learning check,
+# the packaging) runs in the whole suite (make test, CI). Every test module is in one list or the other.
+QUICK_MODULES = {"test_td3", "test_td3_fast", "test_td3_reference", "test_buffer", "test_protocol", "test_loop",
+                 "test_progress", "test_extending", "test_readme", "test_envs", "test_rundir", "test_loops",
+                 "test_ablations"}
+FULL_ONLY_MODULES = {"test_analysis", "test_bench", "test_config", "test_learning", "test_packaging",
+                     "test_reliability", "test_results", "test_sweep", "test_tensorboard", "test_train", "test_tune",
+                     "test_tiers"}
+
+
+# Small networks and budgets: the tests check behaviour, not learning (test_learning.py does that).
+TINY = ["agent.hidden_sizes=[32,32]", "agent.start_steps=200", "agent.batch_size=32",
+        "train.eval_every=500", "train.eval_episodes=2", "train.log_losses_every=100"]
+
+
+def compose_cfg(overrides: list[str]) -> Config:
+    register_configs()
+    with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
+        cfg = compose(config_name="config", overrides=overrides)
+    return OmegaConf.to_object(cfg)
+
+
+def make_trainer(cfg: Config, run_dir: Path):
+    """A Trainer in a new run dir, in the state train.run puts the process in (torch threads, denormals flushed),
+    for tests that drive the loop or look inside it."""
+    import torch
+
+    from td3lab import train
+    from td3lab.envs import EpisodeEnv
+    from td3lab.rundir import RunDir
+
+    rd = RunDir(run_dir)
+    rd.create(train.config_yaml(cfg), {})
+    torch.set_num_threads(cfg.threads)
+    torch.set_flush_denormal(cfg.flush_denormal)
+    return train.Trainer(cfg, rd, EpisodeEnv(cfg.env.id), EpisodeEnv(cfg.env.id), torch.device("cpu"))
+
+
+def run_cli(args: list[str], cwd: Path, timeout: float = 300, **kwargs) -> subprocess.CompletedProcess:
+    env = {**os.environ, "HYDRA_FULL_ERROR": ""}
+    env.pop("HYDRA_FULL_ERROR")
+    return subprocess.run([TRAIN, *args], cwd=cwd, capture_output=True, text=True, timeout=timeout, env=env,
+                          **kwargs)
+
+
+def wait_until(predicate, proc: subprocess.Popen, timeout: float = 240.0, poll_s: float = 0.02) -> None:
+    """Poll ``predicate`` until it holds; fail if ``proc`` ends first or ``timeout`` seconds pass."""
+    deadline = time.monotonic() + timeout
+    while not predicate():
+        assert proc.poll() is None, "the process ended before the test could act"
+        assert time.monotonic() < deadline, f"timed out after {timeout:.0f} s"
+        time.sleep(poll_s)
+
+
+def kill_when(args: list[str], cwd: Path, predicate, timeout: float = 240.0) -> None:
+    """td3lab-train ``args`` in a process group of its own, SIGKILLed (the whole group: a sweep's workers too) as
+    soon as ``predicate`` holds: a crash at the moment a test chooses."""
+    proc = subprocess.Popen([TRAIN, *args], cwd=cwd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                            start_new_session=True)
+    try:
+        wait_until(predicate, proc, timeout)
+    finally:
+        try:
+            os.killpg(proc.pid, signal.SIGKILL)
+        except ProcessLookupError:
+            pass
+        proc.wait()
+
+
+def read_rows(path: Path, drop: tuple[str, ...] = ("wall_s",)) -> list[dict[str, str]]:
+    """A CSV's rows without the wall-clock columns (the only ones allowed to differ between equal runs)."""
+    with open(path, newline="") as f:
+        return [{k: v for k, v in row.items() if k not in drop} for row in csv.DictReader(f)]
+
+
+def logs_of(run_dir: Path) -> dict[str, list[dict[str, str]]]:
+    return {name: read_rows(run_dir / f"{name}.csv") for name in ("episodes", "evals", "losses")}
+
+
+def agent_tensors(agent_state: dict) -> dict:
+    """Every tensor of a TD3 state dict: the networks, the targets and both optimizers' state."""
+    out = {}
+    for key, sd in agent_state.items():
+        if key.endswith("_opt"):
+            for i, st in sd["state"].items():
+                out.update({f"{key}.{i}.{k}": v for k, v in st.items()})
+        elif isinstance(sd, dict):
+            out.update({f"{key}.{k}": v for k, v in sd.items()})
+    return out
