@@ -119,6 +119,7 @@ def test_ship_never_replaces_a_shipped_run_with_an_extended_one(tmp_path):
 def _fake_status(root, steps, name="baseline"):
     d = root / name / "seed_0"
     d.mkdir(parents=True)
+    (d / "config.yaml").write_text(f"name: {name}\ntrain:\n  total_steps: {steps}\n")  # a run dir: its config
     (d / "status.json").write_text(json.dumps({"state": "completed", "name": name, "total_steps": steps,
                                                "global_step": steps, "last_eval": 1.0}))
     return d

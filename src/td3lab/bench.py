@@ -36,6 +36,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from td3lab import schema
 from td3lab.buffer import ReplayBuffer
 from td3lab.config import AgentConfig
 from td3lab.provenance import cpu_model, source_commit
@@ -196,7 +197,7 @@ def td3lab_end_to_end(state: Path, prefill: int, train_steps: int, copies: int, 
         _run_all([[TRAIN, f"hydra.run.dir={d}", *_overrides(prefill + train_steps, threads, schedule)] for d in dirs])
         out = []
         for d in dirs:
-            phases = json.loads((d / "phase_times.json").read_text())
+            phases = json.loads((d / schema.PHASE_TIMES).read_text())
             phases["steps_per_s"] = phases["steps"] / phases["wall_s"]
             phases["episodes_csv_steps_per_s"] = episodes_steps_per_s(d, after_step=prefill)
             out.append(phases)
@@ -206,11 +207,11 @@ def td3lab_end_to_end(state: Path, prefill: int, train_steps: int, copies: int, 
 def episodes_steps_per_s(run_dir: Path, after_step: int = 0) -> float | None:
     """A run's training speed from its own episodes.csv: the median over pairs of consecutive episodes past
     ``after_step`` with no evaluation between them (so the evaluation's share is left out)."""
-    with open(run_dir / "episodes.csv") as f:
+    with open(run_dir / schema.EPISODES) as f:
         rows = [(int(r["global_step"]), float(r["wall_s"])) for r in csv.DictReader(f)]
     evals = set()
-    if (run_dir / "evals.csv").exists():
-        with open(run_dir / "evals.csv") as f:
+    if (run_dir / schema.EVALS).exists():
+        with open(run_dir / schema.EVALS) as f:
             evals = {int(r["global_step"]) for r in csv.DictReader(f)}
     rates = [(s1 - s0) / (t1 - t0) for (s0, t0), (s1, t1) in zip(rows, rows[1:], strict=False)
              if s0 > after_step and t1 > t0 and not any(s0 < e <= s1 for e in evals)]

@@ -19,6 +19,7 @@ from hydra.types import RunMode
 from omegaconf import DictConfig, OmegaConf
 from omegaconf.errors import OmegaConfBaseException
 
+from td3lab import schema
 from td3lab.config import ConfigError, register_configs
 from td3lab.paths import CONF_DIR, SWEEPS_DIR
 from td3lab.rundir import DamagedFile, NoLoadableCheckpoint, RunDir, RunDirBusy, io_error_message
@@ -57,7 +58,7 @@ def _train_one(cfg: DictConfig, run_dir: Path) -> tuple[int, dict]:
     """Train one run; return its exit code and the record a sweep's table shows."""
     from td3lab import train
 
-    record = {"name": cfg.get("name"), "seed": cfg.get("seed"), "run_dir": str(run_dir), "state": "failed",
+    record = {"name": cfg.get("name"), "seed": cfg.get("seed"), "run_dir": str(run_dir), "state": schema.FAILED,
               "global_step": 0, "total_steps": cfg.train.total_steps,
               "overrides": HydraConfig.get().job.override_dirname if HydraConfig.initialized() else ""}
     try:

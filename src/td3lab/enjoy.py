@@ -32,7 +32,7 @@ def checkpoint_path(run_dir: Path, checkpoint: str) -> Path:
 
 
 def load_actor(run_dir: Path, checkpoint: str) -> tuple[Actor, dict]:
-    config_path = run_dir / "config.yaml"
+    config_path = run_dir / schema.CONFIG
     if not config_path.is_file():
         raise EnjoyError(f"{run_dir} is not a td3lab run dir (no config.yaml)")
     path = checkpoint_path(run_dir, checkpoint)

@@ -29,6 +29,16 @@ EVAL_COLUMNS = ("global_step", "episode", "eval_mean", "eval_std", "eval_min", "
                 "eval_length_mean", "q_estimate", "mc_return", "wall_s", "mc_return_tail")
 LOSS_COLUMNS = ("global_step", "updates", "critic_loss", "actor_loss", "q_mean")
 CSV_FILES = {"episodes": EPISODE_COLUMNS, "evals": EVAL_COLUMNS, "losses": LOSS_COLUMNS}
+EPISODES, EVALS, LOSSES = (f"{name}.csv" for name in CSV_FILES)
+
+
+def run_dirs(path) -> list[Path]:
+    """The one rule that finds runs: every directory under ``path`` (or ``path`` itself) holding a config.yaml,
+    sorted. Readers decide what a run without logs or status yet means to them."""
+    path = Path(path)
+    if (path / CONFIG).is_file():
+        return [path]
+    return sorted(p.parent for p in path.rglob(CONFIG) if p.parent.name != ".hydra")
 
 # status.json's state. "stopped" is never written: readers show a "running" run as stopped when its process is
 # gone or its status has been silent for STALE_AFTER_S (stop_reason below, the one place that rule lives).

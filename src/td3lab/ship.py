@@ -21,7 +21,7 @@ import yaml
 
 from td3lab import schema
 
-SHIPPED = ("config.yaml", "status.json", "provenance.json", "episodes.csv", "evals.csv", "losses.csv")
+SHIPPED = (schema.CONFIG, schema.STATUS, schema.PROVENANCE, schema.EPISODES, schema.EVALS, schema.LOSSES)
 FINAL_ACTOR = schema.FINAL_ACTOR
 
 
@@ -30,7 +30,7 @@ def _budget(run: Path, status: dict) -> int | None:
     if status.get("total_steps") is not None:
         return status["total_steps"]
     try:
-        return (yaml.safe_load((run / "config.yaml").read_text()) or {}).get("train", {}).get("total_steps")
+        return (yaml.safe_load((run / schema.CONFIG).read_text()) or {}).get("train", {}).get("total_steps")
     except (OSError, yaml.YAMLError, AttributeError):
         return None
 
@@ -50,10 +50,12 @@ def ship(study: Path, dest: Path, actors: set[str], only: set[str] | None = None
     under ``dest``. A run whose place holds a shipped run of another step budget is left alone, and named in
     ``conflicts``: the shipped run stays as it was."""
     runs = []
-    for status_path in sorted(Path(study).rglob("status.json")):
-        status = json.loads(status_path.read_text())
+    for run in schema.run_dirs(study):
+        if not (run / schema.STATUS).is_file():
+            continue  # not started yet: nothing to ship
+        status = json.loads((run / schema.STATUS).read_text())
         if only is None or status.get("name") in only:
-            runs.append((status_path.parent, status))
+            runs.append((run, status))
     result = Shipped()
     source_order = Path(study) / schema.MULTIRUN  # the sweep's own order of configurations, for the report
     dest_order = Path(dest) / schema.MULTIRUN
@@ -63,15 +65,15 @@ def ship(study: Path, dest: Path, actors: set[str], only: set[str] | None = None
         shutil.copy2(source_order, dest_order)
     for run, status in runs:
         rel = run.relative_to(study)
-        if status.get("state") != "completed":
+        if status.get("state") != schema.COMPLETED:
             result.lines.append(f"{rel}: {status.get('state')} at step {status.get('global_step')}, not shipped")
             continue
         out = Path(dest) / rel
-        if (out / "status.json").is_file():
-            if (out / "status.json").read_bytes() == (run / "status.json").read_bytes():
+        if (out / schema.STATUS).is_file():
+            if (out / schema.STATUS).read_bytes() == (run / schema.STATUS).read_bytes():
                 result.lines.append(f"{rel}: already shipped")
                 continue
-            before = _budget(out, json.loads((out / "status.json").read_text()))
+            before = _budget(out, json.loads((out / schema.STATUS).read_text()))
             if before != _budget(run, status):
                 result.conflicts.append(f"{out} holds a {_steps(before)}-step run; {run} is a "
                                         f"{_steps(_budget(run, status))}-step run: left as shipped")

@@ -18,8 +18,9 @@ from typing import Any
 from hydra.experimental.callback import Callback
 from omegaconf import DictConfig, OmegaConf
 
+from td3lab import schema
 from td3lab.rundir import atomic_write
-from td3lab.schema import PROCESS_GONE, SILENT, status_age_s, stop_reason
+from td3lab.schema import COMPLETED, PROCESS_GONE, RUNNING, SILENT, status_age_s, stop_reason
 from td3lab.text import num as _num
 
 JOBS_DIR = ".td3lab_jobs"
@@ -65,7 +66,7 @@ class SweepReport(Callback):
     def on_multirun_end(self, config: DictConfig, **kwargs: Any) -> None:
         jobs = read_jobs(config.hydra.sweep.dir)
         print(format_table(jobs, live=False), flush=True)
-        bad = [j for j in jobs if j["state"] != "completed"]
+        bad = [j for j in jobs if j["state"] != COMPLETED]
         if bad:
             print(f"td3lab-train: sweep failed: {len(bad)} of {len(jobs)} runs did not complete: "
                   + "; ".join(f"{j['name']} seed {j['seed']}: {j.get('error')}" for j in bad), file=sys.stderr,
@@ -131,13 +132,13 @@ def format_table(rows: list[dict[str, Any]], live: bool = True) -> str:
                  _num(r.get("best_eval")), _duration(r.get("wall_s"))]
         if live:
             rate = r.get("steps_per_s")
-            running = r.get("state") == "running" and rate
+            running = r.get("state") == RUNNING and rate
             eta = (r["total_steps"] - r["global_step"]) / rate if running else None
             line += [_num(rate, 0) if running else "-", _duration(eta)]
         lines.append(line)
     widths = [max(len(row[i]) for row in lines) for i in range(len(header))]
     out = ["  ".join(cell.ljust(w) for cell, w in zip(row, widths, strict=True)).rstrip() for row in lines]
-    done = sum(r.get("state") == "completed" for r in rows)
+    done = sum(r.get("state") == COMPLETED for r in rows)
     out.append(f"{done} of {len(rows)} runs completed")
     return "\n".join(out)
 
@@ -145,7 +146,7 @@ def format_table(rows: list[dict[str, Any]], live: bool = True) -> str:
 def find_statuses(path: str | Path) -> list[dict[str, Any]]:
     """The status.json of every run under ``path`` (a run dir, a study, or several studies)."""
     rows = []
-    for p in sorted(Path(path).rglob("status.json")):
+    for p in (d / schema.STATUS for d in schema.run_dirs(path) if (d / schema.STATUS).is_file()):
         try:
             status = json.loads(p.read_text())
         except json.JSONDecodeError:

@@ -167,14 +167,14 @@ def run(cfg: Config, run_dir: str | Path, hydra_files: dict[str, str] | None = N
     if stored is not None:
         extends = check_same_run(stored, new_yaml, rd.path)
         status = rd.read_status()
-        completed = status is not None and status.get("state") == "completed"
+        completed = status is not None and status.get("state") == schema.COMPLETED
         if completed and not extends:
             return status, True  # nothing to do, nothing written (not even the lock's holder)
         if completed and not schema.flatten(yaml.safe_load(stored)).get("train.keep_buffer", False):
             raise ConfigError("train.total_steps", cfg.train.total_steps,
                               f"{status.get('total_steps')}, the budget of the completed run in {rd.path}: it was "
                               "not started with train.keep_buffer=true, so it kept no replay buffer to continue from")
-    elif any((rd.path / f).exists() for f in ("episodes.csv", "evals.csv", "status.json", "checkpoints")):
+    elif any((rd.path / f).exists() for f in (schema.EPISODES, schema.EVALS, schema.STATUS, schema.CHECKPOINTS)):
         raise ConfigError("hydra.run.dir", str(rd.path),
                           "an empty directory or a td3lab run dir (this one has run files but no config.yaml)")
     envs: list[EpisodeEnv] = []
@@ -187,7 +187,7 @@ def run(cfg: Config, run_dir: str | Path, hydra_files: dict[str, str] | None = N
             return run(cfg, run_dir, hydra_files)
         if stored is not None:
             status = rd.read_status()  # again, under the lock: another launch may have completed it meanwhile
-            if status is not None and status.get("state") == "completed" and not extends:
+            if status is not None and status.get("state") == schema.COMPLETED and not extends:
                 return status, True
         else:
             rd.create(new_yaml, hydra_files or {})
@@ -307,7 +307,7 @@ class Trainer:
 
     def checkpoint(self) -> None:
         self.rd.save_checkpoint(self.state_dict(with_buffer=True))
-        self.write_status("running", force=True)
+        self.write_status(schema.RUNNING, force=True)
 
     # -- the loop ------------------------------------------------------------------------
     def train(self, extended_yaml: str | None = None) -> dict:
@@ -335,7 +335,7 @@ class Trainer:
         self.started_at = datetime.now(UTC).isoformat()
         self.session_step0 = self.loop.global_step
         self.rd.record_launch({**provenance(), "from_step": self.loop.global_step})
-        self.write_status("running", force=True)
+        self.write_status(schema.RUNNING, force=True)
         progress = Progress(t.total_steps, self.loop.global_step, f"{cfg.name} seed {cfg.seed}", t.progress_every_s,
                             window=cfg.env.solve_window)
         if note is not None:
@@ -398,14 +398,14 @@ class Trainer:
                         self.checkpoint()
                         message = (f"stopped by {signal.Signals(stop.signum).name} at step {self.loop.global_step} "
                                    f"(checkpoint saved); run the same command to resume")
-                        self.write_status("interrupted", force=True, error=message)
+                        self.write_status(schema.INTERRUPTED, force=True, error=message)
                         raise Stopped(stop.signum, message, stop.previous.get(stop.signum))
                     obs, _ = self.env.reset(seed=train_reset_seed(cfg.seed, self.loop.episode))
                     ep_return, ep_length = 0.0, 0
                     clock.lap("episode end and reset")
             if t.time_phases:
-                self.rd.write_json("phase_times", {**clock.summary(self.loop.global_step - self.session_step0),
-                                                   "tensorboard_s": self.rd.tb_seconds})
+                phases = clock.summary(self.loop.global_step - self.session_step0)
+                self.rd.write_json(Path(schema.PHASE_TIMES).stem, {**phases, "tensorboard_s": self.rd.tb_seconds})
 
             if self.loop.last_eval_step != self.loop.global_step:
                 self.evaluate()
@@ -414,17 +414,17 @@ class Trainer:
             self.rd.drop_previous_checkpoint()
             progress.update(self.loop.global_step, self.loop.episode, None, self.moving_average(), self.loop.last_eval,
                             self.steps_per_s(), len(self.loop.recent_returns))
-            return self.write_status("completed", force=True)
+            return self.write_status(schema.COMPLETED, force=True)
         except Stopped:
             raise
         except KeyboardInterrupt:
-            self._try_status("interrupted", "interrupted (resume by running the same command)")
+            self._try_status(schema.INTERRUPTED, "interrupted (resume by running the same command)")
             raise
         except OSError as e:
-            self._try_status("failed", io_error_message(e, self.rd.path))
+            self._try_status(schema.FAILED, io_error_message(e, self.rd.path))
             raise
         except Exception as e:
-            self._try_status("failed", f"{type(e).__name__}: {e}")
+            self._try_status(schema.FAILED, f"{type(e).__name__}: {e}")
             raise
         finally:
             stop.restore()
@@ -433,7 +433,7 @@ class Trainer:
     def _fail_keeping_status(self, error: str) -> None:
         """status.json says failed with ``error``; the counters stay those of the last status written."""
         try:
-            self.rd.write_status({**(self.rd.read_status() or {}), "state": "failed", "error": error,
+            self.rd.write_status({**(self.rd.read_status() or {}), "state": schema.FAILED, "error": error,
                                   "updated_at": datetime.now(UTC).isoformat()})
         except OSError:
             pass
@@ -464,7 +464,7 @@ class Trainer:
             self.loop.next_checkpoint = (self.loop.global_step // t.checkpoint_every + 1) * t.checkpoint_every
             self.checkpoint()
         else:
-            self.write_status("running")
+            self.write_status(schema.RUNNING)
 
     def update_block(self, n: int) -> None:
         """``n`` TD3 updates in a row (the seed study's end-of-episode block), the policy delay counted from the

@@ -92,7 +92,7 @@ def find_run_dirs(path: str | Path) -> list[Path]:
         raise AnalysisError(f"{path} does not exist")
     if (path / schema.CONFIG).is_file():
         return [path]
-    return sorted(p.parent for p in path.rglob(schema.CONFIG) if (p.parent / "episodes.csv").exists())
+    return [d for d in schema.run_dirs(path) if (d / schema.EPISODES).exists()]  # a run that has logged
 
 
 def run_state(status: dict, now: float | None = None, run_dir: Path | None = None) -> str:

@@ -300,7 +300,7 @@ def final_score_of(run_dir) -> float | None:
         status = {}
     if status.get("state") == schema.FAILED:
         return float("nan")
-    evals = read_log(run_dir / "evals.csv")
+    evals = read_log(run_dir / schema.EVALS)
     if status.get("state") != schema.COMPLETED or evals.empty:
         return None
     return final_score(evals["eval_mean"], evals["global_step"], status["total_steps"])
