@@ -12,6 +12,10 @@ from setuptools.command.build_py import build_py
 ROOT = Path(__file__).resolve().parent
 
 
+# Why a build step and not pyproject's package-dir/package-data: setuptools maps a folder into the package only as
+# a package, so every config group folder (conf/ablation, conf/env, conf/protocol, conf/hydra/launcher, ...) would
+# have to be listed by name, and a new group left off the list would be missing from the wheel without an error;
+# copying the two trees whole cannot drift (tests/test_packaging.py installs the wheel and trains from it).
 class BuildPyWithConfigs(build_py):
     def run(self) -> None:
         super().run()
