@@ -385,7 +385,12 @@ def test_each_figure_uses_one_colour_a_configuration(study):
     figs = figures(*build(study, n_boot=200))
     colours = {}
     for name, fig in figs.items():
-        legend = next(ax.get_legend() for ax in fig.axes if ax.get_legend() is not None)
+        if name == "final_scores":  # no legend: each row's tick label names the configuration and its n
+            ticks = [t.get_text() for t in fig.axes[0].get_yticklabels()]
+            assert ticks == [f"{a} (n=2)" for a in ABLATIONS][::-1] or ticks == [f"{a} (n=2)" for a in ABLATIONS]
+            continue
+        # Legends sit outside the data: beside the axes, or the figure's own for two panels.
+        legend = next((ax.get_legend() for ax in fig.axes if ax.get_legend() is not None), None) or fig.legends[0]
         assert [t.get_text().split(",")[0].split(" (")[0] for t in legend.get_texts()] == ABLATIONS, name
         assert all("n=2" in t.get_text() for t in legend.get_texts()), name
         assert fig.axes[0].get_xlabel() and fig.axes[0].get_ylabel(), name
@@ -520,7 +525,7 @@ def test_report_names_the_commits_cpu_and_versions_its_runs_came_from(tmp_path):
     from td3lab.analysis.report import build, figures
 
     figs = figures(*build(root, n_boot=100))
-    footers = {stem: fig._supxlabel.get_text() for stem, fig in figs.items()}
+    footers = {stem: " ".join(fig._supxlabel.get_text().split()) for stem, fig in figs.items()}  # wrapped at 8 pt
     import matplotlib.pyplot as plt
 
     for fig in figs.values():

@@ -7,6 +7,8 @@ inside its own ``rc_context``.
 
 from __future__ import annotations
 
+import textwrap
+
 import matplotlib.pyplot as plt
 import numpy as np
 import pandas as pd
@@ -34,7 +36,12 @@ def colors(order: list[str], baseline: str = "baseline") -> dict[str, str]:
 def footer(fig: plt.Figure, text: str) -> None:
     """Where a figure's runs came from, small, under the figure (kept inside it by the constrained layout)."""
     with plt.rc_context(STYLE):
-        fig.supxlabel(text, fontsize=5.5, color="#666666", x=0.995, ha="right")
+        fig.supxlabel(textwrap.fill(text, 110), fontsize=8, color="#666666", x=0.995, ha="right")
+
+
+def _legend_outside(ax) -> None:
+    """The legend right of the axes, never over the data (the constrained layout makes room for it)."""
+    ax.legend(frameon=False, loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0.0)
 
 
 def _n_label(label: str, n: int) -> str:
@@ -55,7 +62,7 @@ def _curve_figure(curves: pd.DataFrame, curve: str, order: list[str], ax=None):
     palette = colors(order)
     fig = None
     if ax is None:
-        fig, ax = plt.subplots(figsize=(5.4, 3.3), constrained_layout=True)
+        fig, ax = plt.subplots(figsize=(7.6, 3.8), constrained_layout=True)  # room for the legend beside it
     for label in order:
         d = curves[(curves["configuration"] == label) & (curves["curve"] == curve)]
         if len(d):
@@ -84,7 +91,8 @@ def training_returns(curves: pd.DataFrame, order: list[str], window: int = 100, 
                         "seeds)", xlabel="episode",
                   ylabel="return per episode")
         ax_st.set(title="against env steps", xlabel="env steps", ylabel="return per episode")
-        ax_ep.legend(frameon=False, loc="best")
+        handles, labels = ax_ep.get_legend_handles_labels()  # one legend for both panels, right of them
+        fig.legend(handles, labels, loc="outside right center", frameon=False)
     return fig
 
 
@@ -94,7 +102,7 @@ def eval_returns(curves: pd.DataFrame, order: list[str], env_id: str = "") -> pl
         fig, ax = _curve_figure(curves, "eval_mean", order)
         ax.set(title=f"{env_id} evaluation return during training\n(mean over seeds; {BAND})", xlabel="env steps",
                ylabel="mean return of the evaluation episodes")
-        ax.legend(frameon=False, loc="best")
+        _legend_outside(ax)
     return fig
 
 
@@ -104,10 +112,10 @@ def value_bias(curves: pd.DataFrame, order: list[str], bootstrapped: bool, env_i
         fig, ax = _curve_figure(curves, "value_bias", order)
         ax.axhline(0.0, color="#999999", lw=0.8, ls="--")
         what = ("a time-limit cut completed by the critic's own tail estimate" if bootstrapped
-                else "the return cut at the time limit (tail not bootstrapped)")
+                else "a time-limit cut completed by the critic's tail estimate where a run logged it")
         ax.set(title=f"{env_id} value bias: Q estimate - discounted return\n({what})\nmean over seeds; {BAND}",
                xlabel="env steps", ylabel="bias (return units)")
-        ax.legend(frameon=False, loc="best")
+        _legend_outside(ax)
     return fig
 
 
@@ -133,7 +141,7 @@ def final_scores(summary: pd.DataFrame, order: list[str], env_id: str = "") -> p
                 ax_p.errorbar(row["p_improve_vs_baseline"], yi,
                               xerr=[[row["p_improve_vs_baseline"] - row["p_improve_lo"]],
                                     [row["p_improve_hi"] - row["p_improve_vs_baseline"]]], fmt="o", color=c, capsize=3)
-        ax.set_yticks(y, names)
+        ax.set_yticks(y, [_n_label(name, int(s.loc[name, "n"])) for name in names])  # n in the label: no legend
         ax.set(title=f"{env_id} final score\n(IQM, {CONFIDENCE:.0%} bootstrap CI over runs)",
                xlabel="mean of the last <=10 evaluations (last 20%)", ylabel="configuration")
         ax_d.axvline(0.0, color="#999999", lw=0.8, ls="--")
@@ -141,7 +149,6 @@ def final_scores(summary: pd.DataFrame, order: list[str], env_id: str = "") -> p
         ax_p.axvline(0.5, color="#999999", lw=0.8, ls="--")
         ax_p.set(title="P(configuration > baseline)\n(with its bootstrap CI)", xlabel="probability of improvement",
                  xlim=(-0.05, 1.05))
-        ax.legend(frameon=False, loc="best")
     return fig
 
 
@@ -151,8 +158,8 @@ def performance_profile(profile: pd.DataFrame, order: list[str], env_id: str = "
         fig, ax = _curve_figure(profile, "performance_profile", order)
         band = BAND.replace("seeds", "runs")
         ax.set(title=f"{env_id} performance profile: fraction of runs with final score > tau\n({band})",
-               xlabel="tau (final score)", ylabel="fraction of runs", ylim=(-0.03, 1.03))
-        ax.legend(frameon=False, loc="best")
+               xlabel="threshold on the final score", ylabel="fraction of runs", ylim=(-0.03, 1.03))
+        _legend_outside(ax)
     return fig
 
 

@@ -303,7 +303,8 @@ def write_report(path: str | Path, out: str | Path | None = None, n_boot: int = 
     out.mkdir(parents=True, exist_ok=True)
     for name, fig in figures(runs, summary, table, curves, profile).items():
         for ext in ("png", "pdf"):
-            fig.savefig(out / f"{name}.{ext}", metadata={"CreationDate": None} if ext == "pdf" else None)
+            fig.savefig(out / f"{name}.{ext}", dpi=plots.STYLE["savefig.dpi"],
+                        metadata={"CreationDate": None} if ext == "pdf" else None)
         plt.close(fig)
     summary.to_csv(out / "summary.csv", index=False)
     table.to_csv(out / "summary_runs.csv", index=False)
