@@ -4,11 +4,13 @@ drive the loop, run the CLI in a subprocess and kill it at a chosen moment, comp
 from __future__ import annotations
 
 import csv
+import json
 import os
 import signal
 import subprocess
 import sys
 import time
+from datetime import UTC, datetime
 from pathlib import Path
 
 from hydra import compose, initialize_config_dir
@@ -110,3 +112,31 @@ def agent_tensors(agent_state: dict) -> dict:
         elif isinstance(sd, dict):
             out.update({f"{key}.{k}": v for k, v in sd.items()})
     return out
+
+
+# -- run dirs written by hand (the analysis and td3lab ship read files only) ----------------------------------
+
+EV_HEAD = ("global_step,episode,eval_mean,eval_std,eval_min,eval_max,eval_length_mean,q_estimate,mc_return,wall_s,"
+           "mc_return_tail\n")
+EP_HEAD = "episode,global_step,return,length,terminated,wall_s\n"
+
+
+def fake_run(root: Path, name: str, seed: int, *, evals: list[tuple[int, float]], env: str = "Pendulum-v1",
+             state: str = "completed", total: int = 1200, tau: float = 0.005, episodes: int = 6,
+             error: str | None = None, sub: str = "", window: int = 2) -> Path:
+    d = root / name / sub / f"seed_{seed}" if sub else root / name / f"seed_{seed}"
+    d.mkdir(parents=True)
+    (d / "config.yaml").write_text(
+        f"name: {name}\ndescription: x\nstudy: s\nseed: {seed}\nthreads: 1\nagent:\n  tau: {tau}\n  gamma: 0.99\n"
+        f"env:\n  id: {env}\n  solve_threshold: 50.0\n  solve_window: {window}\n"
+        f"train:\n  total_steps: {total}\n  checkpoint_every: {100 + seed}\n")
+    step = max(total // max(episodes, 1), 1)
+    (d / "episodes.csv").write_text(EP_HEAD + "".join(f"{i},{i * step},{-100.0 + i},{step},0,{i}.0\n"
+                                                      for i in range(1, episodes + 1)))
+    (d / "evals.csv").write_text(EV_HEAD + "".join(f"{s},1,{m},0,{m},{m},200,{m + 5.0},{m},1.0,1.0\n"
+                                                   for s, m in evals))
+    reached = evals[-1][0] if evals else 0
+    (d / "status.json").write_text(json.dumps({"state": state, "global_step": reached, "error": error, "name": name,
+                                               "total_steps": total, "last_eval": evals[-1][1] if evals else None,
+                                               "updated_at": datetime.now(UTC).isoformat()}))
+    return d

@@ -9,7 +9,7 @@ import shutil
 import pandas as pd
 import pytest
 import torch
-from helpers import REPO, TINY, compose_cfg
+from helpers import REPO, TINY, compose_cfg, fake_run
 
 from td3lab import train
 from td3lab.analysis.report import write_report
@@ -117,12 +117,8 @@ def test_ship_never_replaces_a_shipped_run_with_an_extended_one(tmp_path):
 
 
 def _fake_status(root, steps, name="baseline"):
-    d = root / name / "seed_0"
-    d.mkdir(parents=True)
-    (d / "config.yaml").write_text(f"name: {name}\ntrain:\n  total_steps: {steps}\n")  # a run dir: its config
-    (d / "status.json").write_text(json.dumps({"state": "completed", "name": name, "total_steps": steps,
-                                               "global_step": steps, "last_eval": 1.0}))
-    return d
+    """A completed run of ``steps`` steps, written by hand (helpers.fake_run)."""
+    return fake_run(root, name, 0, evals=[(steps, 1.0)], total=steps)
 
 
 def test_ship_command_exits_1_naming_a_conflict_and_keeps_the_shipped_run(tmp_path, capsys):
