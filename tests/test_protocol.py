@@ -179,7 +179,7 @@ SEED_PROTOCOL = [*PENDULUM, "protocol=seed_study", "train.total_steps=1400", "tr
 
 @pytest.mark.parametrize("where", ["inside a block", "between blocks"])
 def test_a_crash_resumes_exactly_under_the_seed_protocol(tmp_path, monkeypatch, where):
-    """Checkpoints fall at episode ends, after the episode's block: a crash in the middle of a block (update 500:
+    """Checkpoints fall at episode ends, after the episode's block: a crash in the middle of a block (the 501st update:
     the 3rd block, at step 800) or in the middle of an episode (step 1,050) resumes from step 600 or 1,000 to
     the same CSVs as a run never stopped."""
     train.run(compose_cfg(SEED_PROTOCOL), tmp_path / "ref")

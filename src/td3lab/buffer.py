@@ -14,7 +14,7 @@ class Batch(NamedTuple):
     action: torch.Tensor
     reward: torch.Tensor  # (B, 1)
     next_obs: torch.Tensor
-    not_done: torch.Tensor  # (B, 1): 0 where the episode terminated, 1 otherwise (truncation bootstraps)
+    not_done: torch.Tensor  # (B, 1): 0 where the row was stored terminal, 1 where the target bootstraps
 
 
 class ReplayBuffer:

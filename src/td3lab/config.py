@@ -112,8 +112,9 @@ class TrainConfig:
     update_every: str = "step"
     """When TD3 updates. step: one update after every env step past the warm-up (sfujim's current code, SB3,
     CleanRL). episode: none during an episode, then one block of as many updates as the episode had steps past
-    the warm-up, the policy delay counted from the block's start (i % d == 0), as in the seed study and the TD3
-    paper's 2018 code. Both make the same number of updates over a run (total_steps - start_steps)."""
+    the warm-up, the policy delay counted from the block's start (i % d == 0), as in the seed study (the TD3 paper's
+    2018 code also trained at each episode's end). Both make the same number of updates over a run
+    (total_steps - start_steps)."""
     truncation_as_terminal: bool = False
     """Store a time-limit cut (truncated) as terminal, never bootstrapped: what code that stores gym < 0.26's
     `done` did (the seed study's). false: only termination stops the target, as TD3 defines it."""
