@@ -52,6 +52,17 @@ def test_slightly_higher_only_where_the_interval_excludes_zero(lo, hi, word):
     assert f"IQM - baseline {(lo + hi) / 2:.1f} [{lo:.1f}, {hi:.1f}]" in counts
 
 
+def test_higher_or_lower_needs_three_runs_of_each():
+    """One run against one baseline: the 'interval' is a single point and excludes 0 trivially; no verdict."""
+    row = pd.Series({**ROW, "iqm_diff_vs_baseline": -61.7, "iqm_diff_lo": -61.7, "iqm_diff_hi": -61.7})
+    v, _ = verdict("policy_delay_1", _runs([NAN], dips=[0]), row, pd.DataFrame(), baseline_n=1)
+    assert "slightly higher: inconclusive (fewer than 3 runs)" in v
+    v, _ = verdict("policy_delay_1", _runs([NAN, NAN, NAN]), row, pd.DataFrame(), baseline_n=2)
+    assert "slightly higher: inconclusive (fewer than 3 runs)" in v  # the baseline's n counts too
+    v, _ = verdict("policy_delay_1", _runs([NAN, NAN, NAN]), row, pd.DataFrame(), baseline_n=3)
+    assert "slightly higher: lower" in v
+
+
 def test_the_baseline_headline_counts_evaluations_by_episode_850():
     evals = pd.DataFrame({"run_dir": ["r0", "r0", "r1", "r1"], "episode": [700, 900, 840, 860],
                           "eval_mean": [310.0, 200.0, 250.0, 305.0]})

@@ -23,6 +23,8 @@ from td3lab.text import num as _num
 HEADLINE_EPISODE = 850
 # "Several dips": at least this many dips a run (an evaluation more than 100 below the run's best so far).
 SEVERAL_DIPS = 2.0
+# "Higher" or "lower" than the baseline needs this many runs of each: below it the interval is one point.
+MIN_RUNS_TO_COMPARE = 3
 LOOP_COLORS = ["#1f77b4", "#d62728", "#2ca02c", "#9467bd"]
 
 
@@ -39,13 +41,15 @@ def headline_reached(evals: pd.DataFrame, threshold: float, by_episode: int = HE
     return int(hit["run_dir"].nunique())
 
 
-def verdict(name: str, runs: pd.DataFrame, row: pd.Series | None, evals: pd.DataFrame) -> tuple[str, str]:
+def verdict(name: str, runs: pd.DataFrame, row: pd.Series | None, evals: pd.DataFrame,
+            baseline_n: int | None = None) -> tuple[str, str]:
     """(verdict, the counts it rests on) for the seed study's claim about configuration ``name``.
 
     - "never rises above 0": confirmed when no run ever evaluated >= 0, else refuted (k of n did).
     - "learns": confirmed when more than half the runs evaluated >= 0; "several dips": confirmed when the runs
       average >= SEVERAL_DIPS dips; "slightly higher": higher / lower only where the IQM difference's interval
-      excludes 0, else inconclusive.
+      excludes 0 with at least MIN_RUNS_TO_COMPARE runs of each (``baseline_n``: the baseline's), else
+      inconclusive.
     - the baseline's "301.9 by episode ~850": confirmed when every run evaluated >= the solve threshold by
       episode 850; refuted when some did not though every run trained past episode 850; else inconclusive at
       this budget.
@@ -74,7 +78,9 @@ def verdict(name: str, runs: pd.DataFrame, row: pd.Series | None, evals: pd.Data
     parts = [f"learns: {'confirmed' if above0 > n / 2 else 'not seen'}"]
     if "higher" in claim and row is not None and not pd.isna(row.get("iqm_diff_vs_baseline")):
         lo, hi = row["iqm_diff_lo"], row["iqm_diff_hi"]
-        higher = "higher" if lo > 0 else "lower" if hi < 0 else "inconclusive"
+        enough = min(n, baseline_n if baseline_n is not None else n) >= MIN_RUNS_TO_COMPARE
+        higher = ("higher" if lo > 0 else "lower" if hi < 0 else "inconclusive") if enough else \
+            f"inconclusive (fewer than {MIN_RUNS_TO_COMPARE} runs)"
         parts.append(f"slightly higher: {higher}")
         counts += f"; IQM - baseline {_num(row['iqm_diff_vs_baseline'])} [{_num(lo)}, {_num(hi)}]"
     if "dips" in claim:
@@ -115,7 +121,7 @@ def claims_markdown(loops: dict[str, dict]) -> str:
             runs = _runs_of(d["table"], name)
             evals = d["runs"].evals
             evals = evals[evals["run_dir"].isin(runs["run_dir"])] if len(runs) else evals.iloc[0:0]
-            v, counts = verdict(name, runs, _row(d["summary"], name), evals)
+            v, counts = verdict(name, runs, _row(d["summary"], name), evals, len(_runs_of(d["table"], "baseline")))
             cells.append(f"**{v}** ({counts})" if counts else v)
         lines.append("| " + " | ".join([name, claim, *cells]) + " |")
     return "\n".join(lines) + "\n"
@@ -132,7 +138,8 @@ def caption(loops: dict[str, dict]) -> list[str]:
     out.append("Verdict rules: 'never rises above 0' is confirmed when no run's evaluation ever reached 0; "
                f"'learns' when more than half the runs' did; 'several dips' at >= {SEVERAL_DIPS:g} dips a run (an "
                "evaluation more than 100 below the run's best so far); 'slightly higher' only where the IQM "
-               "difference's 95% interval excludes 0; the baseline's headline when every run evaluated at the solve "
+               f"difference's 95% interval excludes 0, with at least {MIN_RUNS_TO_COMPARE} runs of each; the "
+               "baseline's headline when every run evaluated at the solve "
                f"threshold by episode {HEADLINE_EPISODE}. Final score: the mean of the last 10 evaluations; "
                "intervals: 95% percentile bootstrap over runs (2000 resamples), about [min, max] at n = 3.")
     return out
