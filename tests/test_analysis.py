@@ -36,6 +36,8 @@ from td3lab.analysis import (
 from td3lab.analysis.report import build, figures, write_report
 from td3lab.analysis.stats import iqm_difference, steps_to_eval_solve
 
+SEED_CLAIMS = REPO / "sweeps" / "claims" / "seed_study.yaml"
+
 TD3LAB = str(Path(TRAIN).with_name("td3lab"))
 
 
@@ -253,11 +255,11 @@ def test_a_75_episode_run_has_no_moving_average_and_a_4_evaluation_run_scores_it
 
 def test_sample_efficiency_is_k_of_n_and_the_median_among_those(tmp_path):
     root = tmp_path / "s"
-    walker = "BipedalWalker-v3"  # the seed study's env: its measures (eval >= 0, dips) and claims are shown
+    walker = "BipedalWalker-v3"  # with the seed study's claims, on its env: its measures (eval >= 0, dips) shown
     fake_run(root, "baseline", 0, evals=[(400, -5.0), (800, 60.0), (1200, 70.0)], env=walker)  # >= 0, >= 50 at 800
     fake_run(root, "baseline", 1, evals=[(400, 5.0), (800, 20.0), (1200, 55.0)], env=walker)  # at 400, at 1200
     fake_run(root, "baseline", 2, evals=[(400, -5.0), (800, -4.0), (1200, -3.0)], env=walker)  # never
-    summary, _, _, out = _report(root, tmp_path)
+    summary, _, _, out = _report(root, tmp_path, claims=SEED_CLAIMS)
     s = summary.iloc[0]
     assert s["reached_eval_0"] == 2 and s["median_steps_to_eval_0"] == 600.0
     assert s["reached_eval_solve"] == 2 and s["median_steps_to_eval_solve"] == 1000.0
@@ -531,18 +533,23 @@ def test_the_claims_answered_are_those_of_the_configurations_run_or_swept(tmp_pa
     fake_run(root, "baseline", 0, evals=[(600, -20.0), (1200, 62.5)], env=walker)
     fake_run(root, "baseline", 1, evals=[(600, 10.0), (1200, 301.0)], env=walker)
     (root / "multirun.yaml").write_text("hydra:\n  sweeper:\n    params:\n      ablation: baseline\n")
-    out = _report(root, tmp_path)[3]
+    out = _report(root, tmp_path, claims=SEED_CLAIMS)[3]
     md = (out / "summary.md").read_text()
     section = md.split("### The study's claims")[1].split("### Columns")[0]
     claims = [ln for ln in section.splitlines() if ln.startswith("- ")]
-    # Seed 0's final evaluation is 62.5 >= the solve threshold of 50, seed 1's 301: both reached it; the training
-    # returns (-99..-94) never average 50 over the 2-episode window.
+    # Seed 0's final evaluation is 62.5 >= the solve threshold of 50, seed 1's 301 (each its only episode, so its
+    # min too): both reached it, at the evaluations' episode 1; the training returns (-99..-94) never average 50 over
+    # the 2-episode window, in 6 episodes of 850. Every episode is cut by the time limit below 0: all stand.
     assert claims == ["- **baseline** (the study: 301.9 average test score by episode ~850, every test episode "
-                      "above 300): final score IQM 181.8 [62.5, 301.0] (n=2); 2 of 2 runs evaluated above 0; "
-                      "2 of 2 reached an evaluation of 50, 0 of 2 a 2-episode training average of 50; "
-                      "episodes run: 6, 6; dips 0.0 a run (baseline 0.0)."]
+                      "above 300): **average test score: confirmed, every test episode: confirmed, training "
+                      "average: inconclusive at this budget** (2 of 2 evaluated >= 50 by episode 850; episodes run "
+                      "6; 2 of 2 had every evaluation episode >= 50 by episode 850; 0 of 2 reached a 2-episode "
+                      "training average of 50 by episode 850; IQM 181.8 [62.5, 301.0]; n=2); dips 0.0 a run "
+                      "(baseline 0.0); 0 of 2 seeds walk to the end in their last 20% of episodes. seed 0: first "
+                      "eval >= 0 at 1.2k, final 62.5, 0 dips, walks 0%, falls 0%, stands 100%, times out 0%; seed 1: "
+                      "first eval >= 0 at 0.6k, final 301.0, 0 dips, walks 0%, falls 0%, stands 100%, times out 0%."]
     (root / "multirun.yaml").write_text("hydra:\n  sweeper:\n    params:\n      ablation: baseline,small_tau\n")
-    md = (_report(root, tmp_path)[3] / "summary.md").read_text()
+    md = (_report(root, tmp_path, claims=SEED_CLAIMS)[3] / "summary.md").read_text()
     assert "- **small_tau** (the study: never rises above 0): no completed run yet.\n" in md
     assert "no_target_noise" not in md
 

@@ -176,16 +176,17 @@ def report_command(args) -> int:
 
     matplotlib.use("Agg")  # files only; the analysis itself leaves matplotlib's state alone
     from td3lab.analysis.load import AnalysisError
-    from td3lab.analysis.report import STUDY_ENV, markdown_table, write_report
+    from td3lab.analysis.report import markdown_table, write_report
 
     try:
         summary, out, notes = write_report(args.path, args.out, include_running=args.include_running,
-                                           last_n=args.final_evals, last_frac=args.final_fraction)
+                                           last_n=args.final_evals, last_frac=args.final_fraction,
+                                           claims=args.claims)
     except AnalysisError as e:
         print(f"td3lab report: {e}", file=sys.stderr)
         return 2
     for env_id, s in summary.groupby("env_id", sort=False):
-        print(f"{env_id}\n{markdown_table(s, env_id == STUDY_ENV)}", end="")
+        print(f"{env_id}\n{markdown_table(s, env_id == summary.attrs.get('claims_env'))}", end="")
     for note in notes:
         print(f"note: {note}")
     if args.readme:
@@ -217,7 +218,7 @@ def compare_command(args) -> int:
             return 2
         paths[label] = Path(path)
     try:
-        out, md = write_loops(paths, args.out)
+        out, md = write_loops(paths, args.out, args.claims)
         if args.readme:
             changed = update_readme(args.readme, args.out.name, md)
             print(f"{args.readme}: the {args.out.name} block {'updated' if changed else 'already current'}")
@@ -293,6 +294,8 @@ def build_parser():
     p.add_argument("--final-fraction", type=float, default=0.2,
                    help="the final score never reaches back past this fraction of a run's last steps")
     p.add_argument("--readme", type=Path, help="also put the table into this README, between its results markers")
+    p.add_argument("--claims", type=Path, help="the study's claims file (default: the one in sweeps/claims that "
+                                               "lists the runs' study, if any)")
     p.set_defaults(func=report_command)
     p = sub.add_parser("compare", help="the seed study's claims and the evaluation curves under two training loops "
                                        "(or any studies of the same configurations), side by side")
@@ -300,6 +303,8 @@ def build_parser():
                                                                  "per_step=results/ablation")
     p.add_argument("--out", type=Path, required=True, help="output folder; its name names the README block")
     p.add_argument("--readme", type=Path, help="also put the table into this README, between its markers")
+    p.add_argument("--claims", type=Path, help="the claims file (default: the one in sweeps/claims that lists the "
+                                               "first study's runs)")
     p.set_defaults(func=compare_command)
     p = sub.add_parser("enjoy", help="render a run's policy into an animated GIF (or MP4)")
     p.add_argument("run_dir", type=Path)

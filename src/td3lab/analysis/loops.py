@@ -14,17 +14,11 @@ import numpy as np
 import pandas as pd
 
 from td3lab.analysis import plots
+from td3lab.analysis.claims import StudyClaims, evaluate, rules
 from td3lab.analysis.load import SEP, AnalysisError, load_runs
-from td3lab.analysis.report import STUDY_CLAIMS, made_by
-from td3lab.analysis.stats import summarize
-from td3lab.text import num as _num
+from td3lab.analysis.report import made_by, study_claims
+from td3lab.analysis.stats import N_BOOT, summarize
 
-# The seed study reports its baseline "by episode ~850".
-HEADLINE_EPISODE = 850
-# "Several dips": at least this many dips a run (an evaluation more than 100 below the run's best so far).
-SEVERAL_DIPS = 2.0
-# "Higher" or "lower" than the baseline needs this many runs of each: below it the interval is one point.
-MIN_RUNS_TO_COMPARE = 3
 LOOP_COLORS = ["#1f77b4", "#d62728", "#2ca02c", "#9467bd"]
 
 
@@ -33,71 +27,15 @@ def _runs_of(table: pd.DataFrame, name: str) -> pd.DataFrame:
     return t[t["name"] == name] if len(t) else t
 
 
-def headline_reached(evals: pd.DataFrame, threshold: float, by_episode: int = HEADLINE_EPISODE) -> int:
-    """Runs with an evaluation mean >= ``threshold`` at or before training episode ``by_episode``."""
-    if not len(evals):
-        return 0
-    hit = evals[(evals["eval_mean"] >= threshold) & (evals["episode"] <= by_episode)]
-    return int(hit["run_dir"].nunique())
-
-
-def verdict(name: str, runs: pd.DataFrame, row: pd.Series | None, evals: pd.DataFrame,
-            baseline_n: int | None = None) -> tuple[str, str]:
-    """(verdict, the counts it rests on) for the seed study's claim about configuration ``name``.
-
-    - "never rises above 0": confirmed when no run ever evaluated >= 0, else refuted (k of n did).
-    - "learns": confirmed when more than half the runs evaluated >= 0; "several dips": confirmed when the runs
-      average >= SEVERAL_DIPS dips; "slightly higher": higher / lower only where the IQM difference's interval
-      excludes 0 with at least MIN_RUNS_TO_COMPARE runs of each (``baseline_n``: the baseline's), else
-      inconclusive.
-    - the baseline's "301.9 by episode ~850": confirmed when every run evaluated >= the solve threshold by
-      episode 850; refuted when some did not though every run trained past episode 850; else inconclusive at
-      this budget.
-    """
-    n = len(runs)
-    if n == 0:
-        return "no completed run", ""
-    above0 = int(runs["steps_to_eval_0"].notna().sum())
-    iqm = f"IQM {_num(row['iqm'])} [{_num(row['iqm_lo'])}, {_num(row['iqm_hi'])}]" if row is not None else ""
-    counts = f"{above0} of {n} above 0; {iqm}"
-    claim = STUDY_CLAIMS[name]
-    if name == "baseline":
-        thr = runs["solve_threshold"].dropna()
-        thr = float(thr.iloc[0]) if len(thr) else 300.0
-        reached = headline_reached(evals, thr)
-        episodes = runs["episodes"].astype(int)
-        ran = f"{episodes.min()}" if episodes.min() == episodes.max() else f"{episodes.min()}-{episodes.max()}"
-        counts = f"{reached} of {n} evaluated >= {thr:g} by episode {HEADLINE_EPISODE}; episodes run {ran}; {counts}"
-        if reached == n:
-            return "confirmed", counts
-        if (episodes >= HEADLINE_EPISODE).all():
-            return "refuted", counts
-        return "inconclusive at this budget", counts
-    if claim.startswith("never rises above 0"):
-        return ("confirmed" if above0 == 0 else "refuted"), counts
-    parts = [f"learns: {'confirmed' if above0 > n / 2 else 'not seen'}"]
-    if "higher" in claim and row is not None and not pd.isna(row.get("iqm_diff_vs_baseline")):
-        lo, hi = row["iqm_diff_lo"], row["iqm_diff_hi"]
-        enough = min(n, baseline_n if baseline_n is not None else n) >= MIN_RUNS_TO_COMPARE
-        higher = ("higher" if lo > 0 else "lower" if hi < 0 else "inconclusive") if enough else \
-            f"inconclusive (fewer than {MIN_RUNS_TO_COMPARE} runs)"
-        parts.append(f"slightly higher: {higher}")
-        counts += f"; IQM - baseline {_num(row['iqm_diff_vs_baseline'])} [{_num(lo)}, {_num(hi)}]"
-    if "dips" in claim:
-        d = float(runs["dips"].mean())
-        parts.append(f"several dips: {'confirmed' if d >= SEVERAL_DIPS else 'not seen'}")
-        counts += f"; {d:.1f} dips a run"
-    return ", ".join(parts), counts
-
-
-def load_loops(paths: dict[str, Path]) -> dict[str, dict]:
+def load_loops(paths: dict[str, Path], study: StudyClaims | None = None) -> dict[str, dict]:
     """Each loop's runs, summary and per-run table, summarised on its own."""
     out = {}
+    walk = {study.env: study.walk_return} if study is not None and study.walk_return is not None else None
     for label, path in paths.items():
         runs = load_runs(path)
         if not len(runs.evals):
             raise AnalysisError(f"no run under {path} has an evaluation yet")
-        summary, table = summarize(runs)
+        summary, table = summarize(runs, walk_returns=walk)
         out[label] = {"path": Path(path), "runs": runs, "summary": summary, "table": table}
     return out
 
@@ -109,25 +47,25 @@ def _row(summary: pd.DataFrame, name: str) -> pd.Series | None:
     return exact.iloc[0] if len(exact) == 1 else None
 
 
-def claims_markdown(loops: dict[str, dict]) -> str:
+def claims_markdown(loops: dict[str, dict], study: StudyClaims) -> str:
     """One row a claim: the claim, then the verdict and its counts under each loop."""
     labels = list(loops)
-    head = ["configuration", "the seed study's claim", *labels]
+    head = ["configuration", "the study's claim", *labels]
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
-    for name, claim in STUDY_CLAIMS.items():
+    for claim in study.claims:
         cells = []
         for label in labels:
             d = loops[label]
-            runs = _runs_of(d["table"], name)
+            runs, base = _runs_of(d["table"], claim.configuration), _runs_of(d["table"], "baseline")
             evals = d["runs"].evals
-            evals = evals[evals["run_dir"].isin(runs["run_dir"])] if len(runs) else evals.iloc[0:0]
-            v, counts = verdict(name, runs, _row(d["summary"], name), evals, len(_runs_of(d["table"], "baseline")))
+            v, counts = evaluate(study, claim, runs, _row(d["summary"], claim.configuration), evals, base,
+                                 evals[evals["run_dir"].isin(base["run_dir"])] if len(base) else evals.iloc[0:0])
             cells.append(f"**{v}** ({counts})" if counts else v)
-        lines.append("| " + " | ".join([name, claim, *cells]) + " |")
+        lines.append("| " + " | ".join([claim.configuration, claim.words, *cells]) + " |")
     return "\n".join(lines) + "\n"
 
 
-def caption(loops: dict[str, dict]) -> list[str]:
+def caption(loops: dict[str, dict], study: StudyClaims, n_boot: int = N_BOOT) -> list[str]:
     out = []
     for label, d in loops.items():
         t = d["table"]
@@ -135,19 +73,14 @@ def caption(loops: dict[str, dict]) -> list[str]:
         per = ", ".join(f"{k} {v}" for k, v in n.items())
         origin = made_by(t, short=True) or "no provenance recorded"
         out.append(f"{label} ({d['path']}): completed runs a configuration: {per or 'none'}; {origin}.")
-    out.append("Verdict rules: 'never rises above 0' is confirmed when no run's evaluation ever reached 0; "
-               f"'learns' when more than half the runs' did; 'several dips' at >= {SEVERAL_DIPS:g} dips a run (an "
-               "evaluation more than 100 below the run's best so far); 'slightly higher' only where the IQM "
-               f"difference's 95% interval excludes 0, with at least {MIN_RUNS_TO_COMPARE} runs of each; the "
-               "baseline's headline when every run evaluated at the solve "
-               f"threshold by episode {HEADLINE_EPISODE}. Final score: the mean of the last 10 evaluations; "
-               "intervals: 95% percentile bootstrap over runs (2000 resamples), about [min, max] at n = 3.")
+    out.append(rules(study))
+    out.append(f"Final score: the mean of a run's last <=10 evaluations within its last 20% of steps; intervals: 95% "
+               f"percentile bootstrap over runs ({n_boot} resamples), about [min, max] at n = 3.")
     return out
 
 
-def eval_figure(loops: dict[str, dict]) -> plt.Figure:
+def eval_figure(loops: dict[str, dict], names: list[str]) -> plt.Figure:
     """Small multiples: one panel a configuration, each loop's seeds as thin lines and their median bold."""
-    names = [n for n in STUDY_CLAIMS if any((d["runs"].runs["name"] == n).any() for d in loops.values())]
     cols = 3
     rows = max(1, int(np.ceil(len(names) / cols)))
     with plt.rc_context({**plots.STYLE, "font.size": 8, "legend.fontsize": 8, "axes.titlesize": 9}):
@@ -182,16 +115,24 @@ def eval_figure(loops: dict[str, dict]) -> plt.Figure:
     return fig
 
 
-def write_loops(paths: dict[str, Path], out: Path) -> tuple[Path, str]:
-    """The claims table (loops.md) and the figure (loops_eval.png/.pdf) in ``out``; returns (out, markdown)."""
-    loops = load_loops(paths)
+def write_loops(paths: dict[str, Path], out: Path, claims: str | Path | None = None) -> tuple[Path, str]:
+    """The claims table (loops.md) and the figure (loops_eval.png/.pdf) in ``out``; returns (out, markdown).
+    The claims: ``claims`` (a file), else the claims file of the first study's runs."""
+    first = load_runs(next(iter(paths.values())))
+    study = study_claims(first, claims)
+    if study is None:
+        raise AnalysisError(f"no claims file lists the study of {next(iter(paths.values()))} "
+                            f"({', '.join(sorted({str(s) for s in first.runs['study']}))}); give one with --claims")
+    loops = load_loops(paths, study)
+    names = [c.configuration for c in study.claims
+             if any((d["runs"].runs["name"] == c.configuration).any() for d in loops.values())]
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    fig = eval_figure(loops)
+    fig = eval_figure(loops, names)
     for ext in ("png", "pdf"):
         fig.savefig(out / f"loops_eval.{ext}", dpi=200, metadata={"CreationDate": None} if ext == "pdf" else None)
     plt.close(fig)
-    md = "".join(["# The seed study's claims under each training loop\n\n", claims_markdown(loops), "\n",
-                  *(f"- {line}\n" for line in caption(loops))])
+    md = "".join(["# The study's claims under each training loop\n\n", claims_markdown(loops, study), "\n",
+                  *(f"- {line}\n" for line in caption(loops, study))])
     (out / "loops.md").write_text(md)
     return out, md

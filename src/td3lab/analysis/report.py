@@ -14,33 +14,42 @@ import pandas as pd
 
 from td3lab import schema
 from td3lab.analysis import plots
+from td3lab.analysis.claims import StudyClaims, evaluate, find_claims, read_claims, rules
 from td3lab.analysis.curves import curves as make_curves
 from td3lab.analysis.curves import performance_profile
 from td3lab.analysis.load import SEP, AnalysisError, Runs, load_runs
 from td3lab.analysis.stats import CONFIDENCE, N_BOOT, summarize
 from td3lab.text import num as _num
 
-COLUMNS_EXPLAINED = [
-    ("configuration", "the run's name, and the config keys that differ among runs of that name"),
-    ("n", "runs in the statistics (completed ones; with --include-running, unfinished ones too)"),
-    ("final score IQM [CI]", "interquartile mean over runs of each run's final score (the mean of its last <=10 "
-                             "evaluations within its last 20% of steps), with its percentile-bootstrap interval"),
-    ("mean [CI]", "the plain mean of the same final scores"),
-    ("IQM - baseline [CI]", "the IQM difference to the baseline, both resampled independently"),
-    ("P(> baseline) [CI]", "probability that a run of this configuration beats a run of the baseline "
-                           "(Agarwal et al. 2021), with its bootstrap interval"),
-    ("eval >= 0", "runs whose evaluation mean ever reached 0: k of n, and the median step of the first such "
-                  "evaluation among those"),
-    ("eval >= solved", "the same for the env's solve threshold (300 on BipedalWalker)"),
-    ("mean eval over training [CI]", "the normalised area under the evaluation curve: its trapezoid area "
-                                     "divided by the steps it spans"),
-    ("dips [CI]", "evaluations more than 100 below the run's best so far, once it first evaluated above 0 "
-                  "(the study's 'several dips'), mean over runs"),
-    ("late spread", "standard deviation of the evaluations the final score uses, mean over runs"),
-    ("value bias", "the critic's Q at the evaluation episodes' first state minus the discounted return obtained "
-                   "(plus the critic's estimate of a tail cut by the time limit, where logged), over the final "
-                   "score's evaluations"),
-]
+
+def columns_explained(last_n: int = 10, last_frac: float = 0.2, thresholds: str = "the env's") -> list[tuple]:
+    """What each column of the tables means, with the options in force (``thresholds``: the solve thresholds)."""
+    window = f"the mean of its last <={last_n} evaluations within its last {last_frac:.0%} of steps"
+    return [
+        ("configuration", "the run's name, and the config keys that differ among runs of that name"),
+        ("n", "runs in the statistics (completed ones; with --include-running, unfinished ones too)"),
+        ("final score IQM [CI]", f"interquartile mean over runs of each run's final score ({window}), with its "
+                                 "percentile-bootstrap interval"),
+        ("mean [CI]", "the plain mean of the same final scores"),
+        ("IQM - baseline [CI]", "the IQM difference to the baseline, both resampled independently"),
+        ("P(> baseline) [CI]", "probability that a run of this configuration beats a run of the baseline "
+                               "(Agarwal et al. 2021), with its bootstrap interval"),
+        ("eval >= 0", "runs whose evaluation mean ever reached 0: k of n, and the median step of the first such "
+                      "evaluation among those"),
+        ("eval >= solved", f"the same for the env's solve threshold ({thresholds})"),
+        ("mean eval over training [CI]", "the normalised area under the evaluation curve: its trapezoid area "
+                                         "divided by the steps it spans"),
+        ("dips [CI]", "evaluations more than 100 below the run's best so far, once it first evaluated above 0, "
+                      "mean over runs"),
+        ("late spread", "standard deviation of the evaluations the final score uses, mean over runs"),
+        ("value bias", "the critic's Q at the evaluation episodes' first state minus the discounted return "
+                       "obtained (plus the critic's estimate of a tail cut by the time limit, where logged), over "
+                       "the final score's evaluations"),
+        ("walks / falls / stands / times_out (summary_runs.csv)",
+         f"how the run's last {last_frac:.0%} of training episodes end: terminated at or above the claims file's "
+         "walk_return (the end reached), terminated below it (a fall), cut by the time limit below 0, cut at or "
+         "above 0"),
+    ]
 
 
 def _ci(row, key: str, lo: str, hi: str, digits: int = 1) -> str:
@@ -155,52 +164,53 @@ def made_by(table: pd.DataFrame, short: bool = False) -> str | None:
     return line + " (each run's provenance.json records every launch)."
 
 
-# The seed study (docs/study.md): what each configuration was found to do, in its own words, on its env.
-STUDY_ENV = "BipedalWalker-v3"
-STUDY_CLAIMS = {
-    "baseline": "301.9 average test score by episode ~850, every test episode above 300",
-    "no_target_noise": "never rises above 0 reward",
-    "no_exploration_noise": "never rises above 0",
-    "small_tau": "never rises above 0",
-    "policy_delay_1": "learns, at times faster; test score slightly higher but with several dips",
-    "policy_delay_3": "learns; several dips in testing",
-}
+def _pct(v) -> str:
+    return "-" if v is None or pd.isna(v) else f"{100 * v:.0f}%"
 
 
-def claims(summary: pd.DataFrame, table: pd.DataFrame, swept: list[str] | tuple = ()) -> list[str]:
-    """Beside each claim of the study, what these runs show: counts over runs, the final score, the dips.
-    A claim is answered for each configuration with runs here, or that the study's sweeps list (``swept``):
+def _seed_line(r) -> str:
+    """One run in a claim's line: its first evaluation above 0, final score, dips and how its last episodes end."""
+    first = "never" if pd.isna(r.steps_to_eval_0) else f"at {int(r.steps_to_eval_0) / 1e3:g}k"
+    ends = f"walks {_pct(r.walks)}, falls {_pct(r.falls)}, " if not pd.isna(r.walks) else ""
+    ends += f"stands {_pct(r.stands)}, times out {_pct(r.times_out)}"
+    return f"seed {r.seed}: first eval >= 0 {first}, final {_num(r.final_score)}, {int(r.dips)} dips, {ends}"
+
+
+def claim_lines(summary: pd.DataFrame, table: pd.DataFrame, evals: pd.DataFrame, study: StudyClaims,
+           swept: list[str] | tuple = (), last_frac: float = 0.2) -> list[str]:
+    """Beside each claim of the study, its verdict (td3lab.analysis.claims) and what these runs show: counts over
+    runs, the final score, and per seed its first evaluation above 0, final score, dips and how its last episodes
+    end. A claim is answered for each configuration with runs here, or that the study's sweeps list (``swept``):
     a study of the baseline alone (Stage 2) says nothing of the ablations it never ran."""
     s = summary.set_index("configuration")
     t = table[table["included"]] if len(table) else table
     out = []
-    for name, claim in STUDY_CLAIMS.items():
+    for claim in study.claims:
+        name = claim.configuration
         labels = [c for c in s.index if c.split(SEP)[0] == name]
         if name not in s.index and len(labels) == 1:
             name = labels[0]  # the study's configuration carries a label suffix here
         if name not in s.index and name not in swept:
             continue
+        head = f"**{name}** (the study: {claim.words})"
         if name not in s.index or s.loc[name, "n"] == 0:
-            out.append(f"**{name}** (the study: {claim}): no completed run yet.")
+            out.append(f"{head}: no completed run yet.")
             continue
         r, runs = s.loc[name], t[t["configuration"] == name]
-        n = int(r["n"])
-        above0 = int((runs["steps_to_eval_0"].notna()).sum())
-        line = (f"**{name}** (the study: {claim}): final score IQM {_num(r['iqm'])} [{_num(r['iqm_lo'])}, "
-                f"{_num(r['iqm_hi'])}] (n={n}); {above0} of {n} runs evaluated above 0")
-        if name.split(SEP)[0] == "baseline":
-            solved = int(runs["steps_to_eval_solve"].notna().sum())
-            train = int(runs["episodes_to_solve"].notna().sum())
-            thr, win = runs["solve_threshold"].dropna(), runs["solve_window"].dropna()
-            thr = f"{thr.iloc[0]:g}" if thr.nunique() == 1 else "the solve threshold"
-            win = f"{int(win.iloc[0])}-episode" if win.nunique() == 1 else "solve-window"
-            line += (f"; {solved} of {n} reached an evaluation of {thr}, {train} of {n} a {win} training "
-                     f"average of {thr}; episodes run: {', '.join(str(int(e)) for e in runs['episodes'])}")
-        else:
-            line += f"; P(> baseline) {_num(r.get('p_improve_vs_baseline'), 2)}"
         base = s.loc[name, "baseline"] if "baseline" in s.columns else None
+        base_runs = t[t["configuration"] == base] if isinstance(base, str) else None
+        base_evals = evals[evals["run_dir"].isin(base_runs["run_dir"])] if base_runs is not None else None
+        verdict, counts = evaluate(study, claim, runs, r, evals, base_runs, base_evals)
+        n = int(r["n"])
+        line = f"{head}: **{verdict}** ({counts}; n={n})"
+        if name.split(SEP)[0] != "baseline":
+            line += f"; P(> baseline) {_num(r.get('p_improve_vs_baseline'), 2)}"
         base_dips = _num(s.loc[base, "dips"]) if isinstance(base, str) and base in s.index else "-"
-        line += f"; dips {_num(r['dips'])} a run (baseline {base_dips})."
+        line += f"; dips {_num(r['dips'])} a run (baseline {base_dips})"
+        if runs["walks"].notna().any():
+            line += (f"; {int((runs['walks'] > 0).sum())} of {n} seeds walk to the end in their last "
+                     f"{last_frac:.0%} of episodes")
+        line += ". " + "; ".join(_seed_line(x) for x in runs.sort_values("seed").itertuples()) + "."
         out.append(line)
     return out
 
@@ -271,14 +281,29 @@ def figures(runs: Runs, summary: pd.DataFrame, table: pd.DataFrame, curves: pd.D
     return figs
 
 
+def study_claims(runs: Runs, claims: str | Path | StudyClaims | None = None) -> StudyClaims | None:
+    """The claims these runs are checked against: ``claims`` (a file) where given, else the shipped claims file
+    that lists one of the runs' studies (sweeps/claims), else None."""
+    if isinstance(claims, StudyClaims):
+        return claims
+    if claims is not None:
+        return read_claims(claims)
+    return find_claims(sorted({str(s) for s in runs.runs["study"]}))
+
+
 def build(path: str | Path, include_running: bool = False, n_boot: int = N_BOOT,
-          window: int | None = None, last_n: int = 10,
-          last_frac: float = 0.2) -> tuple[Runs, pd.DataFrame, pd.DataFrame, pd.DataFrame, pd.DataFrame]:
+          window: int | None = None, last_n: int = 10, last_frac: float = 0.2,
+          claims: str | Path | StudyClaims | None = None
+          ) -> tuple[Runs, pd.DataFrame, pd.DataFrame, pd.DataFrame, pd.DataFrame]:
+    """The runs, the summary and per-run tables, the curves and the performance profile of the study at ``path``;
+    the outcome fractions where its claims file (``study_claims``) gives its env's walk_return."""
     runs = load_runs(path)
     if not len(runs.evals):
         raise AnalysisError(f"no run under {path} has an evaluation yet")
+    study = study_claims(runs, claims)
+    walk = {study.env: study.walk_return} if study is not None and study.walk_return is not None else None
     summary, table = summarize(runs, include_running=include_running, n_boot=n_boot, last_n=last_n,
-                               last_frac=last_frac)
+                               last_frac=last_frac, walk_returns=walk)
     # The figures show the runs the table counts (not failed ones), cut where the table compares them.
     shown = runs.where(runs.runs["run_dir"].isin(table.loc[table["included"], "run_dir"]) if len(table)
                        else runs.runs["run_dir"].isna())
@@ -293,11 +318,14 @@ def build(path: str | Path, include_running: bool = False, n_boot: int = N_BOOT,
 
 
 def write_report(path: str | Path, out: str | Path | None = None, n_boot: int = N_BOOT,
-                 include_running: bool = False, last_n: int = 10,
-                 last_frac: float = 0.2) -> tuple[pd.DataFrame, Path, list[str]]:
-    """Load every run under ``path`` and write the report to ``out`` (default reports/<study>)."""
+                 include_running: bool = False, last_n: int = 10, last_frac: float = 0.2,
+                 claims: str | Path | None = None) -> tuple[pd.DataFrame, Path, list[str]]:
+    """Load every run under ``path`` and write the report to ``out`` (default reports/<study>); the study's
+    claims checked where a claims file speaks for it (``study_claims``)."""
     runs, summary, table, curves, profile = build(path, include_running, n_boot, last_n=last_n,
-                                                  last_frac=last_frac)
+                                                  last_frac=last_frac, claims=claims)
+    study = study_claims(runs, claims)
+    summary.attrs["claims_env"] = study.env if study is not None else None  # whose measures a table shows
     studies = sorted({str(s) for s in runs.runs["study"]})
     out = Path(out) if out is not None else Path("reports") / "_".join(studies)
     out.mkdir(parents=True, exist_ok=True)
@@ -314,13 +342,18 @@ def write_report(path: str | Path, out: str | Path | None = None, n_boot: int = 
         s, t = summary[summary["env_id"] == env_id], table[table["env_id"] == env_id]
         lines = caption(s, t, n_boot, last_n, last_frac)
         notes += [f"{env_id}: {line}" for line in lines if line.startswith(("Failed", "Not in"))]
-        ours = env_id == STUDY_ENV
+        ours = study is not None and env_id == study.env
         md += [f"\n## {env_id}\n\n", markdown_table(s, ours), "\n", *(f"- {line}\n" for line in lines)]
         md += ["\n", per_seed_table(t, ours)]
-        if ours and set(STUDY_CLAIMS) & set(s["configuration"]):
-            answered = claims(s, t, runs.swept)
-            md += ["\n### The study's claims, against these runs\n\n", *(f"- {line}\n" for line in answered)]
-    md += ["\n### Columns\n\n", *(f"- **{k}**: {v}\n" for k, v in COLUMNS_EXPLAINED)]
+        if ours and {c.configuration for c in study.claims} & set(s["name"]):
+            answered = claim_lines(s, t, runs.evals[runs.evals["env_id"] == env_id], study, runs.swept, last_frac)
+            md += ["\n### The study's claims, against these runs\n\n", *(f"- {line}\n" for line in answered),
+                   f"\n{rules(study)}\n"]
+    thresholds = ", ".join(f"{e}: {_num(v, 0)}" for e, v in
+                           table.dropna(subset=["solve_threshold"]).groupby("env_id")["solve_threshold"].first().items()
+                           ) if len(table) else ""
+    md += ["\n### Columns\n\n", *(f"- **{k}**: {v}\n" for k, v in columns_explained(last_n, last_frac,
+                                                                                     thresholds or "none set"))]
     (out / "summary.md").write_text("".join(md))
     return summary, out, notes
 

@@ -144,15 +144,39 @@ def value_bias_target(ev: pd.DataFrame) -> pd.Series:
     return ev["mc_return"] + tail
 
 
+OUTCOMES = ("walks", "falls", "stands", "times_out")
+
+
+def outcomes(episodes: pd.DataFrame, walk_return: float | None, last_frac: float = 0.2) -> dict:
+    """How a run's last ``last_frac`` of episodes (at least one) end, as fractions of them: *walks* (terminated
+    with a return >= ``walk_return``: the end reached), *falls* (terminated below it), *stands* (cut by the time
+    limit with a return below 0) and *times_out* (cut with a return >= 0). Without ``walk_return`` an env's
+    terminations are not told apart: walks and falls are NaN."""
+    n = int(np.ceil(last_frac * len(episodes)))
+    out = {"outcome_episodes": n, **dict.fromkeys(OUTCOMES, np.nan)}
+    if n == 0:
+        return out
+    last = episodes.sort_values("episode").tail(n) if "episode" in episodes else episodes.tail(n)
+    term = last["terminated"].astype(bool).to_numpy()
+    ret = last["return"].to_numpy(float)
+    out["stands"] = float(np.mean(~term & (ret < 0)))
+    out["times_out"] = float(np.mean(~term & (ret >= 0)))
+    if walk_return is not None:
+        out["walks"] = float(np.mean(term & (ret >= walk_return)))
+        out["falls"] = float(np.mean(term & (ret < walk_return)))
+    return out
+
+
 def per_run(runs: Runs, last_n: int = 10, last_frac: float = 0.2, margin: float = 100.0,
-            at_step: int | None = None) -> pd.DataFrame:
+            at_step: int | None = None, walk_return: float | None = None) -> pd.DataFrame:
     """One row a run: its final score (and the evaluations and steps it covers), sample efficiency, stability,
-    late value bias. With ``at_step``, every run is cut at that step first (runs compared at a common step)."""
+    late value bias, how its last episodes end (``outcomes``). With ``at_step``, every run is cut at that step
+    first (runs compared at a common step)."""
     rows = []
     episodes = dict(tuple(runs.episodes.groupby("run_dir"))) if len(runs.episodes) else {}
     evals = dict(tuple(runs.evals.groupby("run_dir"))) if len(runs.evals) else {}
     for run in runs.runs.itertuples():
-        ep = episodes.get(run.run_dir, pd.DataFrame(columns=["global_step", "return"]))
+        ep = episodes.get(run.run_dir, pd.DataFrame(columns=["episode", "global_step", "return", "terminated"]))
         ev = evals.get(run.run_dir, pd.DataFrame(columns=["global_step", "eval_mean", "q_estimate", "mc_return"]))
         ev = ev.sort_values("global_step")
         if at_step is not None:
@@ -185,6 +209,7 @@ def per_run(runs: Runs, last_n: int = 10, last_frac: float = 0.2, margin: float 
                                   if threshold is not None and len(ep) else None),
             "value_bias": float((used["q_estimate"] - target).mean()) if len(used) else np.nan,
             "value_bias_tail_bootstrapped": bool(has_tail),
+            **outcomes(ep, walk_return, last_frac),
             "wall_s": run.wall_s, "commits": run.commits, "cpu": run.cpu, "torch": run.torch,
             "gymnasium": run.gymnasium,
         })
@@ -209,12 +234,13 @@ def _k_of_n(values: pd.Series) -> tuple[int, float]:
 
 def summarize(runs: Runs, baseline: str = "baseline", include_running: bool = False, last_n: int = 10,
               last_frac: float = 0.2, margin: float = 100.0, n_boot: int = N_BOOT,
-              seed: int = 0) -> tuple[pd.DataFrame, pd.DataFrame]:
+              seed: int = 0, walk_returns: dict[str, float] | None = None) -> tuple[pd.DataFrame, pd.DataFrame]:
     """One row a configuration (per env) and one row a run.
 
     Completed runs only, unless ``include_running``: then running, stopped and interrupted runs join, every
     included run cut at the largest step all of them reached (``compared_at_step``). Failed runs are in the
     per-run table with their error, never in a statistic. Intervals: seeded percentile bootstraps over runs.
+    ``walk_returns``: an env's walk_return (``outcomes``), by env id.
     """
     summaries, tables = [], []
     for env_id in runs.envs:
@@ -227,7 +253,9 @@ def summarize(runs: Runs, baseline: str = "baseline", include_running: bool = Fa
             reached = [ev["global_step"].max() for _, ev in r.evals[r.evals["run_dir"].isin(
                 r.runs.loc[included, "run_dir"])].groupby("run_dir")]
             at_step = int(min(reached)) if reached else None
-        table = per_run(r.where(included), last_n, last_frac, margin, at_step) if included.any() else pd.DataFrame()
+        walk = (walk_returns or {}).get(env_id)
+        table = per_run(r.where(included), last_n, last_frac, margin, at_step, walk) if included.any() \
+            else pd.DataFrame()
         others = per_run(r.where(~included), last_n, last_frac, margin) if (~included).any() else pd.DataFrame()
         if len(others):
             others = others.assign(final_score=np.nan, included=False)
