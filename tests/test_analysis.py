@@ -368,10 +368,15 @@ def test_each_figure_uses_one_colour_a_configuration(study):
             continue
         # Legends sit outside the data: beside the axes, or the figure's own for two panels.
         legend = next((ax.get_legend() for ax in fig.axes if ax.get_legend() is not None), None) or fig.legends[0]
-        assert [t.get_text().split(",")[0].split(" (")[0] for t in legend.get_texts()] == ABLATIONS, name
+        # The small multiples add the baseline's mean drawn in every panel ("baseline: mean, in every panel").
+        names = [t.get_text().split(",")[0].split(" (")[0].split(":")[0] for t in legend.get_texts()]
+        assert list(dict.fromkeys(names)) == ABLATIONS, name
         assert all("n=2" in t.get_text() for t in legend.get_texts()), name
-        assert fig.axes[0].get_xlabel() and fig.axes[0].get_ylabel(), name
-        colours[name] = [to_hex(h.get_color()) for h in legend.legend_handles]
+        assert any(ax.get_xlabel() for ax in fig.axes) and fig.axes[0].get_ylabel(), name
+        by_name = {}
+        for n, h in zip(names, legend.legend_handles, strict=True):
+            assert by_name.setdefault(n, to_hex(h.get_color())) == to_hex(h.get_color()), (name, n)
+        colours[name] = [by_name[n] for n in ABLATIONS]
     assert len({tuple(c) for c in colours.values()}) == 1, colours  # the same colour per configuration everywhere
     assert colours["eval_returns"][0] == "#111111"  # the baseline black
 
@@ -562,3 +567,38 @@ def test_a_final_score_without_steps_is_the_mean_of_the_last_evaluations():
     assert final_score(x) == 7.5
     assert final_score(x, last_n=3) == 11.0
     assert final_score(x, global_steps=[1000 * i for i in x]) == 11.0  # only the last 20% of 12k steps: 10k-12k
+
+
+def test_the_studys_two_figures_are_small_multiples_with_every_seed_a_line(tmp_path):
+    """One panel a configuration: each seed a thin line ending in its outcome's marker, the mean bold, the
+    baseline's mean in the other panels, a band only at n >= 5, and the episode axis where each panel's runs end."""
+    import matplotlib.pyplot as plt
+
+    root = tmp_path / "s"
+    for seed in (0, 1):
+        fake_run(root, "baseline", seed, evals=[(600, -50.0 + seed), (1200, 10.0)], episodes=6)
+    for seed in range(5):
+        fake_run(root, "small_tau", seed, evals=[(600, -80.0 - seed), (1200, -60.0)], episodes=8 + seed)
+    claims = tmp_path / "claims.yaml"
+    claims.write_text("studies: [s]\nenv: Pendulum-v1\noutcomes: {walk_return: 0}\nclaims:\n"
+                      "  - {configuration: small_tau, words: x, checks: [{measure: dips, at_least: 1}]}\n")
+    figs = figures(*build(root, n_boot=50, claims=claims))
+    for stem in ("eval_returns", "training_returns"):
+        fig = figs[stem]
+        base_ax, tau_ax = [ax for ax in fig.axes if ax.get_visible()]
+        assert (base_ax.get_title(), tau_ax.get_title()) == ("baseline (n=2)", "small_tau (n=5)"), stem
+
+        def widths(ax):
+            return sorted(ln.get_linewidth() for ln in ax.get_lines() if ln.get_linestyle() != "None"
+                          and ln.get_linestyle() != "--")
+
+        assert widths(base_ax) == [0.6, 0.6, 1.8], stem  # two seeds and their mean
+        assert widths(tau_ax) == [0.6] * 5 + [1.3, 1.8], stem  # five seeds, the baseline's mean, their mean
+        assert len(base_ax.collections) == 0 and len(tau_ax.collections) == 1, stem  # a band only at n = 5
+        # Every episode is cut by the time limit below 0: each seed's line ends in the 'stands' marker.
+        assert [ln.get_marker() for ln in tau_ax.get_lines() if ln.get_linestyle() == "None"] == ["s"] * 5, stem
+    train = figs["training_returns"]
+    base_ax, tau_ax = [ax for ax in train.axes if ax.get_visible()]
+    assert base_ax.get_xlim()[1] == pytest.approx(6 * 1.04) and tau_ax.get_xlim()[1] == pytest.approx(12 * 1.04)
+    for fig in figs.values():
+        plt.close(fig)

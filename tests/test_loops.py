@@ -31,7 +31,8 @@ def test_compare_writes_the_table_the_figure_and_the_readme_block(tmp_path):
     assert "\nold\n" not in text and "| small_tau |" in text and text.endswith("after\n")
     import matplotlib.image as mpimg
 
-    assert mpimg.imread(out / "loops_eval.png").shape[1] == 1800  # 9 in at 200 dpi
+    for stem in ("loops_eval", "loops_training"):  # two columns (the loops) of 2.9 in, 2.3 in of legend, 200 dpi
+        assert mpimg.imread(out / f"{stem}.png").shape[1] == 1620
 
     bad = subprocess.run([TD3LAB, "compare", "no_equals_sign", "--out", str(tmp_path / "x")], capture_output=True,
                          text=True, timeout=60)

@@ -66,6 +66,22 @@ def _series(df: pd.DataFrame, x: str, y) -> list[tuple[np.ndarray, np.ndarray]]:
     return out
 
 
+def run_series(runs: Runs, run_dirs, curve: str, window: int = 100) -> list[tuple[np.ndarray, np.ndarray]]:
+    """One (x, y) a run of ``run_dirs``, in their order: ``eval_mean`` against env steps, or
+    ``train_return_ma_episode`` (the ``window``-episode moving average, full windows only) against episodes."""
+    out = []
+    for run_dir in run_dirs:
+        if curve == "eval_mean":
+            g = runs.evals[runs.evals["run_dir"] == run_dir].sort_values("global_step")
+            out.append((g["global_step"].to_numpy(float), g["eval_mean"].to_numpy(float)))
+        elif curve == "train_return_ma_episode":
+            g = runs.episodes[runs.episodes["run_dir"] == run_dir].sort_values("episode")
+            out.append((g["episode"].to_numpy(float), moving_average(g["return"], window)))
+        else:
+            raise ValueError(f"run_series: curve {curve!r}: eval_mean or train_return_ma_episode")
+    return out
+
+
 def curves(runs: Runs, window: int = 100, n_boot: int = 500) -> pd.DataFrame:
     """Every curve the report draws, tidy: eval_mean and value_bias against env steps, the training return's
     full-window moving average against episodes and env steps, the raw training return against episodes."""

@@ -10,13 +10,12 @@ from __future__ import annotations
 from pathlib import Path
 
 import matplotlib.pyplot as plt
-import numpy as np
 import pandas as pd
 
 from td3lab.analysis import plots
 from td3lab.analysis.claims import StudyClaims, evaluate, rules
 from td3lab.analysis.load import SEP, AnalysisError, load_runs
-from td3lab.analysis.report import made_by, study_claims
+from td3lab.analysis.report import SEED_FIGURES, SEED_LEGEND, made_by, seed_group, study_claims
 from td3lab.analysis.stats import N_BOOT, summarize
 
 LOOP_COLORS = ["#1f77b4", "#d62728", "#2ca02c", "#9467bd"]
@@ -79,44 +78,39 @@ def caption(loops: dict[str, dict], study: StudyClaims, n_boot: int = N_BOOT) ->
     return out
 
 
-def eval_figure(loops: dict[str, dict], names: list[str]) -> plt.Figure:
-    """Small multiples: one panel a configuration, each loop's seeds as thin lines and their median bold."""
-    cols = 3
-    rows = max(1, int(np.ceil(len(names) / cols)))
-    with plt.rc_context({**plots.STYLE, "font.size": 8, "legend.fontsize": 8, "axes.titlesize": 9}):
-        fig, axes = plt.subplots(rows, cols, figsize=(9.0, 2.5 * rows + 0.9), sharex=True, sharey=True,
-                                 constrained_layout=True, squeeze=False)
-        for ax, name in zip(axes.flat, names, strict=False):
-            for color, (label, d) in zip(LOOP_COLORS, loops.items(), strict=False):
-                t = _runs_of(d["table"], name)
-                ev = d["runs"].evals
-                ev = ev[ev["run_dir"].isin(t["run_dir"])] if len(t) else ev.iloc[0:0]
-                if not len(ev):
-                    continue
-                wide = ev.pivot_table(index="global_step", columns="run_dir", values="eval_mean")
-                for run in wide.columns:
-                    ax.plot(wide.index / 1e3, wide[run], color=color, lw=0.6, alpha=0.45)
-                full = wide.dropna()
-                ax.plot(full.index / 1e3, full.median(axis=1), color=color, lw=1.8, label=f"{label}: n={wide.shape[1]}")
-            ax.axhline(0.0, color="#999999", lw=0.6, ls="--")
-            ax.set_title(name)
-            ax.legend(frameon=False, loc="upper left")  # early training sits low: the top left is empty
-        for ax in axes.flat[len(names):]:
-            ax.set_visible(False)
-        for ax in axes[-1]:
-            ax.set_xlabel("env steps (thousands)")
-        for ax in axes[:, 0]:
-            ax.set_ylabel("evaluation return")
-        fig.suptitle("BipedalWalker-v3: deterministic evaluation return (10 episodes every 5k steps) under each "
-                     "training loop\nthin: each seed; bold: the median over seeds (no band at n < 5)", fontsize=9)
-        footer = "\n".join(f"{label}: {made_by(d['table'], short=True) or 'no provenance recorded'}"
-                            for label, d in loops.items())
-        fig.supxlabel(footer, fontsize=8, color="#666666")
-    return fig
+def loop_figures(loops: dict[str, dict], names: list[str], env_id: str, window: int = 100) -> dict[str, plt.Figure]:
+    """The study's two figures with the loops side by side: one row a configuration, one column a loop, that loop's
+    baseline mean drawn in every panel (report.SEED_FIGURES, plots.seed_panels)."""
+    figs = {}
+    palette = dict(zip(loops, LOOP_COLORS, strict=False))
+    for stem, curve, what, xlabel, sharex in SEED_FIGURES:
+        rows = []
+        for name in names:
+            row = []
+            for label, d in loops.items():
+                mine = _runs_of(d["table"], name)
+                groups = [seed_group(d["runs"], mine, curve, window, palette[label], label)]
+                if name != "baseline":
+                    groups.insert(0, seed_group(d["runs"], _runs_of(d["table"], "baseline"), curve, window,
+                                                plots.BASELINE_COLOR, "baseline of the same loop: mean",
+                                                centre_only=True))
+                xmax = float(mine["episodes"].max()) if not sharex and len(mine) else None
+                row.append({"title": f"{name}\n{label}", "groups": groups, "xmax": xmax})
+            rows.append(row)
+        marks = any(len(d["table"]) and d["table"]["walks"].notna().any() for d in loops.values())
+        origin = "; ".join(f"{label}: {made_by(d['table'], short=True) or 'no provenance recorded'}"
+                           for label, d in loops.items())
+        fig = plots.seed_panels(rows, f"{env_id} {what.format(window=window)}, each loop side by side\n{SEED_LEGEND}",
+                                xlabel, "return per episode", sharex=sharex, marks=marks, row_height=2.0,
+                                steps=sharex)
+        plots.footer(fig, origin)
+        figs[f"loops_{stem.split('_')[0]}"] = fig
+    return figs
 
 
 def write_loops(paths: dict[str, Path], out: Path, claims: str | Path | None = None) -> tuple[Path, str]:
-    """The claims table (loops.md) and the figure (loops_eval.png/.pdf) in ``out``; returns (out, markdown).
+    """The claims table (loops.md) and the figures (loops_eval, loops_training: .png and .pdf) in ``out``; returns
+    (out, markdown).
     The claims: ``claims`` (a file), else the claims file of the first study's runs."""
     first = load_runs(next(iter(paths.values())))
     study = study_claims(first, claims)
@@ -128,10 +122,11 @@ def write_loops(paths: dict[str, Path], out: Path, claims: str | Path | None = N
              if any((d["runs"].runs["name"] == c.configuration).any() for d in loops.values())]
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    fig = eval_figure(loops, names)
-    for ext in ("png", "pdf"):
-        fig.savefig(out / f"loops_eval.{ext}", dpi=200, metadata={"CreationDate": None} if ext == "pdf" else None)
-    plt.close(fig)
+    for stem, fig in loop_figures(loops, names, study.env).items():
+        for ext in ("png", "pdf"):
+            fig.savefig(out / f"{stem}.{ext}", dpi=plots.STYLE["savefig.dpi"],
+                        metadata={"CreationDate": None} if ext == "pdf" else None)
+        plt.close(fig)
     md = "".join(["# The study's claims under each training loop\n\n", claims_markdown(loops, study), "\n",
                   *(f"- {line}\n" for line in caption(loops, study))])
     (out / "loops.md").write_text(md)

@@ -70,42 +70,6 @@ def _curve_figure(curves: pd.DataFrame, curve: str, order: list[str], ax=None):
     return fig, ax
 
 
-def training_returns(curves: pd.DataFrame, order: list[str], window: int = 100, env_id: str = "") -> plt.Figure:
-    """The study's figure 1: the training return's moving average (full windows only) against episodes, the raw
-    return per episode behind it, and the same average against env steps."""
-    with plt.rc_context(STYLE):
-        fig, (ax_ep, ax_st) = plt.subplots(1, 2, figsize=(8.4, 3.4), constrained_layout=True)
-        palette = colors(order)
-        for label in order:
-            raw = curves[(curves["configuration"] == label) & (curves["curve"] == "train_return_episode")]
-            has_ma = ((curves["configuration"] == label) & (curves["curve"] == "train_return_ma_episode")).any()
-            if len(raw):  # without a full window yet, the raw line carries the legend entry
-                ax_ep.plot(raw["x"], raw["centre"], color=palette[label], lw=0.4 if has_ma else 0.9,
-                           alpha=0.25 if has_ma else 0.8,
-                           label=None if has_ma else _n_label(label + ", no full window yet", int(raw["n"].max())))
-        _curve_figure(curves, "train_return_ma_episode", order, ax_ep)
-        _curve_figure(curves, "train_return_ma_step", order, ax_st)
-        fig.suptitle(f"{env_id} training return: {window}-episode moving average (full windows only)\n{BAND}",
-                     fontsize=9.5)
-        ax_ep.set(title="against episodes, to the last every seed reached\n(faint: the return per episode, mean over "
-                        "seeds)", xlabel="episode",
-                  ylabel="return per episode")
-        ax_st.set(title="against env steps", xlabel="env steps", ylabel="return per episode")
-        handles, labels = ax_ep.get_legend_handles_labels()  # one legend for both panels, right of them
-        fig.legend(handles, labels, loc="outside right center", frameon=False)
-    return fig
-
-
-def eval_returns(curves: pd.DataFrame, order: list[str], env_id: str = "") -> plt.Figure:
-    """The study's figure 2: the deterministic evaluation return during training."""
-    with plt.rc_context(STYLE):
-        fig, ax = _curve_figure(curves, "eval_mean", order)
-        ax.set(title=f"{env_id} evaluation return during training\n(mean over seeds; {BAND})", xlabel="env steps",
-               ylabel="mean return of the evaluation episodes")
-        _legend_outside(ax)
-    return fig
-
-
 def value_bias(curves: pd.DataFrame, order: list[str], bootstrapped: bool, env_id: str = "") -> plt.Figure:
     """Value-estimation bias over training: the critic's Q estimate minus what the episodes gave."""
     with plt.rc_context(STYLE):
@@ -182,4 +146,89 @@ def dose_response(summary: pd.DataFrame, runs_table: pd.DataFrame, key: str, nam
                xlabel=key, ylabel="final score")
         if np.all(x > 0) and x.max() / x.min() >= 10:
             ax.set_xscale("log")
+    return fig
+
+
+# How a seed's last episodes end, marked at the end of its line (summary_runs.csv: walks, falls, stands, times_out).
+OUTCOME_MARKERS = {"walks": ("o", "walks to the end"), "falls": ("x", "falls"), "stands": ("s", "stands"),
+                   "times_out": ("^", "times out walking")}
+
+
+def dominant_outcome(row) -> str | None:
+    """The outcome of most of a run's last episodes (None where the env's terminations are not told apart)."""
+    values = {k: row.get(k) for k in OUTCOME_MARKERS}
+    if any(v is None or pd.isna(v) for v in values.values()):
+        return None
+    return max(values, key=values.get)
+
+
+def _seeds(ax, group: dict, n_boot: int = 200) -> None:
+    """One group's runs: each a thin line (its outcome marked at its end), their mean bold where every run has a
+    value; a band only from 5 runs on (below that a percentile interval is about the runs' range)."""
+    from td3lab.analysis.curves import aggregate
+
+    series, color = group["series"], group["color"]
+    if not series:
+        return
+    n = len(series)
+    if group.get("centre_only"):  # a reference drawn beside another group: its mean alone, lighter
+        agg = aggregate(series, None, n_boot, min_runs=n)
+        ax.plot(agg["x"], agg["centre"], color=color, lw=1.3, alpha=0.55, label=f"{group['label']} (n={n})")
+        return
+    for (x, y), mark in zip(series, group.get("marks") or [None] * n, strict=True):
+        ax.plot(x, y, color=color, lw=0.6, alpha=0.55)
+        ok = ~np.isnan(np.asarray(y, float))
+        if mark is not None and ok.any():
+            ax.plot(np.asarray(x)[ok][-1], np.asarray(y)[ok][-1], marker=OUTCOME_MARKERS[mark][0], ms=5,
+                    color=color, mfc="none" if mark != "falls" else color, mew=1.0, ls="none")
+    agg = aggregate(series, None, n_boot, min_runs=n)
+    ax.plot(agg["x"], agg["centre"], color=color, lw=1.8, label=f"{group['label']} (n={n})")
+    if n >= 5:
+        ax.fill_between(agg["x"], agg["lo"], agg["hi"], color=color, alpha=0.18, lw=0)
+
+
+def _thousands(value, _pos) -> str:
+    return f"{value / 1e3:g}k" if value else "0"
+
+
+def seed_panels(rows: list[list[dict | None]], title: str, xlabel: str, ylabel: str, sharex: bool = True,
+                marks: bool = False, row_height: float = 2.3, steps: bool = False) -> plt.Figure:
+    """Small multiples: a grid of panels (``rows`` of panel dicts: title, groups, optional xmax), every group's
+    seeds as thin lines and their mean bold (``_seeds``), one y axis for all; the legend right of the grid."""
+    ncols = max(len(r) for r in rows)
+    with plt.rc_context({**STYLE, "font.size": 8, "axes.titlesize": 8.5, "legend.fontsize": 8}):
+        fig, axes = plt.subplots(len(rows), ncols, figsize=(2.9 * ncols + 2.3, row_height * len(rows) + 1.0),
+                                 sharex=sharex, sharey=True, constrained_layout=True, squeeze=False)
+        handles = {}
+        for i, row in enumerate(rows):
+            for j in range(ncols):
+                ax = axes[i, j]
+                panel = row[j] if j < len(row) else None
+                if panel is None:
+                    ax.set_visible(False)
+                    continue
+                for group in panel["groups"]:
+                    _seeds(ax, group)
+                if panel.get("xmax") is not None and not sharex:
+                    ax.set_xlim(0, panel["xmax"] * 1.04)  # room for the end markers
+                ax.axhline(0.0, color="#999999", lw=0.6, ls="--")
+                if steps:
+                    ax.xaxis.set_major_formatter(plt.FuncFormatter(_thousands))
+                shown = [g for g in panel["groups"] if not g.get("centre_only") and g["series"]]
+                ax.set_title(panel["title"] + (f" (n={len(shown[-1]['series'])})" if shown else " (no run)"))
+                for h, lab in zip(*ax.get_legend_handles_labels(), strict=True):
+                    key = lab.split(" (n=")[0]
+                    handles.setdefault(key, (h, set()))[1].add(lab)
+                if i == len(rows) - 1 or not sharex:
+                    ax.set_xlabel(xlabel)
+                if j == 0:
+                    ax.set_ylabel(ylabel)
+        # A label's n where it is the same in every panel, else (the loops side by side) in the panels' titles only.
+        entries = [(h, next(iter(labs)) if len(labs) == 1 else key) for key, (h, labs) in handles.items()]
+        if marks:
+            entries += [(plt.Line2D([], [], marker=m, color="#444444", mfc="none" if k != "falls" else "#444444",
+                                    ls="none"), f"seed's last episodes mostly: {words}")
+                        for k, (m, words) in OUTCOME_MARKERS.items()]
+        fig.legend([h for h, _ in entries], [lab for _, lab in entries], loc="outside right center", frameon=False)
+        fig.suptitle(title, fontsize=9)
     return fig

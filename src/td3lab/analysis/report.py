@@ -5,6 +5,7 @@ One section a env: runs of different envs are never in one statistic.
 
 from __future__ import annotations
 
+import dataclasses
 import re
 from pathlib import Path
 
@@ -16,7 +17,7 @@ from td3lab import schema
 from td3lab.analysis import plots
 from td3lab.analysis.claims import StudyClaims, evaluate, find_claims, read_claims, rules
 from td3lab.analysis.curves import curves as make_curves
-from td3lab.analysis.curves import performance_profile
+from td3lab.analysis.curves import performance_profile, run_series
 from td3lab.analysis.load import SEP, AnalysisError, Runs, load_runs
 from td3lab.analysis.stats import CONFIDENCE, N_BOOT, summarize
 from td3lab.text import num as _num
@@ -245,6 +246,60 @@ def env_window(runs: Runs, env_id: str, default: int = 100) -> int:
     return int(w[0]) if len(w) == 1 else default
 
 
+def seed_group(runs: Runs, rows: pd.DataFrame, curve: str, window: int, color: str, label: str,
+               centre_only: bool = False) -> dict:
+    """A panel group of plots.seed_panels: the runs of ``rows`` (per-run table rows) by seed, their ``curve`` and
+    each one's dominant outcome."""
+    t = rows.sort_values("seed") if len(rows) else rows
+    return {"label": label, "color": color, "centre_only": centre_only,
+            "series": run_series(runs, list(t["run_dir"]), curve, window) if len(t) else [],
+            "marks": [plots.dominant_outcome(r) for _, r in t.iterrows()] if len(t) else []}
+
+
+def _included(table: pd.DataFrame, column: str, value: str) -> pd.DataFrame:
+    return table[(table[column] == value) & table["included"]] if len(table) else table
+
+
+SEED_FIGURES = [  # (file stem, curve, what it shows, x label, one x axis for all panels)
+    ("eval_returns", "eval_mean", "evaluation return during training (deterministic policy)", "env steps", True),
+    ("training_returns", "train_return_ma_episode", "training return, {window}-episode moving average (full windows "
+     "only)", "episode", False),
+]
+SEED_LEGEND = ("thin: each seed; bold: their mean where every seed has a value; a band (95% bootstrap) only from 5 "
+               "seeds on")
+
+
+def seed_figures(runs: Runs, table: pd.DataFrame, order: list[str], env_id: str, window: int,
+                 summary: pd.DataFrame) -> dict[str, plt.Figure]:
+    """The study's two figures as small multiples, one panel a configuration (the baseline's mean drawn in every
+    panel): the evaluation return against env steps, and the training return's moving average against episodes,
+    each panel's axis ending where its own runs end."""
+    palette = plots.colors(order)
+    base = next((c for c in order if palette[c] == plots.BASELINE_COLOR), None)
+    at = summary["compared_at_step"].dropna() if "compared_at_step" in summary else pd.Series(dtype=float)
+    cut = f", cut at step {int(at.iloc[0]):,}" if len(at) else ""
+    if len(at):  # unfinished runs included: every run drawn to the step the table compares them at
+        runs = dataclasses.replace(runs, episodes=runs.episodes[runs.episodes["global_step"] <= at.iloc[0]],
+                                   evals=runs.evals[runs.evals["global_step"] <= at.iloc[0]])
+    marks = bool(len(table)) and table["walks"].notna().any()
+    figs = {}
+    for stem, curve, what, xlabel, sharex in SEED_FIGURES:
+        panels = []
+        for config in order:
+            mine = _included(table, "configuration", config)
+            groups = [seed_group(runs, mine, curve, window, palette[config], config)]
+            if base is not None and config != base:
+                groups.insert(0, seed_group(runs, _included(table, "configuration", base), curve, window,
+                                            palette[base], f"{base}: mean, in every panel", centre_only=True))
+            xmax = float(mine["episodes"].max()) if not sharex and len(mine) else None
+            panels.append({"title": config, "groups": groups, "xmax": xmax})
+        ncols = 3 if len(panels) > 4 else max(1, min(len(panels), 2))
+        rows = [panels[i:i + ncols] for i in range(0, len(panels), ncols)]
+        figs[stem] = plots.seed_panels(rows, f"{env_id} {what.format(window=window)}{cut}\n{SEED_LEGEND}", xlabel,
+                                       "return per episode", sharex=sharex, marks=marks, steps=sharex)
+    return figs
+
+
 def figures(runs: Runs, summary: pd.DataFrame, table: pd.DataFrame, curves: pd.DataFrame,
             profile: pd.DataFrame, window: int | None = None) -> dict[str, plt.Figure]:
     """Every figure of the report, by file stem; a suffix per env when the study has several. ``window``: the
@@ -260,9 +315,11 @@ def figures(runs: Runs, summary: pd.DataFrame, table: pd.DataFrame, curves: pd.D
         s = summary[summary["env_id"] == env_id]
         bootstrapped = bool(len(table)) and bool(table.loc[table["env_id"] == env_id,
                                                            "value_bias_tail_bootstrapped"].all())
-        figs[f"training_returns{suffix}"] = plots.training_returns(c, order, window or env_window(runs, env_id),
-                                                                 env_id)
-        figs[f"eval_returns{suffix}"] = plots.eval_returns(c, order, env_id)
+        shown = runs.where(runs.runs["run_dir"].isin(table.loc[table["included"], "run_dir"])) if len(table) \
+            else runs.where(runs.runs["run_dir"].isna())
+        figs.update({f"{stem}{suffix}": fig for stem, fig in seed_figures(
+            shown.env(env_id) if len(shown.runs) else shown, table[table["env_id"] == env_id] if len(table)
+            else table, order, env_id, window or env_window(runs, env_id), s).items()})
         if (s["n"] > 0).any():
             figs[f"final_scores{suffix}"] = plots.final_scores(s, order, env_id)
             figs[f"performance_profile{suffix}"] = plots.performance_profile(
