@@ -127,3 +127,26 @@ def test_the_readme_names_no_file_outside_the_repository():
         if not link.startswith("http"):
             assert (REPO / link).exists(), link
     assert "STUDY.md" not in README and "../shared" not in README
+
+
+def _results_prose() -> str:
+    """README Results less what the reports write: its text outside the generated blocks, code spans and link
+    targets removed; the names "Stage N" and env ids (BipedalWalker-v3) are names, not numbers."""
+    text = (REPO / "README.md").read_text(encoding="utf-8")
+    section = text.split("\n## Results", 1)[1].split("\n## ", 1)[0]
+    section = re.sub(r"<!-- results:(\w+):start.*?<!-- results:\1:end -->", "", section, flags=re.S)
+    section = re.sub(r"`[^`]*`", "", section)
+    section = re.sub(r"\]\([^)]*\)", "]", section)
+    return re.sub(r"\bStage \d\b", "Stage", section)
+
+
+def test_the_results_hold_no_hand_written_number():
+    prose = _results_prose()
+    numbers = re.findall(r"(?<![\w.-])\d[\d,.]*", prose)
+    assert numbers == [], f"README Results has hand-written numbers {numbers}: let td3lab report --readme write them"
+    assert "zero" in prose and "Stage" in prose  # the prose is there: it is read, not skipped
+
+
+def test_the_results_check_catches_a_hand_written_number():
+    planted = "the baseline walked in 2 of 3 seeds"
+    assert re.findall(r"(?<![\w.-])\d[\d,.]*", planted) == ["2", "3"]

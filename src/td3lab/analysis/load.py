@@ -177,6 +177,7 @@ def load_runs(path: str | Path, baseline: str = "baseline") -> Runs:
             "total_steps": status.get("total_steps", flat.get("train.total_steps")),
             "solve_threshold": flat.get("env.solve_threshold"),
             "solve_window": flat.get("env.solve_window", 100), "gamma": flat.get("agent.gamma", 0.99),
+            "eval_every": flat.get("train.eval_every"), "eval_episodes": flat.get("train.eval_episodes"),
             "wall_s": status.get("wall_s"), **read_provenance(d),
         })
         for name in LOG_FILES:

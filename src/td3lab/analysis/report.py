@@ -101,7 +101,7 @@ def caption(summary: pd.DataFrame, table: pd.DataFrame, n_boot: int, last_n: int
             last_frac: float = 0.2) -> list[str]:
     """What the table's numbers cover, in words."""
     s = summary[summary["n"] > 0]
-    lines = []
+    lines = [ran] if (ran := what_ran(table)) else []
     if len(s):
         evals = sorted({int(v) for v in s["final_evals_median"].dropna()})
         lines.append(f"Final score: the mean of each run's last <={last_n} evaluations within its last "
@@ -132,6 +132,29 @@ def caption(summary: pd.DataFrame, table: pd.DataFrame, n_boot: int, last_n: int
         for r in unfinished.itertuples():
             lines.append(f"Not in the statistics ({r.state}): {r.configuration} seed {r.seed}")
     return lines
+
+
+def _span(values) -> str:
+    v = sorted({int(x) for x in values.dropna()})
+    return "-" if not v else f"{v[0]:,}" if len(v) == 1 else f"{v[0]:,}-{v[-1]:,}"
+
+
+def what_ran(table: pd.DataFrame) -> str | None:
+    """The runs the statistics count, in one line: how many, of how many configurations and seeds, their budget
+    and their evaluation protocol (from each run's config.yaml)."""
+    t = table[table["included"]] if len(table) else table
+    if not len(t):
+        return None
+    seeds = sorted({int(x) for x in t["seed"]})
+    seed_text = f"seeds {seeds[0]}-{seeds[-1]}" if seeds == list(range(seeds[0], seeds[-1] + 1)) and len(seeds) > 1 \
+        else "seed" + ("s " if len(seeds) > 1 else " ") + ", ".join(map(str, seeds))
+    line = (f"Runs counted: {len(t)} ({t['configuration'].nunique()} configurations, {seed_text}); "
+            f"{_span(t['total_steps'])} env steps a run")
+    if "eval_episodes" in t and t["eval_episodes"].notna().any():
+        line += (f"; evaluation: {_span(t['eval_episodes'])} deterministic episodes every "
+                 f"{_span(t['eval_every'])} env steps")
+    episodes = t["episodes"].astype(int)
+    return line + f"; {episodes.min()}-{episodes.max()} training episodes a run."
 
 
 def _union(values) -> list[str]:

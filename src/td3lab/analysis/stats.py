@@ -210,6 +210,7 @@ def per_run(runs: Runs, last_n: int = 10, last_frac: float = 0.2, margin: float 
             "value_bias": float((used["q_estimate"] - target).mean()) if len(used) else np.nan,
             "value_bias_tail_bootstrapped": bool(has_tail),
             **outcomes(ep, walk_return, last_frac),
+            "total_steps": run.total_steps, "eval_every": run.eval_every, "eval_episodes": run.eval_episodes,
             "wall_s": run.wall_s, "commits": run.commits, "cpu": run.cpu, "torch": run.torch,
             "gymnasium": run.gymnasium,
         })
