@@ -16,7 +16,7 @@ from td3lab.analysis import plots
 from td3lab.analysis.claims import StudyClaims, evaluate, rules
 from td3lab.analysis.load import SEP, AnalysisError, load_runs
 from td3lab.analysis.report import SEED_FIGURES, SEED_LEGEND, made_by, seed_group, study_claims
-from td3lab.analysis.stats import N_BOOT, summarize
+from td3lab.analysis.stats import CONFIDENCE, N_BOOT, summarize
 
 LOOP_COLORS = ["#1f77b4", "#d62728", "#2ca02c", "#9467bd"]
 
@@ -64,7 +64,8 @@ def claims_markdown(loops: dict[str, dict], study: StudyClaims) -> str:
     return "\n".join(lines) + "\n"
 
 
-def caption(loops: dict[str, dict], study: StudyClaims, n_boot: int = N_BOOT) -> list[str]:
+def caption(loops: dict[str, dict], study: StudyClaims, n_boot: int = N_BOOT, last_n: int = 10,
+            last_frac: float = 0.2) -> list[str]:
     out = []
     for label, d in loops.items():
         t = d["table"]
@@ -73,8 +74,9 @@ def caption(loops: dict[str, dict], study: StudyClaims, n_boot: int = N_BOOT) ->
         origin = made_by(t, short=True) or "no provenance recorded"
         out.append(f"{label} ({d['path']}): completed runs a configuration: {per or 'none'}; {origin}.")
     out.append(rules(study))
-    out.append(f"Final score: the mean of a run's last <=10 evaluations within its last 20% of steps; intervals: 95% "
-               f"percentile bootstrap over runs ({n_boot} resamples), about [min, max] at n = 3.")
+    out.append(f"Final score: the mean of a run's last <={last_n} evaluations within its last {last_frac:.0%} of "
+               f"steps; intervals: {CONFIDENCE:.0%} percentile bootstrap over runs ({n_boot} resamples), about "
+               "[min, max] at n = 3.")
     return out
 
 

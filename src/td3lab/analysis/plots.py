@@ -83,7 +83,8 @@ def value_bias(curves: pd.DataFrame, order: list[str], bootstrapped: bool, env_i
     return fig
 
 
-def final_scores(summary: pd.DataFrame, order: list[str], env_id: str = "") -> plt.Figure:
+def final_scores(summary: pd.DataFrame, order: list[str], env_id: str = "", last_n: int = 10,
+                 last_frac: float = 0.2) -> plt.Figure:
     """Final score per configuration (IQM and interval), the IQM difference to the baseline, and P(> baseline)."""
     s = summary[summary["n"] > 0].set_index("configuration")
     names = [c for c in order if c in s.index]
@@ -107,7 +108,7 @@ def final_scores(summary: pd.DataFrame, order: list[str], env_id: str = "") -> p
                                     [row["p_improve_hi"] - row["p_improve_vs_baseline"]]], fmt="o", color=c, capsize=3)
         ax.set_yticks(y, [_n_label(name, int(s.loc[name, "n"])) for name in names])  # n in the label: no legend
         ax.set(title=f"{env_id} final score\n(IQM, {CONFIDENCE:.0%} bootstrap CI over runs)",
-               xlabel="mean of the last <=10 evaluations (last 20%)", ylabel="configuration")
+               xlabel=f"mean of the last <={last_n} evaluations (last {last_frac:.0%})", ylabel="configuration")
         ax_d.axvline(0.0, color="#999999", lw=0.8, ls="--")
         ax_d.set(title="IQM - baseline IQM\n(X and Y resampled independently)", xlabel="return")
         ax_p.axvline(0.5, color="#999999", lw=0.8, ls="--")

@@ -324,7 +324,8 @@ def seed_figures(runs: Runs, table: pd.DataFrame, order: list[str], env_id: str,
 
 
 def figures(runs: Runs, summary: pd.DataFrame, table: pd.DataFrame, curves: pd.DataFrame,
-            profile: pd.DataFrame, window: int | None = None) -> dict[str, plt.Figure]:
+            profile: pd.DataFrame, window: int | None = None, last_n: int = 10,
+            last_frac: float = 0.2) -> dict[str, plt.Figure]:
     """Every figure of the report, by file stem; a suffix per env when the study has several. ``window``: the
     moving average's, each env's own solve_window when None."""
     figs = {}
@@ -344,7 +345,7 @@ def figures(runs: Runs, summary: pd.DataFrame, table: pd.DataFrame, curves: pd.D
             shown.env(env_id) if len(shown.runs) else shown, table[table["env_id"] == env_id] if len(table)
             else table, order, env_id, window or env_window(runs, env_id), s).items()})
         if (s["n"] > 0).any():
-            figs[f"final_scores{suffix}"] = plots.final_scores(s, order, env_id)
+            figs[f"final_scores{suffix}"] = plots.final_scores(s, order, env_id, last_n, last_frac)
             figs[f"performance_profile{suffix}"] = plots.performance_profile(
                 profile[profile["env_id"] == env_id], order, env_id)
         figs[f"value_bias{suffix}"] = plots.value_bias(c, order, bootstrapped, env_id)
@@ -409,7 +410,7 @@ def write_report(path: str | Path, out: str | Path | None = None, n_boot: int = 
     studies = sorted({str(s) for s in runs.runs["study"]})
     out = Path(out) if out is not None else Path("reports") / "_".join(studies)
     out.mkdir(parents=True, exist_ok=True)
-    for name, fig in figures(runs, summary, table, curves, profile).items():
+    for name, fig in figures(runs, summary, table, curves, profile, last_n=last_n, last_frac=last_frac).items():
         for ext in ("png", "pdf"):
             fig.savefig(out / f"{name}.{ext}", dpi=plots.STYLE["savefig.dpi"],
                         metadata={"CreationDate": None} if ext == "pdf" else None)
