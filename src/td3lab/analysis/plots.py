@@ -21,7 +21,8 @@ _PALETTE = ["#d62728", "#1f77b4", "#2ca02c", "#ff7f0e", "#9467bd", "#8c564b", "#
 BASELINE_COLOR = "#111111"
 STYLE = {"font.size": 9, "axes.titlesize": 10, "axes.labelsize": 9, "legend.fontsize": 7.5, "figure.dpi": 110,
          "savefig.dpi": 200, "axes.spines.top": False, "axes.spines.right": False}
-BAND = f"band: {CONFIDENCE:.0%} percentile bootstrap over seeds"
+MIN_BAND_RUNS = 5  # below it a percentile interval over runs is about their range: no band is drawn
+BAND = f"band: {CONFIDENCE:.0%} percentile bootstrap over seeds, only from {MIN_BAND_RUNS} seeds on"
 
 
 def colors(order: list[str], baseline: str = "baseline") -> dict[str, str]:
@@ -39,6 +40,10 @@ def footer(fig: plt.Figure, text: str) -> None:
         fig.supxlabel(textwrap.fill(text, 110), fontsize=8, color="#666666", x=0.995, ha="right")
 
 
+def _thousands(value, _pos) -> str:
+    return f"{value / 1e3:g}k" if value else "0"
+
+
 def _legend_outside(ax) -> None:
     """The legend right of the axes, never over the data (the constrained layout makes room for it)."""
     ax.legend(frameon=False, loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0.0)
@@ -49,13 +54,15 @@ def _n_label(label: str, n: int) -> str:
 
 
 def _draw(ax, d: pd.DataFrame, color: str, label: str, lw: float = 1.6) -> None:
-    """One configuration's curve: its centre and band where >= 2 runs have data; a single run's own line."""
+    """One configuration's curve: its centre where >= 2 runs have data (its band from MIN_BAND_RUNS on); a single
+    run's own line."""
     n_runs = int(d["n"].max()) if len(d) else 0
     if n_runs <= 1:
         ax.plot(d["x"], d["centre"], color=color, lw=0.9, ls="--", label=_n_label(label, n_runs))
         return
     ax.plot(d["x"], d["centre"], color=color, lw=lw, label=_n_label(label, n_runs))
-    ax.fill_between(d["x"], d["lo"], d["hi"], color=color, alpha=0.18, lw=0)
+    if n_runs >= MIN_BAND_RUNS:
+        ax.fill_between(d["x"], d["lo"], d["hi"], color=color, alpha=0.18, lw=0)
 
 
 def _curve_figure(curves: pd.DataFrame, curve: str, order: list[str], ax=None):
@@ -79,6 +86,7 @@ def value_bias(curves: pd.DataFrame, order: list[str], bootstrapped: bool, env_i
                 else "a time-limit cut completed by the critic's tail estimate where a run logged it")
         ax.set(title=f"{env_id} value bias: Q estimate - discounted return\n({what})\nmean over seeds; {BAND}",
                xlabel="env steps", ylabel="bias (return units)")
+        ax.xaxis.set_major_formatter(plt.FuncFormatter(_thousands))
         _legend_outside(ax)
     return fig
 
@@ -122,7 +130,7 @@ def performance_profile(profile: pd.DataFrame, order: list[str], env_id: str = "
     with plt.rc_context(STYLE):
         fig, ax = _curve_figure(profile, "performance_profile", order)
         band = BAND.replace("seeds", "runs")
-        ax.set(title=f"{env_id} performance profile: fraction of runs with final score > tau\n({band})",
+        ax.set(title=f"{env_id} performance profile: fraction of runs whose final score exceeds a threshold\n({band})",
                xlabel="threshold on the final score", ylabel="fraction of runs", ylim=(-0.03, 1.03))
         _legend_outside(ax)
     return fig
@@ -184,12 +192,8 @@ def _seeds(ax, group: dict, n_boot: int = 200) -> None:
                     color=color, mfc="none" if mark != "falls" else color, mew=1.0, ls="none")
     agg = aggregate(series, None, n_boot, min_runs=n)
     ax.plot(agg["x"], agg["centre"], color=color, lw=1.8, label=f"{group['label']} (n={n})")
-    if n >= 5:
+    if n >= MIN_BAND_RUNS:
         ax.fill_between(agg["x"], agg["lo"], agg["hi"], color=color, alpha=0.18, lw=0)
-
-
-def _thousands(value, _pos) -> str:
-    return f"{value / 1e3:g}k" if value else "0"
 
 
 def seed_panels(rows: list[list[dict | None]], title: str, xlabel: str, ylabel: str, sharex: bool = True,

@@ -288,8 +288,8 @@ SEED_FIGURES = [  # (file stem, curve, what it shows, x label, one x axis for al
     ("training_returns", "train_return_ma_episode", "training return, {window}-episode moving average (full windows "
      "only)", "episode", False),
 ]
-SEED_LEGEND = ("thin: each seed; bold: their mean where every seed has a value; a band (95% bootstrap) only from 5 "
-               "seeds on")
+SEED_LEGEND = (f"thin: each seed; bold: their mean where every seed has a value; a band (95% bootstrap) only from "
+               f"{plots.MIN_BAND_RUNS} seeds on")
 
 
 def seed_figures(runs: Runs, table: pd.DataFrame, order: list[str], env_id: str, window: int,
