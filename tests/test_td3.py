@@ -150,16 +150,19 @@ def test_actor_and_all_targets_move_only_every_policy_delay_updates(impl, delay)
 
 
 @IMPLS
-def test_target_networks_follow_polyak_after_a_delayed_step(impl):
+@pytest.mark.parametrize("target, online", [("critic_target", "critic"), ("actor_target", "actor")])
+def test_targets_follow_polyak_after_a_delayed_step(impl, target, online):
+    """tau 0.25, delay 1: after one update each target is 0.25 x its online net + 0.75 x what it was, and moved."""
     torch.manual_seed(0)
     agent = impl(obs_dim=3, act_dim=2, low=-np.ones(2), high=np.ones(2),
-                cfg=AgentConfig(hidden_sizes=[8], policy_delay=1, tau=0.25))
+                 cfg=AgentConfig(hidden_sizes=[8], policy_delay=1, tau=0.25))
     batch = Batch(torch.randn(4, 3), torch.zeros(4, 2), torch.ones(4, 1), torch.randn(4, 3), torch.ones(4, 1))
-    old_target = [p.detach().clone() for p in agent.critic_target.parameters()]
+    old_target = [p.detach().clone() for p in getattr(agent, target).parameters()]
     agent.update(batch)
-    pairs = zip(old_target, agent.critic_target.parameters(), agent.critic.parameters(), strict=True)
-    for t_old, t_new, online in pairs:
-        assert torch.allclose(t_new, 0.25 * online + 0.75 * t_old, atol=1e-7)
+    pairs = zip(old_target, getattr(agent, target).parameters(), getattr(agent, online).parameters(), strict=True)
+    for t_old, t_new, on in pairs:
+        assert torch.allclose(t_new, 0.25 * on + 0.75 * t_old, atol=1e-7)
+    assert not torch.equal(old_target[0], next(getattr(agent, target).parameters()))  # it did move
 
 
 @IMPLS
@@ -172,20 +175,6 @@ def test_actor_output_stays_in_asymmetric_bounds(impl):
     assert np.allclose(agent.act(np.zeros(2)), [1.0, -1.0])  # the centre of each range
     # Noise scales are fractions of the half-range: 0.2 x [1, 2].
     assert torch.allclose(agent.target_noise_std, torch.tensor([0.2, 0.4]))
-
-
-@IMPLS
-def test_actor_target_follows_polyak_after_a_delayed_step(impl):
-    torch.manual_seed(0)
-    agent = impl(obs_dim=3, act_dim=2, low=-np.ones(2), high=np.ones(2),
-                 cfg=AgentConfig(hidden_sizes=[8], policy_delay=1, tau=0.25))
-    batch = Batch(torch.randn(4, 3), torch.zeros(4, 2), torch.ones(4, 1), torch.randn(4, 3), torch.ones(4, 1))
-    old_target = [p.detach().clone() for p in agent.actor_target.parameters()]
-    agent.update(batch)
-    for t_old, t_new, online in zip(old_target, agent.actor_target.parameters(), agent.actor.parameters(),
-                                    strict=True):
-        assert torch.allclose(t_new, 0.25 * online + 0.75 * t_old, atol=1e-7)
-    assert not torch.equal(old_target[0], agent.actor_target.net[0].weight)  # it did move
 
 
 @IMPLS
