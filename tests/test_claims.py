@@ -206,13 +206,21 @@ def test_a_claims_file_is_found_by_its_study_and_two_files_for_one_study_are_an_
     (("walk_return: -150", "walk_retrun: -150"), "outcomes", "a mapping with walk_return"),
 ])
 def test_a_bad_claims_file_names_the_field_the_value_and_what_is_allowed(tmp_path, edit, field, allowed):
-    root, claims = _made_up_study(tmp_path)
+    claims = tmp_path / "made_up.yaml"
     claims.write_text(MADE_UP.replace(*edit))
+    with pytest.raises(AnalysisError) as e:
+        read_claims(claims)
+    assert str(e.value).startswith(f"{claims}: {field} = ") and allowed in str(e.value), str(e.value)
+
+
+def test_td3lab_report_refuses_a_bad_claims_file_and_writes_nothing(tmp_path):
+    root, claims = _made_up_study(tmp_path)
+    claims.write_text(MADE_UP.replace("holds: none", "holds: never"))
     out = tmp_path / "report"
     r = subprocess.run([TD3LAB, "report", str(root), "--out", str(out), "--claims", str(claims)],
                        capture_output=True, text=True, timeout=300)
-    assert r.returncode == 2
-    assert f"{claims}: {field} = " in r.stderr and allowed in r.stderr, r.stderr
+    assert r.returncode == 2 and r.stderr.startswith(f"td3lab report: {claims}: claims[1].checks[0].holds = "
+                                                     "'never': one of none, all, majority"), r.stderr
     assert not out.exists()  # nothing written
 
 
