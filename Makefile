@@ -10,7 +10,7 @@ TORCH_VERSION  ?= 2.13.0
 TORCH_PIP_ARGS ?=
 
 .PHONY: setup quickstart test test-quick lint clean study ship report study-stage2 ship-stage2 report-stage2 \
-        study-stage3 ship-stage3 report-stage3
+        study-stage3 ship-stage3 report-stage3 study-td3paper
 
 setup: $(STAMP)
 
@@ -40,6 +40,12 @@ ship: $(STAMP)
 
 report: $(STAMP)
 	$(BIN)/td3lab report results/ablation --out results/ablation/report --readme README.md
+
+# The TD3 paper's own ablation (issue 20): its two rows Stage 1 lacks, single_critic and ddpg_like, with Stage 1's
+# settings and seeds, into Stage 1's study (runs/ablation), so that `make ship report` puts them beside the others
+# and the report's "Which part of TD3 matters here" (sweeps/claims/td3_paper.yaml) compares all with one baseline.
+study-td3paper: $(STAMP)
+	$(BIN)/td3lab-train +sweep=ablation_300k ablation=single_critic,ddpg_like
 
 # Stage 2: the baseline's Stage-1 runs extended in place to 1M steps, shipped apart (results/ablation_1m) so that
 # Stage 1's 300k comparison stays as shipped (td3lab ship refuses to replace a run with one of another budget).

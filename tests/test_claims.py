@@ -11,7 +11,7 @@ import pandas as pd
 import pytest
 from helpers import REPO, TRAIN, fake_run
 
-from td3lab.analysis.claims import evaluate, find_claims, reached, read_claims
+from td3lab.analysis.claims import evaluate, find_claims, reached, read_claims, walk_returns
 from td3lab.analysis.load import AnalysisError, load_runs
 from td3lab.analysis.stats import outcomes, summarize
 
@@ -87,6 +87,23 @@ def test_at_times_faster_counts_runs_before_the_baselines_median_first():
     late = mine.assign(global_step=[110_000, 200_000, 100_000])
     assert "at times faster: not seen" in _verdict("policy_delay_1", _runs(3), late, ROW, _runs(3, prefix="b"),
                                                    base)[0]
+
+
+@pytest.mark.parametrize("mine, base, expected, diff", [
+    ([10.0, 12.0, 14.0], [-5.0, -4.0, -6.0], "confirmed", "17.0"),  # every resample lies in [14, 20]
+    ([0.0, 5.0, -5.0], [-1.0, 1.0, 0.0], "inconclusive", "0.0"),
+    ([-10.0, -12.0, -14.0], [5.0, 4.0, 6.0], "refuted (lower)", "-17.0"),
+    ([10.0, 12.0], [-5.0, -4.0, -6.0], "inconclusive (fewer than 3 runs)", "16.0"),
+])
+def test_overestimation_is_the_value_bias_difference_to_the_baseline(mine, base, expected, diff):
+    """The TD3 paper's rows without clipped double Q: their value bias against the baseline's, by interval."""
+    td3 = read_claims(REPO / "sweeps" / "claims" / "td3_paper.yaml")
+    runs = _runs(len(mine)).assign(value_bias=mine)
+    base_runs = _runs(len(base), prefix="b").assign(value_bias=base)
+    v, counts = evaluate(td3, td3.for_configuration("single_critic"), runs, ROW, _evals([[(5000, 10, 1.0)]] *
+                         len(mine)), base_runs, _evals([[(5000, 10, 1.0)]] * len(base), prefix="b"))
+    assert v.split(", ")[-1] == f"overestimates: {expected}"
+    assert f"(difference {diff} [" in counts
 
 
 def test_the_baseline_headline_counts_evaluations_and_the_training_average_by_episode_850():
@@ -172,7 +189,8 @@ def test_a_made_up_claims_file_on_a_small_study_is_checked_by_hand(tmp_path):
     assert lines[0].startswith("- **quick** (the study: reaches -200 in every seed): **confirmed** (2 of 2 "
                                "evaluated >= -200; IQM -197.5 [-205.0, -190.0]; n=2)")
     assert lines[1].startswith("- **slow** (the study: never reaches -200): **refuted** (1 of 1 evaluated >= -200;")
-    assert len(lines) == 2 and "absent" not in md  # neither run nor swept: not answered
+    assert len(lines) == 2  # absent, neither run nor swept, is not answered but named
+    assert "\nNot run here: absent (claims of made_up.yaml).\n" in md
     assert "claims from made_up.yaml" in md
     runs = pd.read_csv(out / "summary_runs.csv").set_index(["configuration", "seed"])
     # quick seed 0's last 20% of 6 episodes is 2 episodes: episode 5 (cut at -95) and 6 (terminated at -140).
@@ -181,18 +199,33 @@ def test_a_made_up_claims_file_on_a_small_study_is_checked_by_hand(tmp_path):
     assert runs.loc[("slow", 0), "stands"] == 1.0 and runs.loc[("slow", 0), "falls"] == 0.0
 
 
-def test_a_claims_file_is_found_by_its_study_and_two_files_for_one_study_are_an_error(tmp_path):
+def test_claims_files_are_found_by_their_study(tmp_path):
     root, claims = _made_up_study(tmp_path)
     found = find_claims(["s"], claims.parent)
-    assert found is not None and found.env == "Pendulum-v1" and [c.configuration for c in found.claims] == \
-        ["quick", "slow", "absent"]
-    assert find_claims(["other"], claims.parent) is None
-    assert find_claims(["ablation_seed_study"]).path.name == "seed_study.yaml"  # the shipped one
-    (tmp_path / "again.yaml").write_text(MADE_UP)
-    with pytest.raises(AnalysisError, match="claimed by 2 claims files"):
-        find_claims(["s"], tmp_path)
+    assert [c.path.name for c in found] == ["made_up.yaml"] and found[0].env == "Pendulum-v1"
+    assert [c.configuration for c in found[0].claims] == ["quick", "slow", "absent"]
+    assert find_claims(["other"], claims.parent) == []
+    assert [c.path.name for c in find_claims(["ablation_seed_study"])] == ["seed_study.yaml"]  # the shipped ones
+    assert [c.path.name for c in find_claims(["ablation"])] == ["seed_study.yaml", "td3_paper.yaml"]
+    assert [c.path.name for c in find_claims(["ablation", "ablation_seed_study"], every=True)] == ["seed_study.yaml"]
     summary, table = summarize(load_runs(root), n_boot=50)
     assert table["walks"].isna().all()  # no walk_return given: terminations not told apart
+
+
+def test_two_claims_files_are_two_sections_and_must_agree_on_walk_return(tmp_path):
+    root, claims = _made_up_study(tmp_path)
+    second = tmp_path / "second.yaml"
+    second.write_text(MADE_UP.replace("claims:", "title: A second look\nclaims:"))
+    out = tmp_path / "report"
+    r = subprocess.run([TD3LAB, "report", str(root), "--out", str(out), "--claims", str(claims), "--claims",
+                        str(second)], capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr
+    md = (out / "summary.md").read_text()
+    assert md.count("- **quick** (the study: reaches -200 in every seed)") == 2
+    assert "### The study's claims, against these runs\n" in md and "### A second look\n" in md
+    second.write_text(MADE_UP.replace("walk_return: -150", "walk_return: -100"))
+    with pytest.raises(AnalysisError, match="another claims file for Pendulum-v1 gives -150"):
+        walk_returns([read_claims(claims), read_claims(second)])
 
 
 @pytest.mark.parametrize("edit, field, allowed", [

@@ -186,7 +186,7 @@ def report_command(args) -> int:
         print(f"td3lab report: {e}", file=sys.stderr)
         return 2
     for env_id, s in summary.groupby("env_id", sort=False):
-        print(f"{env_id}\n{markdown_table(s, env_id == summary.attrs.get('claims_env'))}", end="")
+        print(f"{env_id}\n{markdown_table(s, env_id in summary.attrs.get('claims_envs', ()))}", end="")
     for note in notes:
         print(f"note: {note}")
     if args.readme:
@@ -294,8 +294,8 @@ def build_parser():
     p.add_argument("--final-fraction", type=float, default=0.2,
                    help="the final score never reaches back past this fraction of a run's last steps")
     p.add_argument("--readme", type=Path, help="also put the table into this README, between its results markers")
-    p.add_argument("--claims", type=Path, help="the study's claims file (default: the one in sweeps/claims that "
-                                               "lists the runs' study, if any)")
+    p.add_argument("--claims", type=Path, action="append",
+                   help="a claims file, repeatable (default: those in sweeps/claims that list the runs' study)")
     p.set_defaults(func=report_command)
     p = sub.add_parser("compare", help="the seed study's claims and the evaluation curves under two training loops "
                                        "(or any studies of the same configurations), side by side")

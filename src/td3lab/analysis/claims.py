@@ -4,6 +4,7 @@ A claims file (YAML, one a study: ``sweeps/claims/*.yaml``) names the studies it
 about, how that env's episodes end (``outcomes``) and one entry a configuration: the study's own words and the
 checks a verdict is computed from. The framework knows only the measures below; the words are the study's.
 
+    title: ...                         # optional: the section's heading; source: who claims (the study)
     studies: [ablation]                # run dirs whose `study` is one of these are checked against this file
     env: BipedalWalker-v3
     outcomes: {walk_return: 200}       # optional: a terminated episode at or above it reached the end
@@ -27,6 +28,9 @@ Measures, each with its rule (a check's ``label`` names it in a verdict with sev
 - ``final_vs_baseline``: the IQM difference of final scores to the baseline; ``direction: higher`` (or ``lower``)
   is confirmed where its interval excludes 0 on that side, "the opposite" on the other, else inconclusive; with
   fewer than ``min_runs`` runs of either (the file's, default 3) the interval is a point and no verdict is given.
+- ``value_bias_vs_baseline``: the difference of the mean value bias a run (its critic's estimate minus the return
+  obtained, over the final score's evaluations) to the baseline's, with a percentile-bootstrap interval (both
+  resampled); ``direction`` and ``min_runs`` as for final_vs_baseline.
 - ``earlier_than_baseline``: the runs whose first evaluation at ``threshold`` came before the baseline's median
   first one; ``holds: any`` is confirmed when one did, else not seen.
 """
@@ -41,6 +45,7 @@ import pandas as pd
 import yaml
 
 from td3lab.analysis.load import AnalysisError
+from td3lab.analysis.stats import two_sample_ci
 from td3lab.text import num as _num
 
 MEASURES = {
@@ -48,12 +53,13 @@ MEASURES = {
     "solved_in_training": {"by_episode", "holds"},
     "dips": {"at_least"},
     "final_vs_baseline": {"direction"},
+    "value_bias_vs_baseline": {"direction"},
     "earlier_than_baseline": {"threshold", "holds"},
 }
 HOLDS = {"eval_reached": ("none", "all", "majority"), "solved_in_training": ("none", "all", "majority"),
          "earlier_than_baseline": ("any",)}
 REQUIRED = {"eval_reached": ("threshold", "holds"), "solved_in_training": ("holds",), "dips": ("at_least",),
-            "final_vs_baseline": ("direction",),
+            "final_vs_baseline": ("direction",), "value_bias_vs_baseline": ("direction",),
             "earlier_than_baseline": ("threshold", "holds")}
 
 
@@ -76,6 +82,9 @@ class Claim:
     checks: tuple[Check, ...]
 
 
+TITLE = "The study's claims, against these runs"
+
+
 @dataclass(frozen=True)
 class StudyClaims:
     path: Path
@@ -84,6 +93,8 @@ class StudyClaims:
     claims: tuple[Claim, ...]
     walk_return: float | None = None
     min_runs: int = 3
+    title: str = TITLE
+    source: str = "the study"
 
     def for_configuration(self, name: str) -> Claim | None:
         return next((c for c in self.claims if c.configuration == name), None)
@@ -149,10 +160,17 @@ def read_claims(path: str | Path) -> StudyClaims:
         raise AnalysisError(f"cannot read the claims file {path}: {' '.join(str(e).split())}") from None
     if not isinstance(data, dict):
         raise _bad(path, "(top level)", data, "a mapping with studies, env and claims")
-    unknown = set(data) - {"studies", "env", "outcomes", "min_runs", "claims"}
+    fields = ("title", "source", "studies", "env", "outcomes", "min_runs", "claims")
+    unknown = set(data) - set(fields)
     if unknown:
         key = sorted(unknown)[0]
-        raise _bad(path, key, data[key], "not a field (fields: studies, env, outcomes, min_runs, claims)")
+        raise _bad(path, key, data[key], f"not a field (fields: {', '.join(fields)})")
+    text = {}
+    for key, default, what in (("title", TITLE, "the heading of the claims' section"),
+                               ("source", "the study", "who made the claims, as a claim line names them")):
+        text[key] = data.get(key, default)
+        if not isinstance(text[key], str) or not text[key].strip() or "\n" in text[key]:
+            raise _bad(path, key, text[key], f"one line of text, {what}")
     studies = data.get("studies")
     if not isinstance(studies, list) or not studies or not all(isinstance(s, str) and s for s in studies):
         raise _bad(path, "studies", studies, "a non-empty list of study names")
@@ -189,22 +207,31 @@ def read_claims(path: str | Path) -> StudyClaims:
             j = next(j for j, k in enumerate(parsed) if k.label is None)
             raise _bad(path, f"{where}.checks[{j}].label", None, "a claim of several checks labels each")
         claims.append(Claim(name, " ".join(words.split()), parsed))
-    return StudyClaims(path, tuple(studies), env, tuple(claims), walk, min_runs)
+    return StudyClaims(path, tuple(studies), env, tuple(claims), walk, min_runs, text["title"], text["source"])
 
 
-def find_claims(studies, claims_dir: str | Path | None = None) -> StudyClaims | None:
-    """The claims file in ``claims_dir`` (default: the shipped sweeps/claims) that speaks for one of ``studies``;
-    None where none does. Two files claiming one study is an error."""
+def find_claims(studies, claims_dir: str | Path | None = None, every: bool = False) -> list[StudyClaims]:
+    """The claims files in ``claims_dir`` (default: the shipped sweeps/claims) that list one of ``studies`` (with
+    ``every``: all of them), in file-name order; each is a section of its own in a report."""
     if claims_dir is None:
         from td3lab.paths import SWEEPS_DIR
 
         claims_dir = SWEEPS_DIR / "claims"
-    found = [c for c in (read_claims(p) for p in sorted(Path(claims_dir).glob("*.yaml")))
-             if set(c.studies) & set(studies)]
-    if len(found) > 1:
-        raise AnalysisError(f"studies {', '.join(studies)}: claimed by {len(found)} claims files "
-                            f"({', '.join(str(c.path) for c in found)}); give one with --claims")
-    return found[0] if found else None
+    want = set(studies)
+    files = [read_claims(p) for p in sorted(Path(claims_dir).glob("*.yaml"))]
+    return [c for c in files if (want <= set(c.studies) if every else want & set(c.studies))]
+
+
+def walk_returns(files: list[StudyClaims]) -> dict[str, float]:
+    """Each env's walk_return, from the claims files that give one; two files that disagree are an error."""
+    out: dict[str, float] = {}
+    for c in files:
+        if c.walk_return is None:
+            continue
+        if out.setdefault(c.env, c.walk_return) != c.walk_return:
+            raise AnalysisError(f"{c.path}: outcomes.walk_return = {c.walk_return}: another claims file for "
+                                f"{c.env} gives {out[c.env]}; give the env one walk_return")
+    return out
 
 
 def _threshold(check: Check, runs: pd.DataFrame) -> float:
@@ -244,6 +271,17 @@ def _holds(holds: str, k: int, n: int, past: bool) -> str:
     if holds == "all":
         return "confirmed" if k == n else "refuted" if past else "inconclusive at this budget"
     return "confirmed" if k > n / 2 else "not seen"
+
+
+def _direction(direction: str, lo: float, hi: float, n: int, min_runs: int) -> str:
+    """The verdict of a difference's interval [lo, hi] against the claimed ``direction`` (higher or lower), from
+    ``min_runs`` runs of each side on (fewer: the interval is about one point)."""
+    if n < min_runs:
+        return f"inconclusive (fewer than {min_runs} runs)"
+    side = "higher" if lo > 0 else "lower" if hi < 0 else None
+    if side is None:
+        return "inconclusive"
+    return "confirmed" if side == direction else f"refuted ({side})"
 
 
 def _episodes_run(runs: pd.DataFrame) -> str:
@@ -293,13 +331,19 @@ def evaluate(claims: StudyClaims, claim: Claim, runs: pd.DataFrame, row: pd.Seri
             else:
                 lo, hi = row["iqm_diff_lo"], row["iqm_diff_hi"]
                 text = f"IQM - baseline {_num(diff)} [{_num(lo)}, {_num(hi)}]"
-                side = "higher" if lo > 0 else "lower" if hi < 0 else None
-                if min(n, base_n) < claims.min_runs:
-                    v = f"inconclusive (fewer than {claims.min_runs} runs)"
-                elif side is None:
-                    v = "inconclusive"
-                else:
-                    v = "confirmed" if side == check.direction else f"refuted ({side})"
+                v = _direction(check.direction, lo, hi, min(n, base_n), claims.min_runs)
+        elif check.measure == "value_bias_vs_baseline":
+            mine = runs["value_bias"].dropna().to_numpy(float)
+            base = baseline_runs["value_bias"].dropna().to_numpy(float) if baseline_runs is not None \
+                else np.array([])
+            if not len(base) or not len(mine):
+                text, v = "no baseline value bias to compare with", "inconclusive"
+            else:
+                diff = float(mine.mean() - base.mean())
+                lo, hi = two_sample_ci(mine, base, lambda a, b: a.mean() - b.mean())
+                text = (f"value bias {_num(mine.mean())} against the baseline's {_num(base.mean())} (difference "
+                        f"{_num(diff)} [{_num(lo)}, {_num(hi)}])")
+                v = _direction(check.direction, lo, hi, min(len(mine), len(base)), claims.min_runs)
         else:  # earlier_than_baseline
             thr = _threshold(check, runs)
             mine = first_reached(evals, thr)

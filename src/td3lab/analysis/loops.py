@@ -13,9 +13,9 @@ import matplotlib.pyplot as plt
 import pandas as pd
 
 from td3lab.analysis import plots
-from td3lab.analysis.claims import StudyClaims, evaluate, rules
+from td3lab.analysis.claims import StudyClaims, evaluate, find_claims, read_claims, rules, walk_returns
 from td3lab.analysis.load import SEP, AnalysisError, load_runs
-from td3lab.analysis.report import SEED_FIGURES, SEED_LEGEND, made_by, seed_group, study_claims
+from td3lab.analysis.report import SEED_FIGURES, SEED_LEGEND, made_by, seed_group
 from td3lab.analysis.stats import CONFIDENCE, N_BOOT, summarize
 
 LOOP_COLORS = ["#1f77b4", "#d62728", "#2ca02c", "#9467bd"]
@@ -26,12 +26,12 @@ def _runs_of(table: pd.DataFrame, name: str) -> pd.DataFrame:
     return t[t["name"] == name] if len(t) else t
 
 
-def load_loops(paths: dict[str, Path], study: StudyClaims | None = None) -> dict[str, dict]:
-    """Each loop's runs, summary and per-run table, summarised on its own."""
+def load_loops(paths: dict[str, Path], files: list[StudyClaims] = (), loaded: dict | None = None) -> dict[str, dict]:
+    """Each loop's runs (``loaded``: already read, by label), summary and per-run table, summarised on its own."""
     out = {}
-    walk = {study.env: study.walk_return} if study is not None and study.walk_return is not None else None
+    walk = walk_returns(list(files))
     for label, path in paths.items():
-        runs = load_runs(path)
+        runs = (loaded or {}).get(label) or load_runs(path)
         if not len(runs.evals):
             raise AnalysisError(f"no run under {path} has an evaluation yet")
         summary, table = summarize(runs, walk_returns=walk)
@@ -113,13 +113,15 @@ def loop_figures(loops: dict[str, dict], names: list[str], env_id: str, window: 
 def write_loops(paths: dict[str, Path], out: Path, claims: str | Path | None = None) -> tuple[Path, str]:
     """The claims table (loops.md) and the figures (loops_eval, loops_training: .png and .pdf) in ``out``; returns
     (out, markdown).
-    The claims: ``claims`` (a file), else the claims file of the first study's runs."""
-    first = load_runs(next(iter(paths.values())))
-    study = study_claims(first, claims)
-    if study is None:
-        raise AnalysisError(f"no claims file lists the study of {next(iter(paths.values()))} "
-                            f"({', '.join(sorted({str(s) for s in first.runs['study']}))}); give one with --claims")
-    loops = load_loops(paths, study)
+    The claims: ``claims`` (a file), else the first claims file that lists every study compared."""
+    loaded = {label: load_runs(p) for label, p in paths.items()}
+    studies = sorted({str(s) for r in loaded.values() for s in r.runs["study"]})
+    files = [read_claims(claims)] if claims is not None else find_claims(studies, every=True)
+    if not files:
+        raise AnalysisError(f"no claims file lists every study compared ({', '.join(studies)}); give one with "
+                            "--claims")
+    study = files[0]
+    loops = load_loops(paths, files, loaded)
     names = [c.configuration for c in study.claims
              if any((d["runs"].runs["name"] == c.configuration).any() for d in loops.values())]
     out = Path(out)

@@ -15,7 +15,7 @@ import pandas as pd
 
 from td3lab import schema
 from td3lab.analysis import plots
-from td3lab.analysis.claims import StudyClaims, evaluate, find_claims, read_claims, rules
+from td3lab.analysis.claims import StudyClaims, evaluate, find_claims, read_claims, rules, walk_returns
 from td3lab.analysis.curves import curves as make_curves
 from td3lab.analysis.curves import performance_profile, run_series
 from td3lab.analysis.load import SEP, AnalysisError, Runs, load_runs
@@ -216,7 +216,7 @@ def claim_lines(summary: pd.DataFrame, table: pd.DataFrame, evals: pd.DataFrame,
             name = labels[0]  # the study's configuration carries a label suffix here
         if name not in s.index and name not in swept:
             continue
-        head = f"**{name}** (the study: {claim.words})"
+        head = f"**{name}** ({study.source}: {claim.words})"
         if name not in s.index or s.loc[name, "n"] == 0:
             out.append(f"{head}: no completed run yet.")
             continue
@@ -227,6 +227,9 @@ def claim_lines(summary: pd.DataFrame, table: pd.DataFrame, evals: pd.DataFrame,
         verdict, counts = evaluate(study, claim, runs, r, evals, base_runs, base_evals)
         n = int(r["n"])
         line = f"{head}: **{verdict}** ({counts}; n={n})"
+        thr = runs["solve_threshold"].dropna()
+        if len(thr) and thr.nunique() == 1:
+            line += f"; {int(runs['steps_to_eval_solve'].notna().sum())} of {n} evaluated >= {thr.iloc[0]:g}"
         if name.split(SEP)[0] != "baseline":
             line += f"; P(> baseline) {_num(r.get('p_improve_vs_baseline'), 2)}"
         base_dips = _num(s.loc[base, "dips"]) if isinstance(base, str) and base in s.index else "-"
@@ -362,29 +365,31 @@ def figures(runs: Runs, summary: pd.DataFrame, table: pd.DataFrame, curves: pd.D
     return figs
 
 
-def study_claims(runs: Runs, claims: str | Path | StudyClaims | None = None) -> StudyClaims | None:
-    """The claims these runs are checked against: ``claims`` (a file) where given, else the shipped claims file
-    that lists one of the runs' studies (sweeps/claims), else None."""
+def study_claims(runs: Runs, claims=None) -> list[StudyClaims]:
+    """The claims these runs are checked against: ``claims`` (a file, or a list of them) where given, else every
+    shipped claims file (sweeps/claims) that lists one of the runs' studies; each is a section of the report."""
     if isinstance(claims, StudyClaims):
-        return claims
+        return [claims]
+    if isinstance(claims, list | tuple):
+        return [c if isinstance(c, StudyClaims) else read_claims(c) for c in claims]
     if claims is not None:
-        return read_claims(claims)
+        return [read_claims(claims)]
     return find_claims(sorted({str(s) for s in runs.runs["study"]}))
 
 
-def build(path: str | Path, include_running: bool = False, n_boot: int = N_BOOT,
+def build(path: str | Path | Runs, include_running: bool = False, n_boot: int = N_BOOT,
           window: int | None = None, last_n: int = 10, last_frac: float = 0.2,
-          claims: str | Path | StudyClaims | None = None
+          claims: str | Path | StudyClaims | list[StudyClaims] | None = None
           ) -> tuple[Runs, pd.DataFrame, pd.DataFrame, pd.DataFrame, pd.DataFrame]:
-    """The runs, the summary and per-run tables, the curves and the performance profile of the study at ``path``;
-    the outcome fractions where its claims file (``study_claims``) gives its env's walk_return."""
-    runs = load_runs(path)
+    """The runs, the summary and per-run tables, the curves and the performance profile of the study at ``path``
+    (or of runs already loaded); the outcome fractions where a claims file (``study_claims``) gives the env's
+    walk_return."""
+    runs = path if isinstance(path, Runs) else load_runs(path)
     if not len(runs.evals):
         raise AnalysisError(f"no run under {path} has an evaluation yet")
-    study = study_claims(runs, claims)
-    walk = {study.env: study.walk_return} if study is not None and study.walk_return is not None else None
+    files = study_claims(runs, claims)
     summary, table = summarize(runs, include_running=include_running, n_boot=n_boot, last_n=last_n,
-                               last_frac=last_frac, walk_returns=walk)
+                               last_frac=last_frac, walk_returns=walk_returns(files))
     # The figures show the runs the table counts (not failed ones), cut where the table compares them.
     shown = runs.where(runs.runs["run_dir"].isin(table.loc[table["included"], "run_dir"]) if len(table)
                        else runs.runs["run_dir"].isna())
@@ -400,13 +405,14 @@ def build(path: str | Path, include_running: bool = False, n_boot: int = N_BOOT,
 
 def write_report(path: str | Path, out: str | Path | None = None, n_boot: int = N_BOOT,
                  include_running: bool = False, last_n: int = 10, last_frac: float = 0.2,
-                 claims: str | Path | None = None) -> tuple[pd.DataFrame, Path, list[str]]:
+                 claims=None) -> tuple[pd.DataFrame, Path, list[str]]:
     """Load every run under ``path`` and write the report to ``out`` (default reports/<study>); the study's
     claims checked where a claims file speaks for it (``study_claims``)."""
-    runs, summary, table, curves, profile = build(path, include_running, n_boot, last_n=last_n,
-                                                  last_frac=last_frac, claims=claims)
-    study = study_claims(runs, claims)
-    summary.attrs["claims_env"] = study.env if study is not None else None  # whose measures a table shows
+    runs = load_runs(path)
+    files = study_claims(runs, claims)
+    runs, summary, table, curves, profile = build(runs, include_running, n_boot, last_n=last_n,
+                                                  last_frac=last_frac, claims=files)
+    summary.attrs["claims_envs"] = {c.env for c in files}  # whose measures a table shows
     studies = sorted({str(s) for s in runs.runs["study"]})
     out = Path(out) if out is not None else Path("reports") / "_".join(studies)
     out.mkdir(parents=True, exist_ok=True)
@@ -423,13 +429,21 @@ def write_report(path: str | Path, out: str | Path | None = None, n_boot: int = 
         s, t = summary[summary["env_id"] == env_id], table[table["env_id"] == env_id]
         lines = caption(s, t, n_boot, last_n, last_frac)
         notes += [f"{env_id}: {line}" for line in lines if line.startswith(("Failed", "Not in"))]
-        ours = study is not None and env_id == study.env
-        md += [f"\n## {env_id}\n\n", markdown_table(s, ours), "\n", *(f"- {line}\n" for line in lines)]
-        md += ["\n", per_seed_table(t, ours)]
-        if ours and {c.configuration for c in study.claims} & set(s["name"]):
-            answered = claim_lines(s, t, runs.evals[runs.evals["env_id"] == env_id], study, runs.swept, last_frac)
-            md += ["\n### The study's claims, against these runs\n\n", *(f"- {line}\n" for line in answered),
-                   f"\n{rules(study)}\n"]
+        ours = [c for c in files if c.env == env_id]
+        md += [f"\n## {env_id}\n\n", markdown_table(s, bool(ours)), "\n", *(f"- {line}\n" for line in lines)]
+        md += ["\n", per_seed_table(t, bool(ours))]
+        for study in ours:
+            if {c.configuration for c in study.claims} & set(s["name"]):
+                answered = claim_lines(s, t, runs.evals[runs.evals["env_id"] == env_id], study, runs.swept,
+                                       last_frac)
+                answered_names = {c.configuration for c in study.claims if any(
+                    line.startswith(f"**{c.configuration}") for line in answered)}
+                missing = [c.configuration for c in study.claims if c.configuration not in answered_names]
+                not_run = [f"\nNot run here: {', '.join(missing)} (claims of {study.path.name}).\n"] if missing else []
+                rows = s[s["name"].isin({"baseline", *answered_names})]  # the claims' rows, if not the whole table
+                sub = [markdown_table(rows, True), "\n"] if len(rows) < len(s) else []
+                md += [f"\n### {study.title}\n\n", *sub, *(f"- {line}\n" for line in answered), *not_run,
+                       f"\n{rules(study)}\n"]
     thresholds = ", ".join(f"{e}: {_num(v, 0)}" for e, v in
                            table.dropna(subset=["solve_threshold"]).groupby("env_id")["solve_threshold"].first().items()
                            ) if len(table) else ""
