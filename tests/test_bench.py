@@ -73,3 +73,19 @@ def test_update_flops_by_hand():
     # The study's shapes: about 300 MFLOP (316 counted with the critic weight gradients of the actor
     # step, which td3lab does not compute).
     assert 295e6 < update_flops(AgentConfig()) < 310e6
+
+
+def test_bench_envs_times_each_env_beside_the_reference_measured_first_and_last(tmp_path):
+    out = tmp_path / "envs.json"
+    result = subprocess.run([str(Path(TRAIN).with_name("td3lab")), "bench", "--envs", "pendulum,bipedal_walker",
+                             "--env-steps", "600", "--json", str(out)], capture_output=True, text=True, timeout=600,
+                            cwd=tmp_path)
+    assert result.returncode == 0, result.stderr
+    data = json.loads(out.read_text())
+    assert data["reference"] == "pendulum" and list(data["envs"]) == ["pendulum", "bipedal_walker"]
+    ref = data["envs"]["pendulum"]
+    assert len(ref["measurements"]) == 2 and ref["ratio_to_reference"] == pytest.approx(1.0)  # first and last
+    walker = data["envs"]["bipedal_walker"]
+    assert len(walker["measurements"]) == 1 and walker["steps_per_s"] > 0
+    assert walker["ratio_to_reference"] == pytest.approx(walker["steps_per_s"] / ref["steps_per_s"])
+    assert "x1.00" in result.stdout and "bipedal_walker" in result.stdout

@@ -218,6 +218,38 @@ def episodes_steps_per_s(run_dir: Path, after_step: int = 0) -> float | None:
     return float(np.median(rates)) if rates else None
 
 
+def env_costs(envs: list[str], train_steps: int = 5000, threads: int = 1, start_steps: int = 1000) -> dict:
+    """Env steps/s of a real baseline run on each env config (``env=NAME``), past its warm-up and between
+    evaluations (``episodes_steps_per_s``), one run at a time; the first env is the reference, measured first and
+    last, and every env's ratio is to the mean of those two."""
+    order = [envs[0], *envs[1:], envs[0]]
+    speeds: dict[str, list[float]] = {}
+    with tempfile.TemporaryDirectory(prefix="td3lab-envs-") as tmp:
+        for i, env in enumerate(order):
+            d = Path(tmp) / f"{i}_{env}"
+            total = start_steps + train_steps + 500  # the final evaluation off the 1,000-step episodes' ends
+            _run_all([[TRAIN, f"env={env}", f"hydra.run.dir={d}", f"train.total_steps={total}",
+                       f"train.eval_every={10 * total}", "train.eval_episodes=1",
+                       f"train.checkpoint_every={10 * total}", f"agent.start_steps={start_steps}",
+                       f"threads={threads}"]])
+            rate = episodes_steps_per_s(d, after_step=start_steps)
+            if rate is None:
+                raise RuntimeError(f"env={env}: fewer than two episodes past the warm-up in {train_steps} steps")
+            speeds.setdefault(env, []).append(rate)
+    ref = float(np.mean(speeds[envs[0]]))
+    return {"reference": envs[0], "train_steps": train_steps, "threads": threads, **machine(),
+            "envs": {e: {"steps_per_s": float(np.mean(v)), "ratio_to_reference": float(np.mean(v)) / ref,
+                         "measurements": v} for e, v in speeds.items()}}
+
+
+def format_env_costs(r: dict) -> str:
+    lines = [f"env steps/s of a baseline run past its warm-up ({r['train_steps']} steps, {r['threads']} thread, one "
+             f"run at a time; {r['cpu']}); ratio to {r['reference']}, measured first and last"]
+    for env, v in r["envs"].items():
+        lines.append(f"  {env:16s} {v['steps_per_s']:8.1f} steps/s   x{v['ratio_to_reference']:.2f}")
+    return "\n".join(lines)
+
+
 def sb3_available() -> bool:
     return importlib.util.find_spec("stable_baselines3") is not None
 
@@ -403,6 +435,12 @@ def format_results(r: dict) -> str:
 
 
 def bench_command(args) -> int:
+    if args.envs:
+        results = env_costs(args.envs.split(","), args.env_steps, args.threads)
+        print(format_env_costs(results))
+        if args.json:
+            Path(args.json).write_text(json.dumps(results, indent=2) + "\n")
+        return 0
     results = run_bench(quick=args.quick, repeats=args.repeats, threads=args.threads, prefill=args.prefill,
                         run_dirs=args.run_dir)
     print(format_results(results))

@@ -327,6 +327,9 @@ def build_parser():
                    help="rows already in the replay buffer of every run measured (a real run's state)")
     p.add_argument("--run-dir", type=Path, action="append",
                    help="a real run to compare: its steps/s between evaluations past 100k steps (repeatable)")
+    p.add_argument("--envs", help="instead: the cost a step of real runs on these env configs, comma-separated, "
+                                  "the first the reference (e.g. bipedal_walker,half_cheetah,hopper,walker2d,ant)")
+    p.add_argument("--env-steps", type=int, default=5000, help="with --envs: steps a run past its warm-up")
     p.add_argument("--json", type=Path, help="also write the results here")
     p.set_defaults(func=bench_command)
     return parser

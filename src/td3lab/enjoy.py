@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -60,11 +61,14 @@ def enjoy(run_dir: str | Path, checkpoint: str = "latest", episodes: int = 3, ou
     actor, cfg = load_actor(run_dir, checkpoint)
     os.environ.setdefault("SDL_VIDEODRIVER", "dummy")  # rgb_array rendering needs no screen
     os.environ.setdefault("SDL_AUDIODRIVER", "dummy")
+    mujoco = is_mujoco(cfg["env"]["id"])
+    if mujoco:
+        os.environ.setdefault("MUJOCO_GL", "egl")  # offscreen OpenGL, read when mujoco is first imported
     env = EpisodeEnv(cfg["env"]["id"], render_mode="rgb_array")
     frames, results = [], []
     for i in range(episodes):
         obs, _ = env.reset(seed=eval_reset_seed(cfg["seed"], i))
-        frames.append(env.render())
+        frames.append(_first_frame(env) if mujoco and i == 0 else env.render())
         total, length, done = 0.0, 0, False
         while not done and (max_steps is None or length < max_steps):
             with torch.no_grad():
@@ -78,6 +82,26 @@ def enjoy(run_dir: str | Path, checkpoint: str = "latest", episodes: int = 3, ou
     env.close()
     _write(frames, out, fps)
     return results
+
+
+def is_mujoco(env_id: str) -> bool:
+    """Whether gymnasium's entry point for ``env_id`` is one of its MuJoCo envs."""
+    import gymnasium as gym
+
+    return "mujoco" in str(gym.spec(env_id).entry_point)
+
+
+def _first_frame(env) -> np.ndarray:
+    """The first frame of a MuJoCo env, where an offscreen OpenGL (EGL or OSMesa) is what fails if anything does."""
+    try:
+        return env.render()
+    except Exception as e:  # mujoco.FatalError, or gymnasium's viewer half made: no GL context could be created
+        # The half-made viewer's __del__ fails again when it is collected; its traceback would bury the one line.
+        sys.unraisablehook = lambda _: None
+        gl = os.environ.get("MUJOCO_GL")
+        raise EnjoyError(f"rendering a MuJoCo env needs an offscreen OpenGL, and MUJOCO_GL={gl} found none "
+                         f"({type(e).__name__}): install EGL (Debian: libegl1) and run with MUJOCO_GL=egl, or "
+                         "OSMesa (libosmesa6) with MUJOCO_GL=osmesa") from None
 
 
 def _write(frames: list[np.ndarray], out: Path, fps: int) -> None:
