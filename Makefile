@@ -19,7 +19,7 @@ $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
 	$(BIN)/python -m pip install --quiet torch==$(TORCH_VERSION) $(TORCH_PIP_ARGS)
-	$(BIN)/python -m pip install --quiet -e ".[dev,bench,tensorboard,tune,mujoco]"
+	$(BIN)/python -m pip install --quiet -e ".[dev,bench,tensorboard,tune,mujoco,wandb]"
 	touch $(STAMP)
 
 # The main job: the quick study (the study's six configurations on Pendulum-v1 x 2 seeds, two runs at a

@@ -26,7 +26,7 @@ hydra:
       override_dirname:
         exclude_keys: [seed, ablation, sweep, name, description, study, device, threads, flush_denormal,
                        train.progress_every_s, train.checkpoint_every, train.keep_buffer, train.time_phases,
-                       train.tensorboard,
+                       train.tensorboard, train.wandb,
                        train.snapshot_after_episode, train.snapshot_every_episodes]
   callbacks:
     td3lab_sweep_report:   # a multirun ends with a table of every run, and fails if any run failed

@@ -30,7 +30,7 @@ QUICK_MODULES = {"test_td3", "test_td3_fast", "test_td3_reference", "test_buffer
                  "test_ablations", "test_claims"}
 FULL_ONLY_MODULES = {"test_analysis", "test_bench", "test_config", "test_learning", "test_packaging",
                      "test_reliability", "test_results", "test_sweep", "test_tensorboard", "test_train", "test_tune",
-                     "test_tiers", "test_loops", "test_mujoco"}
+                     "test_tiers", "test_loops", "test_mujoco", "test_wandb"}
 
 
 # Small networks and budgets: the tests check behaviour, not learning (test_learning.py does that).

@@ -104,6 +104,10 @@ class TrainConfig:
     tensorboard: bool = False
     """Also write every CSV row into TensorBoard event files in the run dir (needs the tensorboard extra); the
     CSVs stay the source of truth."""
+    wandb: bool = False
+    """Also mirror every CSV row and the resolved config into a Weights & Biases run (needs the wandb extra):
+    offline into <run dir>/wandb unless you are logged in (or WANDB_MODE says otherwise); project td3lab-<study>,
+    group the configuration's name; a resume continues the same W&B run."""
     time_phases: bool = False
     """Time each phase of the loop (acting, env step, buffer, update, logging, ...) into phase_times.json."""
 
@@ -171,11 +175,12 @@ def validate(cfg: Config) -> None:
     _check(bool(_NAME.match(cfg.study)), "study", cfg.study, "letters, digits, '_', '.', '-' (it names a directory)")
     _check(cfg.seed >= 0, "seed", cfg.seed, "an integer >= 0")
     _check(_positive_int(cfg.threads), "threads", cfg.threads, "an integer >= 1")
-    if t.tensorboard:
-        import importlib.util
+    for flag, module in (("tensorboard", "tensorboard"), ("wandb", "wandb")):
+        if getattr(t, flag):
+            import importlib.util
 
-        _check(importlib.util.find_spec("tensorboard") is not None, "train.tensorboard", True,
-               "false, or install the extra first: pip install 'td3lab[tensorboard]'")
+            _check(importlib.util.find_spec(module) is not None, f"train.{flag}", True,
+                   f"false, or install the extra first: pip install 'td3lab[{flag}]'")
     _check(
         cfg.device == "cpu" or re.fullmatch(r"cuda(:\d+)?", cfg.device) is not None,
         "device", cfg.device, "cpu, cuda or cuda:N",

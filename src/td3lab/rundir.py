@@ -17,12 +17,14 @@ checkpoint records their byte lengths, and a resume cuts them back to those.
 
 from __future__ import annotations
 
+import csv
 import errno
 import fcntl
 import io
 import json
 import math
 import os
+import shutil
 import socket
 import time
 from collections.abc import Callable, Sequence
@@ -37,9 +39,12 @@ from td3lab.schema import (
     EVAL_COLUMNS,
     LOCK,
     LOSS_COLUMNS,
+    MIRROR_SCALARS,
     PROVENANCE,
     STATUS,
     TB_PREFIX,
+    WANDB_RUN,
+    mirror_tags,
 )
 
 __all__ = ["EPISODE_COLUMNS", "EVAL_COLUMNS", "LOSS_COLUMNS", "RunDir", "atomic_write"]
@@ -175,6 +180,7 @@ class RunDir:
         self._lock_fd: int | None = None
         self._tb = None
         self.tb_seconds = 0.0  # wall time spent in TensorBoard calls (its cost, measured)
+        self._wandb = None
 
     # -- one owner ---------------------------------------------------------------------
     def acquire(self) -> None:
@@ -293,15 +299,10 @@ class RunDir:
         self.logs[name].append(row)
         if self._tb is not None:
             self._tb_row(name, row)
+        if self._wandb is not None:
+            self._wandb.log(mirror_tags(name, row), int(row["global_step"]))
 
-    # -- TensorBoard: a mirror of the CSV rows, never read back by td3lab ------------------------------
-    TB_SCALARS = {
-        "episodes": {"train/return": "return", "train/length": "length"},
-        "evals": {"eval/mean": "eval_mean", "eval/std": "eval_std", "eval/min": "eval_min", "eval/max": "eval_max",
-                  "eval/length_mean": "eval_length_mean", "eval/q_estimate": "q_estimate",
-                  "eval/mc_return": "mc_return"},
-        "losses": {"losses/critic_loss": "critic_loss", "losses/actor_loss": "actor_loss", "losses/q_mean": "q_mean"},
-    }
+    # -- TensorBoard and W&B: mirrors of the CSV rows (schema.mirror_tags), never read back by td3lab ---------
 
     def open_tensorboard(self, purge_after: int | None, label: str) -> None:
         """Event files in the run dir; on a resume, every event past ``purge_after`` (the checkpoint's step,
@@ -323,19 +324,49 @@ class RunDir:
     def _tb_row(self, name: str, row: dict[str, Any]) -> None:
         t0 = time.perf_counter()
         step = int(row["global_step"])
-        for tag, column in self.TB_SCALARS[name].items():
-            value = row.get(column)
-            if value is not None:
-                self._tb.add_scalar(tag, value, step)
-        if name == "evals" and row.get("mc_return_tail") is not None:
-            self._tb.add_scalar("eval/bias", row["q_estimate"] - row["mc_return"] - row["mc_return_tail"], step)
+        for tag, value in mirror_tags(name, row).items():
+            self._tb.add_scalar(tag, value, step)
         self.tb_seconds += time.perf_counter() - t0
+
+    def open_wandb(self, config: dict[str, Any], study: str, name: str, seed: int) -> None:
+        """A W&B run mirroring the rows from here on (td3lab.wandb_mirror: the same W&B run on a resume). On a
+        resume, the CSV rows (cut at the checkpoint) that no earlier launch's W&B files hold are logged first: a
+        killed launch can take W&B's unwritten records with it, and the CSVs are the record."""
+        from td3lab.wandb_mirror import WandbMirror
+
+        self._wandb = WandbMirror(self.path, config, study, name, seed)
+        rows: dict[int, dict[str, float]] = {}
+        for log in MIRROR_SCALARS:
+            path = self.path / f"{log}.csv"
+            if not path.exists():
+                continue
+            with open(path, newline="") as f:
+                for row in csv.DictReader(f):
+                    values = {k: (float(v) if v not in ("", None) else None) for k, v in row.items()}
+                    rows.setdefault(int(values["global_step"]), {}).update(mirror_tags(log, values))
+        for step in sorted(rows):
+            self._wandb.log(rows[step], step)
+
+    def clear_wandb(self) -> None:
+        """A fresh start: an earlier launch's W&B files (and its run id) never checkpointed, removed."""
+        from td3lab.wandb_mirror import WANDB_DIR
+
+        shutil.rmtree(self.path / WANDB_DIR, ignore_errors=True)
+        (self.path / WANDB_RUN).unlink(missing_ok=True)
+
+    @property
+    def wandb_seconds(self) -> dict[str, float]:
+        """Wall time in W&B calls: logging (its cost a step) and starting the W&B run (once a launch)."""
+        w = self._wandb
+        return {"wandb_s": w.seconds, "wandb_start_s": w.start_seconds} if w is not None else {"wandb_s": 0.0}
 
     def log_speed(self, step: int, steps_per_s: float | None) -> None:
         if self._tb is not None and steps_per_s is not None:
             t0 = time.perf_counter()
             self._tb.add_scalar("time/steps_per_s", steps_per_s, step)
             self.tb_seconds += time.perf_counter() - t0
+        if self._wandb is not None and steps_per_s is not None:
+            self._wandb.log({"time/steps_per_s": steps_per_s}, step)
 
     def sync_logs(self) -> dict[str, int]:
         if self._tb is not None:
@@ -355,6 +386,12 @@ class RunDir:
             except OSError:
                 pass  # events are derived data; the CSVs and the checkpoint are what a resume needs
             self._tb = None
+        if self._wandb is not None:
+            try:
+                self._wandb.close()
+            except Exception:  # noqa: BLE001 - a mirror's failure to finish never fails the run it mirrors
+                pass
+            self._wandb = None
 
     # -- checkpoints -----------------------------------------------------------------
     # torch is imported where checkpoints are written, so `td3lab status` and `td3lab report` start fast.

@@ -18,6 +18,7 @@ CHECKPOINTS = "checkpoints"
 LATEST = "latest.pt"  # in checkpoints/: everything needed to continue exactly
 FINAL_ACTOR = "actor_final.pt"  # in a shipped run's checkpoints/: its final actor alone (no latest.pt)
 LOCK = ".lock"
+WANDB_RUN = "wandb.json"  # the W&B run's id, project and group, so that a resume continues the same W&B run
 TB_PREFIX = "events.out.tfevents"  # TensorBoard's event files, in the run dir itself (one run = one logdir)
 MULTIRUN = "multirun.yaml"  # Hydra's record of a sweep, in the study dir: its ablations, in the order it lists them
 
@@ -48,7 +49,7 @@ PROCESS_GONE, SILENT = "process gone", "silent"
 
 # Keys that may change between the launches of one run: they do not change what is computed.
 RESUMABLE_KEYS = frozenset({"threads", "flush_denormal", "train.progress_every_s", "train.checkpoint_every",
-                            "train.keep_buffer", "train.time_phases", "train.tensorboard"})
+                            "train.keep_buffer", "train.time_phases", "train.tensorboard", "train.wandb"})
 # Keys that are never part of a configuration's identity (a seed is a sample of a configuration).
 NON_IDENTITY_KEYS = RESUMABLE_KEYS | {"name", "description", "study", "seed", "device",
                                      "train.snapshot_after_episode", "train.snapshot_every_episodes"}
@@ -121,3 +122,21 @@ def sweep_ablations(multirun_yaml) -> list[str]:
     except (OSError, yaml.YAMLError, KeyError, TypeError):
         return []
     return [name.strip() for name in str(params.get("ablation", "")).split(",") if name.strip()]
+
+
+# What TensorBoard and W&B mirror of each CSV row: tag -> column (train.tensorboard, train.wandb).
+MIRROR_SCALARS = {
+    "episodes": {"train/return": "return", "train/length": "length"},
+    "evals": {"eval/mean": "eval_mean", "eval/std": "eval_std", "eval/min": "eval_min", "eval/max": "eval_max",
+              "eval/length_mean": "eval_length_mean", "eval/q_estimate": "q_estimate", "eval/mc_return": "mc_return"},
+    "losses": {"losses/critic_loss": "critic_loss", "losses/actor_loss": "actor_loss", "losses/q_mean": "q_mean"},
+}
+
+
+def mirror_tags(log: str, row: dict) -> dict[str, float]:
+    """A CSV row of ``log`` as the mirrors' tags: its MIRROR_SCALARS with a value, and eval/bias where the tail of
+    a time-limit cut is logged (the value bias: Q estimate - discounted return - the critic's tail)."""
+    tags = {tag: row[col] for tag, col in MIRROR_SCALARS[log].items() if row.get(col) is not None}
+    if log == "evals" and row.get("mc_return_tail") is not None:
+        tags["eval/bias"] = row["q_estimate"] - row["mc_return"] - row["mc_return_tail"]
+    return tags

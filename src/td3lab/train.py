@@ -327,10 +327,13 @@ class Trainer:
         else:
             self.rd.clear_snapshots()
             self.rd.clear_tensorboard()
+            self.rd.clear_wandb()
             self.rd.open_logs(None)
         if t.tensorboard:
             self.rd.open_tensorboard(self.loop.global_step if state is not None else None,
                                      f"{cfg.name} seed {cfg.seed} ({cfg.env.id}); config: {self.rd.config_path}")
+        if t.wandb:
+            self.rd.open_wandb(yaml.safe_load(self.rd.config_path.read_text()), cfg.study, cfg.name, cfg.seed)
         self.t0 = time.monotonic()
         self.started_at = datetime.now(UTC).isoformat()
         self.session_step0 = self.loop.global_step
@@ -405,7 +408,8 @@ class Trainer:
                     clock.lap("episode end and reset")
             if t.time_phases:
                 phases = clock.summary(self.loop.global_step - self.session_step0)
-                self.rd.write_json(Path(schema.PHASE_TIMES).stem, {**phases, "tensorboard_s": self.rd.tb_seconds})
+                self.rd.write_json(Path(schema.PHASE_TIMES).stem, {**phases, "tensorboard_s": self.rd.tb_seconds,
+                                                                     **self.rd.wandb_seconds})
 
             if self.loop.last_eval_step != self.loop.global_step:
                 self.evaluate()
