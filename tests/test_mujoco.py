@@ -92,3 +92,22 @@ def test_td3_learns_half_cheetah_in_15k_steps(tmp_path):
     assert evals["global_step"].tolist() == [5000, 10000, 15000]
     assert status["last_eval"] >= HALF_CHEETAH_BOUND, evals[["global_step", "eval_mean"]].to_string()
     assert status["last_eval"] > evals["eval_mean"].iloc[0] + 1000.0  # a rise, not a lucky start
+
+
+def test_the_td3_papers_sweep_composes_on_a_mujoco_env():
+    """`+sweep=td3_paper env=hopper`: the paper's five rows, each on Hopper-v5 at the paper's 1M steps."""
+    from hydra import compose, initialize_config_dir
+
+    from td3lab.config import register_configs
+    from td3lab.paths import CONF_DIR, SWEEPS_DIR
+    from td3lab.sweep import register_sweeps
+
+    register_configs()
+    register_sweeps(SWEEPS_DIR)
+    with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
+        cfg = compose(config_name="config", overrides=["+sweep=td3_paper", "env=hopper"], return_hydra_config=True)
+    assert cfg.env.id == "Hopper-v5" and cfg.train.total_steps == 1_000_000
+    ablations = cfg.hydra.sweeper.params.ablation.split(",")
+    assert ablations == ["baseline", "single_critic", "no_target_noise", "policy_delay_1", "ddpg_like"]
+    for ablation in ablations:
+        assert compose_cfg(["+sweep=td3_paper", "env=hopper", f"ablation={ablation}"]).env.id == "Hopper-v5"
