@@ -232,7 +232,7 @@ def seed_panels(rows: list[list[dict | None]], title: str, xlabel: str, ylabel: 
         entries = [(h, next(iter(labs)) if len(labs) == 1 else key) for key, (h, labs) in handles.items()]
         if marks:
             entries += [(plt.Line2D([], [], marker=m, color="#444444", mfc="none" if k != "falls" else "#444444",
-                                    ls="none"), f"seed's last episodes mostly: {words}")
+                                    ls="none"), f"seed's last training episodes mostly: {words}")
                         for k, (m, words) in OUTCOME_MARKERS.items()]
         fig.legend([h for h, _ in entries], [lab for _, lab in entries], loc="outside right center", frameon=False)
         fig.suptitle(title, fontsize=9)
