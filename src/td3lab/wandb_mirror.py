@@ -75,31 +75,28 @@ def run_files(run_dir: str | Path, run_id: str | None = None) -> list[Path]:
                   if not p.parent.is_symlink())
 
 
-def history(run_dir: str | Path, run_id: str | None = None) -> list[dict[str, Any]]:
-    """Every history row the run's W&B files hold, launch after launch (``_step`` is td3lab's global step)."""
+def _records_of(run_dir: str | Path, run_id: str | None, kind: str) -> Iterator:
+    """The parsed records of one kind (history, run, ...) in the run's W&B files, launch after launch."""
     from wandb.proto import wandb_internal_pb2
 
-    out = []
     for path in run_files(run_dir, run_id):
         for raw in records(path):
             rec = wandb_internal_pb2.Record()
             rec.ParseFromString(raw)
-            if rec.WhichOneof("record_type") == "history":
-                out.append({(i.key or "/".join(i.nested_key)): json.loads(i.value_json) for i in rec.history.item})
-    return out
+            if rec.WhichOneof("record_type") == kind:
+                yield rec
+
+
+def history(run_dir: str | Path, run_id: str | None = None) -> list[dict[str, Any]]:
+    """Every history row the run's W&B files hold, launch after launch (``_step`` is td3lab's global step)."""
+    return [{(i.key or "/".join(i.nested_key)): json.loads(i.value_json) for i in rec.history.item}
+            for rec in _records_of(run_dir, run_id, "history")]
 
 
 def run_config(run_dir: str | Path, run_id: str) -> dict[str, Any]:
     """The config the run's first W&B file records."""
-    from wandb.proto import wandb_internal_pb2
-
-    for path in run_files(run_dir, run_id):
-        for raw in records(path):
-            rec = wandb_internal_pb2.Record()
-            rec.ParseFromString(raw)
-            if rec.WhichOneof("record_type") == "run":
-                return {i.key: json.loads(i.value_json) for i in rec.run.config.update}
-    return {}
+    rec = next(_records_of(run_dir, run_id, "run"), None)
+    return {i.key: json.loads(i.value_json) for i in rec.run.config.update} if rec is not None else {}
 
 
 class WandbMirror:

@@ -235,8 +235,11 @@ def walk_returns(files: list[StudyClaims]) -> dict[str, float]:
 
 
 def _threshold(check: Check, runs: pd.DataFrame) -> float:
-    if check.threshold != "solved":
-        return float(check.threshold)
+    return float(check.threshold) if check.threshold != "solved" else _solve_threshold(runs)
+
+
+def _solve_threshold(runs: pd.DataFrame) -> float:
+    """The runs' one solve threshold (``threshold: solved``)."""
     thr = runs["solve_threshold"].dropna().unique() if len(runs) else []
     if len(thr) != 1:
         raise AnalysisError(f"threshold: solved, but these runs have {len(thr)} solve thresholds ({list(thr)})")
@@ -313,7 +316,7 @@ def evaluate(claims: StudyClaims, claim: Claim, runs: pd.DataFrame, row: pd.Seri
         elif check.measure == "solved_in_training":
             first = pd.to_numeric(runs["episodes_to_solve"], errors="coerce")
             k = int((first <= (check.by_episode or np.inf)).sum())
-            thr = _threshold(Check("solved_in_training", threshold="solved"), runs)
+            thr = _solve_threshold(runs)
             window = runs["solve_window"].dropna().astype(int).unique()
             window = f"{window[0]}-episode" if len(window) == 1 else "solve-window"
             firsts = ", ".join(str(int(e)) for e in first.dropna().sort_values())

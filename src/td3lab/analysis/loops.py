@@ -15,15 +15,14 @@ import pandas as pd
 from td3lab.analysis import plots
 from td3lab.analysis.claims import StudyClaims, evaluate, find_claims, read_claims, rules, walk_returns
 from td3lab.analysis.load import SEP, AnalysisError, load_runs
-from td3lab.analysis.report import SEED_FIGURES, SEED_LEGEND, made_by, seed_group
+from td3lab.analysis.report import SEED_FIGURES, SEED_LEGEND, included_runs, made_by, seed_group
 from td3lab.analysis.stats import CONFIDENCE, N_BOOT, summarize
 
 LOOP_COLORS = ["#1f77b4", "#d62728", "#2ca02c", "#9467bd"]
 
 
 def _runs_of(table: pd.DataFrame, name: str) -> pd.DataFrame:
-    t = table[table["included"]] if len(table) else table
-    return t[t["name"] == name] if len(t) else t
+    return included_runs(table, "name", name)
 
 
 def load_loops(paths: dict[str, Path], files: list[StudyClaims] = (), loaded: dict | None = None) -> dict[str, dict]:

@@ -201,14 +201,15 @@ def _seed_line(r) -> str:
 
 
 def claim_lines(summary: pd.DataFrame, table: pd.DataFrame, evals: pd.DataFrame, study: StudyClaims,
-           swept: list[str] | tuple = (), last_frac: float = 0.2) -> list[str]:
+                swept: list[str] | tuple = (), last_frac: float = 0.2) -> dict[str, str]:
     """Beside each claim of the study, its verdict (td3lab.analysis.claims) and what these runs show: counts over
     runs, the final score, and per seed its first evaluation above 0, final score, dips and how its last episodes
     end. A claim is answered for each configuration with runs here, or that the study's sweeps list (``swept``):
-    a study of the baseline alone (Stage 2) says nothing of the ablations it never ran."""
+    a study of the baseline alone (Stage 2) says nothing of the ablations it never ran. By the claim's
+    configuration, in the claims file's order."""
     s = summary.set_index("configuration")
     t = table[table["included"]] if len(table) else table
-    out = []
+    out = {}
     for claim in study.claims:
         name = claim.configuration
         labels = [c for c in s.index if c.split(SEP)[0] == name]
@@ -218,7 +219,7 @@ def claim_lines(summary: pd.DataFrame, table: pd.DataFrame, evals: pd.DataFrame,
             continue
         head = f"**{name}** ({study.source}: {claim.words})"
         if name not in s.index or s.loc[name, "n"] == 0:
-            out.append(f"{head}: no completed run yet.")
+            out[claim.configuration] = f"{head}: no completed run yet."
             continue
         r, runs = s.loc[name], t[t["configuration"] == name]
         base = s.loc[name, "baseline"] if "baseline" in s.columns else None
@@ -238,7 +239,7 @@ def claim_lines(summary: pd.DataFrame, table: pd.DataFrame, evals: pd.DataFrame,
             line += (f"; {int((runs['walks'] > 0).sum())} of {n} seeds walk to the end in their last "
                      f"{last_frac:.0%} of episodes")
         line += ". " + "; ".join(_seed_line(x) for x in runs.sort_values("seed").itertuples()) + "."
-        out.append(line)
+        out[claim.configuration] = line
     return out
 
 
@@ -282,7 +283,8 @@ def seed_group(runs: Runs, rows: pd.DataFrame, curve: str, window: int, color: s
             "marks": [plots.dominant_outcome(r) for _, r in t.iterrows()] if len(t) else []}
 
 
-def _included(table: pd.DataFrame, column: str, value: str) -> pd.DataFrame:
+def included_runs(table: pd.DataFrame, column: str, value: str) -> pd.DataFrame:
+    """The per-run table's rows counted in the statistics whose ``column`` is ``value``."""
     return table[(table[column] == value) & table["included"]] if len(table) else table
 
 
@@ -312,10 +314,10 @@ def seed_figures(runs: Runs, table: pd.DataFrame, order: list[str], env_id: str,
     for stem, curve, what, xlabel, sharex in SEED_FIGURES:
         panels = []
         for config in order:
-            mine = _included(table, "configuration", config)
+            mine = included_runs(table, "configuration", config)
             groups = [seed_group(runs, mine, curve, window, palette[config], config)]
             if base is not None and config != base:
-                groups.insert(0, seed_group(runs, _included(table, "configuration", base), curve, window,
+                groups.insert(0, seed_group(runs, included_runs(table, "configuration", base), curve, window,
                                             palette[base], f"{base}: mean, in every panel", centre_only=True))
             xmax = float(mine["episodes"].max()) if not sharex and len(mine) else None
             panels.append({"title": config, "groups": groups, "xmax": xmax})
@@ -436,13 +438,11 @@ def write_report(path: str | Path, out: str | Path | None = None, n_boot: int = 
             if {c.configuration for c in study.claims} & set(s["name"]):
                 answered = claim_lines(s, t, runs.evals[runs.evals["env_id"] == env_id], study, runs.swept,
                                        last_frac)
-                answered_names = {c.configuration for c in study.claims if any(
-                    line.startswith(f"**{c.configuration}") for line in answered)}
-                missing = [c.configuration for c in study.claims if c.configuration not in answered_names]
+                missing = [c.configuration for c in study.claims if c.configuration not in answered]
                 not_run = [f"\nNot run here: {', '.join(missing)} (claims of {study.path.name}).\n"] if missing else []
-                rows = s[s["name"].isin({"baseline", *answered_names})]  # the claims' rows, if not the whole table
+                rows = s[s["name"].isin({"baseline", *answered})]  # the claims' rows, if not the whole table
                 sub = [markdown_table(rows, True), "\n"] if len(rows) < len(s) else []
-                md += [f"\n### {study.title}\n\n", *sub, *(f"- {line}\n" for line in answered), *not_run,
+                md += [f"\n### {study.title}\n\n", *sub, *(f"- {line}\n" for line in answered.values()), *not_run,
                        f"\n{rules(study)}\n"]
     thresholds = ", ".join(f"{e}: {_num(v, 0)}" for e, v in
                            table.dropna(subset=["solve_threshold"]).groupby("env_id")["solve_threshold"].first().items()
