@@ -10,7 +10,8 @@ TORCH_VERSION  ?= 2.13.0
 TORCH_PIP_ARGS ?=
 
 .PHONY: setup quickstart test test-quick lint clean study ship report study-stage2 ship-stage2 report-stage2 \
-        study-stage3 ship-stage3 report-stage3 study-td3paper
+        study-stage3 ship-stage3 report-stage3 study-td3paper \
+        study-attribution ship-attribution report-attribution
 
 setup: $(STAMP)
 
@@ -71,6 +72,26 @@ report-stage3: $(STAMP)
 	$(BIN)/td3lab report results/ablation_seed_study --out results/ablation_seed_study/report --readme README.md
 	$(BIN)/td3lab compare per_step=results/ablation seed_study=results/ablation_seed_study --out results/loops \
 	    --readme README.md
+
+# Attribution (issue 17): the configurations whose verdict flips between the loops, under td3lab's loop with one of
+# the seed loop's switches on at a time (sweeps/attribution.yaml), one study a switch; seed by seed, the switch most
+# likely to decide first, so that a cut session leaves matched seeds. Rerun to resume.
+ATTRIBUTION = warmup:train.warmup=policy update_every:train.update_every=episode \
+              truncation_as_terminal:train.truncation_as_terminal=true
+
+study-attribution: $(STAMP)
+	for seed in 0 1; do for s in $(ATTRIBUTION); do \
+	    $(BIN)/td3lab-train +sweep=attribution study=attribution_$${s%%:*} $${s#*:} hydra.sweeper.params.seed=$$seed \
+	    || exit 1; done; done
+
+ship-attribution: $(STAMP)
+	for s in $(ATTRIBUTION); do study=attribution_$${s%%:*}; \
+	    if [ -d runs/$$study ]; then $(BIN)/td3lab ship runs/$$study --to results/$$study || exit 1; fi; done
+
+# Every claim under both loops and each switch alone, side by side (results/attribution: loops.md, loops_eval.png).
+report-attribution: $(STAMP)
+	$(BIN)/td3lab compare per_step=results/ablation $(foreach s,$(ATTRIBUTION),$(firstword $(subst :, ,$(s)))=results/attribution_$(firstword $(subst :, ,$(s)))) \
+	    seed_study=results/ablation_seed_study --out results/attribution --readme README.md
 
 lint: $(STAMP)
 	$(BIN)/ruff check .

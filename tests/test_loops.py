@@ -37,3 +37,30 @@ def test_compare_writes_the_table_the_figure_and_the_readme_block(tmp_path):
     bad = subprocess.run([TD3LAB, "compare", "no_equals_sign", "--out", str(tmp_path / "x")], capture_output=True,
                          text=True, timeout=60)
     assert bad.returncode == 2 and "is not LABEL=PATH" in bad.stderr and not (tmp_path / "x").exists()
+
+
+def test_compare_keeps_the_configurations_every_loop_ran_and_names_the_others(tmp_path):
+    """An attribution study runs only the configurations whose verdict flipped: the comparison is of those, and the
+    caption names the claims left out. No configuration in common is an error, with nothing written."""
+    import shutil
+
+    part = tmp_path / "part"
+    for name in ("small_tau", "no_exploration_noise"):
+        shutil.copytree(REPO / "results" / "ablation" / name, part / name)
+    out = tmp_path / "cmp"
+    result = subprocess.run([TD3LAB, "compare", f"per_step={REPO / 'results' / 'ablation'}", f"part={part}",
+                             "--out", str(out)], capture_output=True, text=True, timeout=300)
+    assert result.returncode == 0, result.stderr
+    md = (out / "loops.md").read_text()
+    rows = [line.split(" | ")[0].strip("| ") for line in md.splitlines() if line.startswith("| ")][1:]
+    assert rows == ["no_exploration_noise", "small_tau"]  # the claims file's order
+    assert ("- Not compared (no completed run under every loop): baseline, no_target_noise, policy_delay_1, "
+            "policy_delay_3.\n") in md
+    assert "| small_tau | never rises above 0 | **confirmed** (0 of 3 evaluated >= 0" in md
+
+    other = tmp_path / "other"
+    shutil.copytree(REPO / "results" / "ablation" / "baseline", other / "baseline")
+    bad = subprocess.run([TD3LAB, "compare", f"part={part}", f"other={other}", "--out", str(tmp_path / "y")],
+                         capture_output=True, text=True, timeout=300)
+    assert bad.returncode == 2 and "no configuration of seed_study.yaml has completed runs under every loop" in \
+        bad.stderr and not (tmp_path / "y").exists()

@@ -63,7 +63,7 @@ def test_every_sweep_composes(sweep):
     assert cfg.study == {"ablation_300k": "ablation", "ablation_stage2": "ablation"}.get(sweep, sweep)
     ablations = cfg.hydra.sweeper.params.ablation.split(",")
     expected = {"ablation": 6, "ablation_300k": 6, "ablation_stage2": 1, "td3_paper": 5, "quick": 6,
-                "quick_walker": 6}[sweep]
+                "quick_walker": 6, "attribution": 2}[sweep]
     assert len(ablations) == expected
     for ablation in ablations:  # every named ablation exists and the sweep's budget composes with it
         compose_cfg([f"+sweep={sweep}", f"ablation={ablation}"])
@@ -254,3 +254,29 @@ def test_the_run_dirs_path_leaves_out_exactly_the_schemas_non_identity_keys():
     excluded = set(hydra["job"]["config"]["override_dirname"]["exclude_keys"])
     # The path names the seed and the name (an ablation sets it) itself; a sweep file is a group, not a key.
     assert excluded == set(schema.NON_IDENTITY_KEYS) | DIR_KEYS | {"sweep"}
+
+
+def _attribution_switches() -> dict[str, str]:
+    """The Makefile's ATTRIBUTION list: study suffix -> the one override that study turns on."""
+    text = (SWEEPS_DIR.parent / "Makefile").read_text().replace("\\\n", " ")
+    line = next(ln for ln in text.splitlines() if ln.startswith("ATTRIBUTION ="))
+    return dict(item.split(":", 1) for item in line.split("=", 1)[1].split())
+
+
+def test_each_attribution_run_is_stage_1s_run_with_one_switch_of_the_seed_loop_on():
+    from dataclasses import asdict
+
+    switches = _attribution_switches()
+    seed_loop = compose_cfg(["protocol=seed_study"]).train
+    assert {o.split("=")[0] for o in switches.values()} == {"train.update_every", "train.truncation_as_terminal",
+                                                            "train.warmup"}
+    for suffix, override in switches.items():
+        name = override.split("=")[0].split(".")[1]
+        for ablation in ("no_exploration_noise", "small_tau"):
+            stage1 = asdict(compose_cfg(["+sweep=ablation_300k", f"ablation={ablation}"]))
+            mine = asdict(compose_cfg(["+sweep=attribution", f"study=attribution_{suffix}", override,
+                                       f"ablation={ablation}"]))
+            assert mine.pop("study") == f"attribution_{suffix}" and stage1.pop("study") == "ablation"
+            assert stage1["train"].pop("keep_buffer") and not mine["train"].pop("keep_buffer")
+            assert mine["train"].pop(name) == getattr(seed_loop, name) != stage1["train"].pop(name)
+            assert mine == stage1

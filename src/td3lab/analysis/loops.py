@@ -45,12 +45,21 @@ def _row(summary: pd.DataFrame, name: str) -> pd.Series | None:
     return exact.iloc[0] if len(exact) == 1 else None
 
 
-def claims_markdown(loops: dict[str, dict], study: StudyClaims) -> str:
-    """One row a claim: the claim, then the verdict and its counts under each loop."""
+def compared(loops: dict[str, dict], study: StudyClaims) -> list[str]:
+    """The claims' configurations that every loop has completed runs of, in the claims file's order."""
+    return [c.configuration for c in study.claims
+            if all(len(_runs_of(d["table"], c.configuration)) for d in loops.values())]
+
+
+def claims_markdown(loops: dict[str, dict], study: StudyClaims, names: list[str] | None = None) -> str:
+    """One row a claim of ``names`` (default: every claim): the claim, then the verdict and its counts under each
+    loop."""
     labels = list(loops)
     head = ["configuration", "the study's claim", *labels]
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for claim in study.claims:
+        if names is not None and claim.configuration not in names:
+            continue
         cells = []
         for label in labels:
             d = loops[label]
@@ -64,7 +73,7 @@ def claims_markdown(loops: dict[str, dict], study: StudyClaims) -> str:
 
 
 def caption(loops: dict[str, dict], study: StudyClaims, n_boot: int = N_BOOT, last_n: int = 10,
-            last_frac: float = 0.2) -> list[str]:
+            last_frac: float = 0.2, names: list[str] | None = None) -> list[str]:
     out = []
     for label, d in loops.items():
         t = d["table"]
@@ -72,6 +81,9 @@ def caption(loops: dict[str, dict], study: StudyClaims, n_boot: int = N_BOOT, la
         per = ", ".join(f"{k} {v}" for k, v in n.items())
         origin = made_by(t, short=True) or "no provenance recorded"
         out.append(f"{label} ({d['path']}): completed runs a configuration: {per or 'none'}; {origin}.")
+    left = [c.configuration for c in study.claims if names is not None and c.configuration not in names]
+    if left:
+        out.append(f"Not compared (no completed run under every loop): {', '.join(left)}.")
     out.append(rules(study))
     out.append(f"Final score: the mean of a run's last <={last_n} evaluations within its last {last_frac:.0%} of "
                f"steps; intervals: {CONFIDENCE:.0%} percentile bootstrap over runs ({n_boot} resamples), about "
@@ -110,8 +122,8 @@ def loop_figures(loops: dict[str, dict], names: list[str], env_id: str, window: 
 
 
 def write_loops(paths: dict[str, Path], out: Path, claims: str | Path | None = None) -> tuple[Path, str]:
-    """The claims table (loops.md) and the figures (loops_eval, loops_training: .png and .pdf) in ``out``; returns
-    (out, markdown).
+    """The claims table (loops.md) and the figures (loops_eval, loops_training: .png and .pdf) in ``out``, of the
+    claims' configurations that every loop ran (the caption names the others); returns (out, markdown).
     The claims: ``claims`` (a file), else the first claims file that lists every study compared."""
     loaded = {label: load_runs(p) for label, p in paths.items()}
     studies = sorted({str(s) for r in loaded.values() for s in r.runs["study"]})
@@ -121,8 +133,10 @@ def write_loops(paths: dict[str, Path], out: Path, claims: str | Path | None = N
                             "--claims")
     study = files[0]
     loops = load_loops(paths, files, loaded)
-    names = [c.configuration for c in study.claims
-             if any((d["runs"].runs["name"] == c.configuration).any() for d in loops.values())]
+    names = compared(loops, study)
+    if not names:
+        raise AnalysisError(f"no configuration of {study.path.name} has completed runs under every loop compared "
+                            f"({', '.join(loops)})")
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     for stem, fig in loop_figures(loops, names, study.env).items():
@@ -130,7 +144,7 @@ def write_loops(paths: dict[str, Path], out: Path, claims: str | Path | None = N
             fig.savefig(out / f"{stem}.{ext}", dpi=plots.STYLE["savefig.dpi"],
                         metadata={"CreationDate": None} if ext == "pdf" else None)
         plt.close(fig)
-    md = "".join(["# The study's claims under each training loop\n\n", claims_markdown(loops, study), "\n",
-                  *(f"- {line}\n" for line in caption(loops, study))])
+    md = "".join(["# The study's claims under each training loop\n\n", claims_markdown(loops, study, names), "\n",
+                  *(f"- {line}\n" for line in caption(loops, study, names=names))])
     (out / "loops.md").write_text(md)
     return out, md
