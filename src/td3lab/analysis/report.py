@@ -297,6 +297,12 @@ SEED_LEGEND = (f"thin: each seed; bold: their mean where every seed has a value;
                f"{plots.MIN_BAND_RUNS} seeds on")
 
 
+def counted_runs(runs: Runs, table: pd.DataFrame) -> Runs:
+    """The runs the per-run table counts in its statistics (not failed or left-out ones)."""
+    return runs.where(runs.runs["run_dir"].isin(table.loc[table["included"], "run_dir"]) if len(table)
+                      else runs.runs["run_dir"].isna())
+
+
 def seed_figures(runs: Runs, table: pd.DataFrame, order: list[str], env_id: str, window: int,
                  summary: pd.DataFrame) -> dict[str, plt.Figure]:
     """The study's two figures as small multiples, one panel a configuration (the baseline's mean drawn in every
@@ -344,8 +350,7 @@ def figures(runs: Runs, summary: pd.DataFrame, table: pd.DataFrame, curves: pd.D
         s = summary[summary["env_id"] == env_id]
         bootstrapped = bool(len(table)) and bool(table.loc[table["env_id"] == env_id,
                                                            "value_bias_tail_bootstrapped"].all())
-        shown = runs.where(runs.runs["run_dir"].isin(table.loc[table["included"], "run_dir"])) if len(table) \
-            else runs.where(runs.runs["run_dir"].isna())
+        shown = counted_runs(runs, table)
         figs.update({f"{stem}{suffix}": fig for stem, fig in seed_figures(
             shown.env(env_id) if len(shown.runs) else shown, table[table["env_id"] == env_id] if len(table)
             else table, order, env_id, window or env_window(runs, env_id), s).items()})
@@ -392,9 +397,8 @@ def build(path: str | Path | Runs, include_running: bool = False, n_boot: int = 
     files = study_claims(runs, claims)
     summary, table = summarize(runs, include_running=include_running, n_boot=n_boot, last_n=last_n,
                                last_frac=last_frac, walk_returns=walk_returns(files))
-    # The figures show the runs the table counts (not failed ones), cut where the table compares them.
-    shown = runs.where(runs.runs["run_dir"].isin(table.loc[table["included"], "run_dir"]) if len(table)
-                       else runs.runs["run_dir"].isna())
+    # The curves are of the runs the table counts (not failed ones), cut where the table compares them.
+    shown = counted_runs(runs, table)
     for env_id, at in summary.dropna(subset=["compared_at_step"]).groupby("env_id")["compared_at_step"].first().items():
         for name in ("episodes", "evals"):
             df = getattr(shown, name)
