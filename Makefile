@@ -88,10 +88,13 @@ ship-attribution: $(STAMP)
 	for s in $(ATTRIBUTION); do study=attribution_$${s%%:*}; \
 	    if [ -d runs/$$study ]; then $(BIN)/td3lab ship runs/$$study --to results/$$study || exit 1; fi; done
 
-# Every claim under both loops and each switch alone, side by side (results/attribution: loops.md, loops_eval.png).
+# The attributed configurations under both loops and each switch shipped so far, side by side (results/attribution:
+# loops.md, loops_eval.png); the other claims are named as not compared.
 report-attribution: $(STAMP)
-	$(BIN)/td3lab compare per_step=results/ablation $(foreach s,$(ATTRIBUTION),$(firstword $(subst :, ,$(s)))=results/attribution_$(firstword $(subst :, ,$(s)))) \
-	    seed_study=results/ablation_seed_study --out results/attribution --readme README.md
+	loops=""; for s in $(ATTRIBUTION); do d=results/attribution_$${s%%:*}; \
+	    if [ -d $$d ]; then loops="$$loops $${s%%:*}=$$d"; fi; done; \
+	$(BIN)/td3lab compare per_step=results/ablation $$loops seed_study=results/ablation_seed_study \
+	    --out results/attribution --readme README.md
 
 lint: $(STAMP)
 	$(BIN)/ruff check .

@@ -48,15 +48,27 @@ def test_compare_keeps_the_configurations_every_loop_ran_and_names_the_others(tm
     for name in ("small_tau", "no_exploration_noise"):
         shutil.copytree(REPO / "results" / "ablation" / name, part / name)
     out = tmp_path / "cmp"
-    result = subprocess.run([TD3LAB, "compare", f"per_step={REPO / 'results' / 'ablation'}", f"part={part}",
-                             "--out", str(out)], capture_output=True, text=True, timeout=300)
+    # Five loops, as `make report-attribution` compares: td3lab's, three switches and the seed study's.
+    loops = [f"per_step={REPO / 'results' / 'ablation'}", f"warmup={part}", f"update_every={part}",
+             f"truncation_as_terminal={part}", f"seed_study={REPO / 'results' / 'ablation'}"]
+    result = subprocess.run([TD3LAB, "compare", *loops, "--out", str(out)], capture_output=True, text=True,
+                            timeout=300)
     assert result.returncode == 0, result.stderr
     md = (out / "loops.md").read_text()
     rows = [line.split(" | ")[0].strip("| ") for line in md.splitlines() if line.startswith("| ")][1:]
     assert rows == ["no_exploration_noise", "small_tau"]  # the claims file's order
     assert ("- Not compared (no completed run under every loop): baseline, no_target_noise, policy_delay_1, "
             "policy_delay_3.\n") in md
-    assert "| small_tau | never rises above 0 | **confirmed** (0 of 3 evaluated >= 0" in md
+    assert md.count("| small_tau | never rises above 0 | **confirmed** (0 of 3 evaluated >= 0") == 1
+    assert md.split("| small_tau |")[1].split("\n")[0].count("**confirmed** (0 of 3 evaluated >= 0") == 5
+    import matplotlib.image as mpimg
+
+    for stem in ("loops_eval", "loops_training"):  # five columns of 2.9 in, 2.3 in of legend, 200 dpi; two rows
+        shape = mpimg.imread(out / f"{stem}.png").shape
+        assert shape[1] == 3360 and shape[0] < mpimg.imread(REPO / "results" / "loops" / f"{stem}.png").shape[0]
+    many = subprocess.run([TD3LAB, "compare", *(f"l{i}={part}" for i in range(9)), "--out", str(tmp_path / "z")],
+                          capture_output=True, text=True, timeout=300)
+    assert many.returncode == 2 and "9 loops compared; at most 8" in many.stderr and not (tmp_path / "z").exists()
 
     other = tmp_path / "other"
     shutil.copytree(REPO / "results" / "ablation" / "baseline", other / "baseline")

@@ -266,8 +266,25 @@ def _attribution_switches() -> dict[str, str]:
 def test_each_attribution_run_is_stage_1s_run_with_one_switch_of_the_seed_loop_on():
     from dataclasses import asdict
 
+    from hydra import compose, initialize_config_dir
+
+    from td3lab.cli import CONF_DIR
+    from td3lab.config import register_configs
+    from td3lab.sweep import register_sweeps
+
     switches = _attribution_switches()
     seed_loop = compose_cfg(["protocol=seed_study"]).train
+    register_configs()
+    register_sweeps(SWEEPS_DIR)
+    with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
+        hydra_of = {s: compose(config_name="config", overrides=[f"+sweep={s}"], return_hydra_config=True).hydra
+                    for s in ("attribution", "ablation_300k")}
+    mine, stage1 = (hydra_of[s].sweeper.params for s in ("attribution", "ablation_300k"))
+    assert mine.ablation == "no_exploration_noise,small_tau" and set(mine.ablation.split(",")) < set(
+        stage1.ablation.split(","))
+    assert mine.seed == "range(2)" and hydra_of["attribution"].launcher == hydra_of["ablation_300k"].launcher
+    makefile = (SWEEPS_DIR.parent / "Makefile").read_text()
+    assert "for seed in 0 1; do for s in $(ATTRIBUTION)" in makefile  # the Makefile's seeds: the sweep's range(2)
     assert {o.split("=")[0] for o in switches.values()} == {"train.update_every", "train.truncation_as_terminal",
                                                             "train.warmup"}
     for suffix, override in switches.items():

@@ -18,7 +18,7 @@ from td3lab.analysis.load import SEP, AnalysisError, load_runs
 from td3lab.analysis.report import SEED_FIGURES, SEED_LEGEND, included_runs, made_by, seed_group
 from td3lab.analysis.stats import CONFIDENCE, N_BOOT, summarize
 
-LOOP_COLORS = ["#1f77b4", "#d62728", "#2ca02c", "#9467bd"]
+LOOP_COLORS = ["#1f77b4", "#d62728", "#2ca02c", "#9467bd", "#ff7f0e", "#8c564b", "#e377c2", "#17becf"]
 
 
 def _runs_of(table: pd.DataFrame, name: str) -> pd.DataFrame:
@@ -85,9 +85,12 @@ def caption(loops: dict[str, dict], study: StudyClaims, n_boot: int = N_BOOT, la
     if left:
         out.append(f"Not compared (no completed run under every loop): {', '.join(left)}.")
     out.append(rules(study))
+    ns = sorted({len(_runs_of(d["table"], name)) for d in loops.values()
+                 for name in (names if names is not None else [c.configuration for c in study.claims])} - {0})
+    at = f"n = {ns[0]}" if len(ns) == 1 else f"n = {ns[0]}-{ns[-1]}" if ns else "these n"
     out.append(f"Final score: the mean of a run's last <={last_n} evaluations within its last {last_frac:.0%} of "
                f"steps; intervals: {CONFIDENCE:.0%} percentile bootstrap over runs ({n_boot} resamples), about "
-               "[min, max] at n = 3.")
+               f"[min, max] at {at}.")
     return out
 
 
@@ -137,14 +140,18 @@ def write_loops(paths: dict[str, Path], out: Path, claims: str | Path | None = N
     if not names:
         raise AnalysisError(f"no configuration of {study.path.name} has completed runs under every loop compared "
                             f"({', '.join(loops)})")
+    if len(loops) > len(LOOP_COLORS):
+        raise AnalysisError(f"{len(loops)} loops compared; at most {len(LOOP_COLORS)} (one colour each)")
+    # Everything is computed before anything is written: an error leaves out as it was.
+    md = "".join(["# The study's claims under each training loop\n\n", claims_markdown(loops, study, names), "\n",
+                  *(f"- {line}\n" for line in caption(loops, study, names=names))])
+    figs = loop_figures(loops, names, study.env)
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    for stem, fig in loop_figures(loops, names, study.env).items():
+    for stem, fig in figs.items():
         for ext in ("png", "pdf"):
             fig.savefig(out / f"{stem}.{ext}", dpi=plots.STYLE["savefig.dpi"],
                         metadata={"CreationDate": None} if ext == "pdf" else None)
         plt.close(fig)
-    md = "".join(["# The study's claims under each training loop\n\n", claims_markdown(loops, study, names), "\n",
-                  *(f"- {line}\n" for line in caption(loops, study, names=names))])
     (out / "loops.md").write_text(md)
     return out, md
