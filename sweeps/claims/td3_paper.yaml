@@ -13,22 +13,22 @@ claims:
   - configuration: single_critic
     words: without clipped double Q (one critic), TD3 learns worse and its critic overestimates
     checks:
-      - {label: learns, measure: eval_reached, threshold: 0, holds: majority}
+      - {label: still learns, measure: eval_reached, threshold: 0, holds: majority}
       - {label: lower final score, measure: final_vs_baseline, direction: lower}
       - {label: overestimates, measure: value_bias_vs_baseline, direction: higher}
   - configuration: policy_delay_1
     words: without delayed policy updates, TD3 learns worse
     checks:
-      - {label: learns, measure: eval_reached, threshold: 0, holds: majority}
+      - {label: still learns, measure: eval_reached, threshold: 0, holds: majority}
       - {label: lower final score, measure: final_vs_baseline, direction: lower}
   - configuration: no_target_noise
     words: without target policy smoothing, TD3 learns worse
     checks:
-      - {label: learns, measure: eval_reached, threshold: 0, holds: majority}
+      - {label: still learns, measure: eval_reached, threshold: 0, holds: majority}
       - {label: lower final score, measure: final_vs_baseline, direction: lower}
   - configuration: ddpg_like
     words: without all three (DDPG with TD3's networks), learning is worst and the critic overestimates
     checks:
-      - {label: learns, measure: eval_reached, threshold: 0, holds: majority}
+      - {label: still learns, measure: eval_reached, threshold: 0, holds: majority}
       - {label: lower final score, measure: final_vs_baseline, direction: lower}
       - {label: overestimates, measure: value_bias_vs_baseline, direction: higher}
