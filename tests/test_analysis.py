@@ -605,3 +605,14 @@ def test_the_studys_two_figures_are_small_multiples_with_every_seed_a_line(tmp_p
     assert base_ax.get_xlim()[1] == pytest.approx(6 * 1.04) and tau_ax.get_xlim()[1] == pytest.approx(12 * 1.04)
     for fig in figs.values():
         plt.close(fig)
+
+
+def test_configurations_no_sweep_lists_come_after_every_listed_one(tmp_path):
+    """A study's order is its sweep's (baseline first); runs of names its multirun.yaml does not list, such as rows
+    trained later by another sweep, follow all of them, by name (the sweep's own baseline is not counted twice)."""
+    study = tmp_path / "s"
+    for name in ("omega", "policy_delay_3", "alpha", "zeta", "baseline"):
+        fake_run(study, name, 0, evals=[(600, -200.0), (1200, -150.0)])
+    (study / "multirun.yaml").write_text(
+        "hydra:\n  sweeper:\n    params:\n      ablation: baseline,zeta,policy_delay_3\n      seed: range(1)\n")
+    assert load_runs(study).order == ["baseline", "zeta", "policy_delay_3", "alpha", "omega"]

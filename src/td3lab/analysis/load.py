@@ -213,7 +213,8 @@ def load_runs(path: str | Path, baseline: str = "baseline") -> Runs:
     runs.insert(runs.columns.get_loc("name") + 1, "configuration", labels)
 
     sweep = sweep_order(Path(path) if Path(path).is_dir() else Path(path).parent)
-    rank = {n: i for i, n in enumerate([baseline, *sweep])}
+    # The baseline, then the sweeps' order; names no sweep lists come after all of them, by name.
+    rank = {n: i for i, n in enumerate(dict.fromkeys([baseline, *sweep]))}
     names = sorted(dict.fromkeys(runs["name"]), key=lambda n: (rank.get(n, len(rank)), str(n)))
     lookup = runs.drop_duplicates("configuration").set_index("configuration")
     ordered: list[str] = []
