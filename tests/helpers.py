@@ -140,3 +140,10 @@ def fake_run(root: Path, name: str, seed: int, *, evals: list[tuple[int, float]]
                                                "total_steps": total, "last_eval": evals[-1][1] if evals else None,
                                                "updated_at": datetime.now(UTC).isoformat()}))
     return d
+
+
+def attribution_switches() -> dict[str, str]:
+    """The Makefile's ATTRIBUTION list, in its order: study suffix -> the one override that study turns on."""
+    text = (REPO / "Makefile").read_text().replace("\\\n", " ")
+    line = next(ln for ln in text.splitlines() if ln.startswith("ATTRIBUTION ="))
+    return dict(item.split(":", 1) for item in line.split("=", 1)[1].split())

@@ -9,7 +9,7 @@ import shutil
 import pandas as pd
 import pytest
 import torch
-from helpers import REPO, TINY, compose_cfg, fake_run
+from helpers import REPO, TINY, attribution_switches, compose_cfg, fake_run
 
 from td3lab import train
 from td3lab.analysis.report import write_report
@@ -139,8 +139,13 @@ def test_ship_command_exits_1_naming_a_conflict_and_keeps_the_shipped_run(tmp_pa
     assert not (tmp_path / "elsewhere").exists()
 
 
-# The loop comparison `make report-stage3` writes: its labels and studies, as the Makefile gives them.
-LOOPS = {"loops": {"per_step": "results/ablation", "seed_study": "results/ablation_seed_study"}}
+# The loop comparisons `make report-stage3` and `make report-attribution` write: their labels and studies, as the
+# Makefile gives them (the attribution: each switch shipped so far, in the Makefile's order).
+LOOPS = {"loops": {"per_step": "results/ablation", "seed_study": "results/ablation_seed_study"},
+         "attribution": {"per_step": "results/ablation",
+                         **{s: f"results/attribution_{s}" for s in attribution_switches()
+                            if (REPO / "results" / f"attribution_{s}").is_dir()},
+                         "seed_study": "results/ablation_seed_study"}}
 SHIPPED_LOOPS = [name for name in LOOPS if (REPO / "results" / name / "loops.md").is_file()]
 
 

@@ -11,7 +11,7 @@ from datetime import datetime
 from pathlib import Path
 
 import pytest
-from helpers import TINY, TRAIN, compose_cfg, kill_when, logs_of, run_cli
+from helpers import TINY, TRAIN, attribution_switches, compose_cfg, kill_when, logs_of, run_cli
 
 from td3lab.cli import SWEEPS_DIR
 from td3lab.config import ConfigError
@@ -256,13 +256,6 @@ def test_the_run_dirs_path_leaves_out_exactly_the_schemas_non_identity_keys():
     assert excluded == set(schema.NON_IDENTITY_KEYS) | DIR_KEYS | {"sweep"}
 
 
-def _attribution_switches() -> dict[str, str]:
-    """The Makefile's ATTRIBUTION list: study suffix -> the one override that study turns on."""
-    text = (SWEEPS_DIR.parent / "Makefile").read_text().replace("\\\n", " ")
-    line = next(ln for ln in text.splitlines() if ln.startswith("ATTRIBUTION ="))
-    return dict(item.split(":", 1) for item in line.split("=", 1)[1].split())
-
-
 def test_each_attribution_run_is_stage_1s_run_with_one_switch_of_the_seed_loop_on():
     from dataclasses import asdict
 
@@ -272,7 +265,7 @@ def test_each_attribution_run_is_stage_1s_run_with_one_switch_of_the_seed_loop_o
     from td3lab.config import register_configs
     from td3lab.sweep import register_sweeps
 
-    switches = _attribution_switches()
+    switches = attribution_switches()
     seed_loop = compose_cfg(["protocol=seed_study"]).train
     register_configs()
     register_sweeps(SWEEPS_DIR)
