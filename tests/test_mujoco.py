@@ -77,9 +77,9 @@ def test_enjoy_renders_a_mujoco_policy_offscreen_or_says_what_to_install(tmp_pat
     assert r.stderr.strip().count("\n") == 0 and not bad.exists()
 
 
-# Measured (seed 0, this machine, 5 evaluation episodes), in two fresh-clone CI runs of the same code: -432 at 5k
-# steps, 407 at 10k and 1635 at 15k; and 408, 596 and 770 (the run is not bit-reproducible across launches here,
-# not yet understood). The untrained policy evaluates at -300 to -600, and a TD3 that does not learn stays below 0.
+# Measured (seed 0, this machine, 5 evaluation episodes): -432 at 5k steps, 407 at 10k and 1635 at 15k when this
+# test was written; 408, 596 and 770 in a later fresh-clone CI run (the run is not bit-reproducible across launches
+# here, not yet understood). The untrained policy evaluates at -300 to -600; a TD3 that does not learn stays below 0.
 HALF_CHEETAH_BOUND = 500.0
 
 
