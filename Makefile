@@ -50,8 +50,13 @@ study-td3paper: $(STAMP)
 
 # Stage 2: the baseline's Stage-1 runs extended in place to 1M steps, shipped apart (results/ablation_1m) so that
 # Stage 1's 300k comparison stays as shipped (td3lab ship refuses to replace a run with one of another budget).
+# One seed at a time on both cores (threads=2), so that each 1M-step run completes, and ships, as soon as it can:
+# on this project's 2-core machines two one-thread runs side by side train more steps in all, but each takes
+# longer than a session. Completed seeds are skipped, an unfinished one resumes: rerun until all three are done.
+STAGE2_SEEDS ?= 0 1 2
 study-stage2: $(STAMP)
-	$(BIN)/td3lab-train +sweep=ablation_stage2
+	for seed in $(STAGE2_SEEDS); do \
+	    $(BIN)/td3lab-train +sweep=ablation_stage2 seed=$$seed threads=2 || exit 1; done
 
 ship-stage2: $(STAMP)
 	$(BIN)/td3lab ship runs/ablation --to results/ablation_1m --only baseline
