@@ -51,14 +51,13 @@ def compared(loops: dict[str, dict], study: StudyClaims) -> list[str]:
             if all(len(_runs_of(d["table"], c.configuration)) for d in loops.values())]
 
 
-def claims_markdown(loops: dict[str, dict], study: StudyClaims, names: list[str] | None = None) -> str:
-    """One row a claim of ``names`` (default: every claim): the claim, then the verdict and its counts under each
-    loop."""
+def claims_markdown(loops: dict[str, dict], study: StudyClaims, names: list[str]) -> str:
+    """One row a claim of ``names``: the claim, then the verdict and its counts under each loop."""
     labels = list(loops)
     head = ["configuration", "the study's claim", *labels]
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for claim in study.claims:
-        if names is not None and claim.configuration not in names:
+        if claim.configuration not in names:
             continue
         cells = []
         for label in labels:
@@ -72,8 +71,8 @@ def claims_markdown(loops: dict[str, dict], study: StudyClaims, names: list[str]
     return "\n".join(lines) + "\n"
 
 
-def caption(loops: dict[str, dict], study: StudyClaims, n_boot: int = N_BOOT, last_n: int = 10,
-            last_frac: float = 0.2, names: list[str] | None = None) -> list[str]:
+def caption(loops: dict[str, dict], study: StudyClaims, names: list[str], n_boot: int = N_BOOT, last_n: int = 10,
+            last_frac: float = 0.2) -> list[str]:
     out = []
     for label, d in loops.items():
         t = d["table"]
@@ -81,12 +80,12 @@ def caption(loops: dict[str, dict], study: StudyClaims, n_boot: int = N_BOOT, la
         per = ", ".join(f"{k} {v}" for k, v in n.items())
         origin = made_by(t, short=True) or "no provenance recorded"
         out.append(f"{label} ({d['path']}): completed runs a configuration: {per or 'none'}; {origin}.")
-    left = [c.configuration for c in study.claims if names is not None and c.configuration not in names]
+    left = [c.configuration for c in study.claims if c.configuration not in names]
     if left:
         out.append(f"Not compared (no completed run under every loop): {', '.join(left)}.")
     out.append(rules(study))
     ns = sorted({len(_runs_of(d["table"], name)) for d in loops.values()
-                 for name in (names if names is not None else [c.configuration for c in study.claims])} - {0})
+                 for name in names} - {0})
     at = f"n = {ns[0]}" if len(ns) == 1 else f"n = {ns[0]}-{ns[-1]}" if ns else "these n"
     out.append(f"Final score: the mean of a run's last <={last_n} evaluations within its last {last_frac:.0%} of "
                f"steps; intervals: {CONFIDENCE:.0%} percentile bootstrap over runs ({n_boot} resamples), about "
@@ -144,7 +143,7 @@ def write_loops(paths: dict[str, Path], out: Path, claims: str | Path | None = N
         raise AnalysisError(f"{len(loops)} loops compared; at most {len(LOOP_COLORS)} (one colour each)")
     # Everything is computed before anything is written: an error leaves out as it was.
     md = "".join(["# The study's claims under each training loop\n\n", claims_markdown(loops, study, names), "\n",
-                  *(f"- {line}\n" for line in caption(loops, study, names=names))])
+                  *(f"- {line}\n" for line in caption(loops, study, names))])
     figs = loop_figures(loops, names, study.env)
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
