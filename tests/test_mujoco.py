@@ -77,9 +77,11 @@ def test_enjoy_renders_a_mujoco_policy_offscreen_or_says_what_to_install(tmp_pat
     assert r.stderr.strip().count("\n") == 0 and not bad.exists()
 
 
-# Measured (seed 0, this machine, 5 evaluation episodes): -432 at 5k steps, 407 at 10k and 1635 at 15k when this
-# test was written; 408, 596 and 770 in a later fresh-clone CI run (the run is not bit-reproducible across launches
-# here, not yet understood). The untrained policy evaluates at -300 to -600; a TD3 that does not learn stays below 0.
+# Measured (seed 0, 5 evaluation episodes): -432 at 5k steps, 407 at 10k and 1635 at 15k when this test was written;
+# 408, 596 and 770 in a later fresh-clone CI run; -527, -326 and 936 on an AMD EPYC machine, twice, the same to the
+# last digit. A run is bit-reproducible on one kind of CPU and another draw on another kind (the matrix products
+# round differently), so the bound leaves room for the draws. The untrained policy evaluates at -300 to -600; a TD3
+# that does not learn stays below 0.
 HALF_CHEETAH_BOUND = 500.0
 
 
