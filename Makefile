@@ -104,9 +104,10 @@ report-attribution: $(STAMP)
 lint: $(STAMP)
 	$(BIN)/ruff check .
 
-# pytest's exit code 5 (no tests collected) is a failure here, not a pass.
+# One pytest worker a core (pytest-xdist), each test file on one worker so that a module's fixtures are built once;
+# the slowest tests are listed at the end. pytest's exit code 5 (no tests collected) is a failure here, not a pass.
 test: $(STAMP) lint
-	$(BIN)/pytest; rc=$$?; if [ $$rc -eq 5 ]; then echo "pytest collected no tests"; exit 1; fi; exit $$rc
+	$(BIN)/pytest -n auto --dist loadfile --durations=15; rc=$$?; if [ $$rc -eq 5 ]; then echo "pytest collected no tests"; exit 1; fi; exit $$rc
 
 # The quick tier, for working on the code (the whole suite is make test, which CI runs).
 test-quick: $(STAMP)
