@@ -572,6 +572,19 @@ def test_a_final_score_without_steps_is_the_mean_of_the_last_evaluations():
     assert final_score(x, global_steps=[1000 * i for i in x]) == 11.0  # only the last 20% of 12k steps: 10k-12k
 
 
+def test_a_one_configuration_figure_keeps_its_whole_title_inside(tmp_path):
+    """Stage 2's report has one panel: the title and the seed legend's line are wrapped, not cut off at the edge."""
+    root = tmp_path / "s"
+    fake_run(root, "baseline", 0, evals=[(600, -50.0), (1200, 10.0)], episodes=6)
+    for stem, fig in figures(*build(root, n_boot=50)).items():
+        if not fig._suptitle:
+            continue
+        renderer = fig.canvas.get_renderer()
+        fig.draw(renderer)
+        title, page = fig._suptitle.get_window_extent(renderer), fig.bbox
+        assert page.x0 <= title.x0 and title.x1 <= page.x1, (stem, title, page)
+
+
 def test_the_studys_two_figures_are_small_multiples_with_every_seed_a_line(tmp_path):
     """One panel a configuration: each seed a thin line ending in its outcome's marker, the mean bold, the
     baseline's mean in the other panels, a band only at n >= 5, and the episode axis where each panel's runs end."""

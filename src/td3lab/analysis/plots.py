@@ -201,8 +201,9 @@ def seed_panels(rows: list[list[dict | None]], title: str, xlabel: str, ylabel: 
     """Small multiples: a grid of panels (``rows`` of panel dicts: title, groups, optional xmax), every group's
     seeds as thin lines and their mean bold (``_seeds``), one y axis for all; the legend right of the grid."""
     ncols = max(len(r) for r in rows)
+    width = 2.9 * ncols + 2.3
     with plt.rc_context({**STYLE, "font.size": 8, "axes.titlesize": 8.5, "legend.fontsize": 8}):
-        fig, axes = plt.subplots(len(rows), ncols, figsize=(2.9 * ncols + 2.3, row_height * len(rows) + 1.0),
+        fig, axes = plt.subplots(len(rows), ncols, figsize=(width, row_height * len(rows) + 1.0),
                                  sharex=sharex, sharey=True, constrained_layout=True, squeeze=False)
         handles = {}
         for i, row in enumerate(rows):
@@ -235,5 +236,12 @@ def seed_panels(rows: list[list[dict | None]], title: str, xlabel: str, ylabel: 
                                     ls="none"), f"seed's last training episodes mostly: {words}")
                         for k, (m, words) in OUTCOME_MARKERS.items()]
         fig.legend([h for h, _ in entries], [lab for _, lab in entries], loc="outside right center", frameon=False)
-        fig.suptitle(title, fontsize=9)
+        fig.suptitle(_fit(title, width, fontsize=9), fontsize=9)
     return fig
+
+
+def _fit(title: str, width_in: float, fontsize: float) -> str:
+    """Each line of ``title`` wrapped to the figure's width (a character about 0.55 of the font size wide), so
+    that a figure of one or two panels does not cut its title off."""
+    chars = int(width_in * 72 / (0.55 * fontsize))
+    return "\n".join(textwrap.fill(line, chars) for line in title.split("\n"))
