@@ -550,8 +550,7 @@ def test_the_claims_answered_are_those_of_the_configurations_run_or_swept(tmp_pa
                       "average: inconclusive at this budget** (2 of 2 evaluated >= 50 by episode 850; episodes run "
                       "6; 2 of 2 had every evaluation episode >= 50 by episode 850; 0 of 2 reached a 2-episode "
                       "training average of 50 by episode 850; IQM 181.8 [62.5, 301.0]; n=2); 2 of 2 evaluated >= 50; "
-                      "dips 0.0 a run "
-                      "(baseline 0.0); 0 of 2 seeds walk to the end in their last 20% of episodes. seed 0: first "
+                      "dips 0.0 a run; 0 of 2 seeds walk to the end in their last 20% of episodes. seed 0: first "
                       "eval >= 0 at 1.2k, final 62.5, 0 dips, walks 0%, falls 0%, stands 100%, times out 0%; seed 1: "
                       "first eval >= 0 at 0.6k, final 301.0, 0 dips, walks 0%, falls 0%, stands 100%, times out 0%."]
     (root / "multirun.yaml").write_text("hydra:\n  sweeper:\n    params:\n      ablation: baseline,small_tau\n")
@@ -560,6 +559,14 @@ def test_the_claims_answered_are_those_of_the_configurations_run_or_swept(tmp_pa
     assert "- **no_target_noise**" not in md  # neither run nor swept: only named as not run
     assert ("\nNot run here: no_target_noise, no_exploration_noise, policy_delay_1, policy_delay_3 (claims of "
             "seed_study.yaml).\n") in md
+    # With a run, an ablation's line sets it beside the baseline (P(> baseline), the baseline's dips); the
+    # baseline's own line does not compare it with itself.
+    fake_run(root, "small_tau", 0, evals=[(600, 5.0), (1200, 120.0)], env=walker, tau=0.0005)
+    md = (_report(root, tmp_path, claims=SEED_CLAIMS)[3] / "summary.md").read_text()
+    small = next(ln for ln in md.splitlines() if ln.startswith("- **small_tau**"))
+    assert "; P(> baseline) 0.50; dips 0.0 a run (baseline 0.0); " in small
+    base = next(ln for ln in md.splitlines() if ln.startswith("- **baseline**"))
+    assert "P(> baseline)" not in base and "; dips 0.0 a run; " in base
 
 
 def test_a_final_score_without_steps_is_the_mean_of_the_last_evaluations():

@@ -231,10 +231,12 @@ def claim_lines(summary: pd.DataFrame, table: pd.DataFrame, evals: pd.DataFrame,
         thr = runs["solve_threshold"].dropna()
         if len(thr) and thr.nunique() == 1:
             line += f"; {int(runs['steps_to_eval_solve'].notna().sum())} of {n} evaluated >= {thr.iloc[0]:g}"
-        if name.split(SEP)[0] != "baseline":
-            line += f"; P(> baseline) {_num(r.get('p_improve_vs_baseline'), 2)}"
-        base_dips = _num(s.loc[base, "dips"]) if isinstance(base, str) and base in s.index else "-"
-        line += f"; dips {_num(r['dips'])} a run (baseline {base_dips})"
+        if name.split(SEP)[0] == "baseline":  # the baseline is not compared with itself
+            line += f"; dips {_num(r['dips'])} a run"
+        else:
+            base_dips = _num(s.loc[base, "dips"]) if isinstance(base, str) and base in s.index else "-"
+            line += (f"; P(> baseline) {_num(r.get('p_improve_vs_baseline'), 2)}"
+                     f"; dips {_num(r['dips'])} a run (baseline {base_dips})")
         if runs["walks"].notna().any():
             line += (f"; {int((runs['walks'] > 0).sum())} of {n} seeds walk to the end in their last "
                      f"{last_frac:.0%} of episodes")
