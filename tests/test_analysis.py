@@ -33,6 +33,7 @@ from td3lab.analysis import (
     summarize,
     two_sample_ci,
 )
+from td3lab.analysis.plots import footer
 from td3lab.analysis.report import build, figures, write_report
 from td3lab.analysis.stats import iqm_difference, steps_to_eval_solve
 
@@ -580,16 +581,38 @@ def test_a_final_score_without_steps_is_the_mean_of_the_last_evaluations():
 
 
 def test_a_one_configuration_figure_keeps_its_whole_title_inside(tmp_path):
-    """Stage 2's report has one panel: the title and the seed legend's line are wrapped, not cut off at the edge."""
+    """Stage 2's report has one panel: the title, the seed legend's line and the footer saying where the runs came
+    from are wrapped, not cut off at the edge."""
     root = tmp_path / "s"
     fake_run(root, "baseline", 0, evals=[(600, -50.0), (1200, 10.0)], episodes=6)
+    checked = 0
     for stem, fig in figures(*build(root, n_boot=50)).items():
-        if not fig._suptitle:
-            continue
+        footer(fig, "runs made by td3lab 0123abc on a machine with a long name (2 cores), torch 2.13.0+cpu")
         renderer = fig.canvas.get_renderer()
         fig.draw(renderer)
-        title, page = fig._suptitle.get_window_extent(renderer), fig.bbox
-        assert page.x0 <= title.x0 and title.x1 <= page.x1, (stem, title, page)
+        for text in (fig._suptitle, fig._supxlabel):
+            if text is not None:
+                box, page = text.get_window_extent(renderer), fig.bbox
+                assert page.x0 <= box.x0 and box.x1 <= page.x1, (stem, text.get_text(), box, page)
+                checked += 1
+    assert checked >= 7  # the two seed figures' titles, and every figure's footer
+
+
+def test_the_final_score_figure_compares_with_the_baseline_only_where_there_is_something_to_compare(tmp_path):
+    """A study of the baseline alone (Stage 2) draws its final score only, not two empty comparison panels; with
+    an ablation beside it, the IQM difference and P(> baseline) panels each hold the ablation's point."""
+    root = tmp_path / "s"
+    fake_run(root, "baseline", 0, evals=[(600, -50.0), (1200, 10.0)], episodes=6)
+    fig = figures(*build(root, n_boot=50))["final_scores"]
+    assert [ax.get_title().split("\n")[0] for ax in fig.axes] == ["Pendulum-v1 final score"]
+    fake_run(root, "small_tau", 0, evals=[(600, -80.0), (1200, -60.0)], episodes=6)
+    fig = figures(*build(root, n_boot=50))["final_scores"]
+    assert [ax.get_title().split("\n")[0] for ax in fig.axes] == [
+        "Pendulum-v1 final score", "IQM - baseline IQM", "P(configuration > baseline)"]
+    # One point a configuration in the first panel; the ablation's alone in the other two: -60 - 10, and 0 of 1.
+    assert [len(ax.containers) for ax in fig.axes] == [2, 1, 1]
+    (d,), (p,) = (ax.containers[0].lines[0].get_xdata() for ax in fig.axes[1:])
+    assert (d, p) == (-70.0, 0.0)
 
 
 def test_the_studys_two_figures_are_small_multiples_with_every_seed_a_line(tmp_path):

@@ -35,9 +35,11 @@ def colors(order: list[str], baseline: str = "baseline") -> dict[str, str]:
 
 
 def footer(fig: plt.Figure, text: str) -> None:
-    """Where a figure's runs came from, small, under the figure (kept inside it by the constrained layout)."""
+    """Where a figure's runs came from, small, under the figure (kept inside it by the constrained layout), in
+    lines of at most 110 characters or the figure's width."""
     with plt.rc_context(STYLE):
-        fig.supxlabel(textwrap.fill(text, 110), fontsize=8, color="#666666", x=0.995, ha="right")
+        chars = min(110, _chars(fig.get_figwidth(), fontsize=8))
+        fig.supxlabel(textwrap.fill(text, chars), fontsize=8, color="#666666", x=0.995, ha="right")
 
 
 def _thousands(value, _pos) -> str:
@@ -93,21 +95,24 @@ def value_bias(curves: pd.DataFrame, order: list[str], bootstrapped: bool, env_i
 
 def final_scores(summary: pd.DataFrame, order: list[str], env_id: str = "", last_n: int = 10,
                  last_frac: float = 0.2) -> plt.Figure:
-    """Final score per configuration (IQM and interval), the IQM difference to the baseline, and P(> baseline)."""
+    """Final score per configuration (IQM and interval), the IQM difference to the baseline, and P(> baseline);
+    the last two only where a configuration is compared with a baseline (not in a study of the baseline alone)."""
     s = summary[summary["n"] > 0].set_index("configuration")
     names = [c for c in order if c in s.index]
     palette = colors(order)
+    compared = "iqm_diff_vs_baseline" in s.columns and s.loc[names, "iqm_diff_vs_baseline"].notna().any()
     with plt.rc_context(STYLE):
-        fig, axes = plt.subplots(1, 3, figsize=(9.6, 0.42 * len(names) + 1.4), constrained_layout=True,
-                                 sharey=True)
-        ax, ax_d, ax_p = axes
+        fig, axes = plt.subplots(1, 3 if compared else 1, figsize=(9.6 if compared else 4.8,
+                                 0.42 * len(names) + 1.4), constrained_layout=True, sharey=True, squeeze=False)
+        ax, *compared_axes = axes[0]
         y = np.arange(len(names))[::-1]
         for yi, name in zip(y, names, strict=True):
             row = s.loc[name]
             c = palette[name]
             ax.errorbar(row["iqm"], yi, xerr=[[row["iqm"] - row["iqm_lo"]], [row["iqm_hi"] - row["iqm"]]], fmt="o",
                         color=c, capsize=3, label=_n_label(name, int(row["n"])))
-            if "iqm_diff_vs_baseline" in row and not pd.isna(row.get("iqm_diff_vs_baseline")):
+            if compared_axes and not pd.isna(row["iqm_diff_vs_baseline"]):
+                ax_d, ax_p = compared_axes
                 d = row["iqm_diff_vs_baseline"]
                 ax_d.errorbar(d, yi, xerr=[[d - row["iqm_diff_lo"]], [row["iqm_diff_hi"] - d]], fmt="o", color=c,
                               capsize=3)
@@ -117,6 +122,9 @@ def final_scores(summary: pd.DataFrame, order: list[str], env_id: str = "", last
         ax.set_yticks(y, [_n_label(name, int(s.loc[name, "n"])) for name in names])  # n in the label: no legend
         ax.set(title=f"{env_id} final score\n(IQM, {CONFIDENCE:.0%} bootstrap CI over runs)",
                xlabel=f"mean of the last <={last_n} evaluations (last {last_frac:.0%})", ylabel="configuration")
+        if not compared_axes:
+            return fig
+        ax_d, ax_p = compared_axes
         ax_d.axvline(0.0, color="#999999", lw=0.8, ls="--")
         ax_d.set(title="IQM - baseline IQM\n(X and Y resampled independently)", xlabel="return")
         ax_p.axvline(0.5, color="#999999", lw=0.8, ls="--")
@@ -241,7 +249,11 @@ def seed_panels(rows: list[list[dict | None]], title: str, xlabel: str, ylabel: 
 
 
 def _fit(title: str, width_in: float, fontsize: float) -> str:
-    """Each line of ``title`` wrapped to the figure's width (a character about 0.55 of the font size wide), so
-    that a figure of one or two panels does not cut its title off."""
-    chars = int(width_in * 72 / (0.55 * fontsize))
-    return "\n".join(textwrap.fill(line, chars) for line in title.split("\n"))
+    """Each line of ``title`` wrapped to the figure's width, so that a figure of one or two panels does not cut its
+    title off."""
+    return "\n".join(textwrap.fill(line, _chars(width_in, fontsize)) for line in title.split("\n"))
+
+
+def _chars(width_in: float, fontsize: float) -> int:
+    """About how many characters of a font size fit a width (one about 0.55 of the font size wide)."""
+    return int(width_in * 72 / (0.55 * fontsize))
