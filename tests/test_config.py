@@ -59,6 +59,8 @@ def test_every_field_is_documented():
 
 # -- through the command line: exit code, one line, no traceback, nothing written ----------
 
+QUICK = ["env=pendulum", "agent.hidden_sizes=[8]", "agent.start_steps=10", "agent.batch_size=8",
+         "train.total_steps=20", "train.eval_every=20", "train.eval_episodes=1"]
 BAD = [
     (["agent.tau=2"], "agent.tau=2.0"),
     (["agent.gamma=1"], "agent.gamma"),
@@ -71,10 +73,25 @@ BAD = [
     (["ablation=no_such_ablation"], "Available options in 'ablation': baseline"),
     (["agent.no_such_key=1"], "agent.no_such_key"),
     (["agent.tau=fast"], "agent.tau=fast"),
+    # The loop's switches: a value outside the choices, a misspelt name (with its section's keys and the closest),
+    # and a misspelt name added with '+', which Hydra composes and td3lab refuses rather than drop.
+    (["train.update_every=block"], "train.update_every='block' is not allowed: step or episode"),
+    (["train.warmup=random"], "train.warmup='random' is not allowed: uniform or policy"),
+    (["train.truncation_as_terminal=maybe"], "Value 'maybe' is not a valid bool"),
+    (["protocol=seedstudy"], "Available options in 'protocol': per_step; seed_study"),
+    (["train.update_evry=episode"], "not a key of train, whose keys are total_steps,"),
+    (["train.update_evry=episode"], "warmup (did you mean train.update_every?)"),
+    # (On a tiny Pendulum run, so that were the key ignored, the launch would train quickly and exit 0.)
+    (["+train.update_evry=episode", *QUICK], "train.update_evry='episode' is not allowed: not a key of train, whose "
+                                             "keys "),
+    (["+train.update_evry=episode", *QUICK], "(did you mean train.update_every?)"),
+    (["+agent.taux=0.1", *QUICK], "agent.taux=0.1 is not allowed: not a key of agent, whose keys are hidden_sizes,"),
+    (["+bogus=1", *QUICK], "bogus=1 is not allowed: not a key of the config, whose keys are name, description,"),
 ]
 
 
-@pytest.mark.parametrize("overrides, expected", BAD, ids=[" ".join(b[0]) for b in BAD])
+@pytest.mark.parametrize("overrides, expected", BAD, ids=[" ".join(b[0][:1] if b[0][1:] == QUICK else b[0])
+                                                          for b in BAD])
 def test_cli_rejects_bad_config(tmp_cwd, overrides, expected):
     run_dir = tmp_cwd / "run"
     result = run_cli([*overrides, f"hydra.run.dir={run_dir}"], cwd=tmp_cwd)

@@ -8,6 +8,7 @@ a crash), 2 bad input (a config value, an override, an unknown group option),
 from __future__ import annotations
 
 import os
+import re
 import sys
 import traceback
 from pathlib import Path
@@ -20,7 +21,7 @@ from omegaconf import DictConfig, OmegaConf
 from omegaconf.errors import OmegaConfBaseException
 
 from td3lab import schema
-from td3lab.config import ConfigError, register_configs
+from td3lab.config import ConfigError, check_keys, keys_allowed, register_configs
 from td3lab.paths import CONF_DIR, SWEEPS_DIR
 from td3lab.rundir import DamagedFile, NoLoadableCheckpoint, RunDir, RunDirBusy, io_error_message
 from td3lab.sweep import record_job, register_sweeps
@@ -62,6 +63,7 @@ def _train_one(cfg: DictConfig, run_dir: Path) -> tuple[int, dict]:
               "global_step": 0, "total_steps": cfg.train.total_steps,
               "overrides": HydraConfig.get().job.override_dirname if HydraConfig.initialized() else ""}
     try:
+        check_keys(OmegaConf.to_container(cfg, resolve=False))
         status, already = train.run(OmegaConf.to_object(cfg), run_dir, _hydra_files(cfg))
     except RunDirBusy as e:
         print(f"td3lab-train: {e}", file=sys.stderr)
@@ -122,7 +124,7 @@ def _train_task(cfg: DictConfig) -> float | None:
 def _one_line(ex: BaseException) -> str:
     """Hydra's multi-line composition errors, condensed to the lines that name the key and the options."""
     noise = ("full_key:", "reference_type", "object_type", "Config search path", "provider=",
-             "Set the environment variable")
+             "Set the environment variable", "To append to your config use")  # '+' refuses unknown keys too
     parts: list[str] = []
     for e in (ex, ex.__cause__):
         for line in str(e or "").splitlines():
@@ -130,6 +132,9 @@ def _one_line(ex: BaseException) -> str:
             if line and not line.startswith(noise) and line not in parts:
                 parts.append(line)
     text = "; ".join(parts)
+    unknown = re.search(r"Could not override '([\w.]+)'", text)
+    if unknown and "not in" in text:  # a misspelt key: say what its section has
+        text += f"; {keys_allowed(unknown.group(1))}"
     return text.replace(":;", ":").replace(".;", ";")
 
 

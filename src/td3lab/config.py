@@ -9,10 +9,12 @@ No torch and no gymnasium in this module.
 from __future__ import annotations
 
 import ast
+import difflib
 import inspect
 import math
 import re
 import textwrap
+from collections.abc import Mapping
 from dataclasses import dataclass, field, fields, is_dataclass
 from typing import Any
 
@@ -166,6 +168,35 @@ def _check(ok: bool, field_name: str, value: Any, allowed: str) -> None:
 
 def _positive_int(value: Any) -> bool:
     return isinstance(value, int) and not isinstance(value, bool) and value >= 1
+
+
+def check_keys(data: Mapping[str, Any], schema: type = Config, prefix: str = "") -> None:
+    """Refuse a key the schema lacks, such as one Hydra's ``+`` added under a misspelt name
+    (``+train.update_evry=episode``): otherwise it would be dropped and the run trained without the switch. A
+    switch is never ignored silently."""
+    known = {f.name: f for f in fields(schema)}
+    for key, value in data.items():
+        f = known.get(key)
+        if f is None:
+            raise ConfigError(f"{prefix}{key}", value, keys_allowed(f"{prefix}{key}"))
+        if is_dataclass(f.default_factory) and isinstance(value, Mapping):
+            check_keys(value, f.default_factory, f"{prefix}{key}.")
+
+
+def keys_allowed(dotted: str) -> str:
+    """What a config has in place of the unknown key ``dotted`` (e.g. 'train.update_evry'): its section's keys,
+    and the closest one."""
+    *path, key = dotted.split(".")
+    schema: Any = Config
+    for part in path:
+        f = next((f for f in fields(schema) if f.name == part), None)
+        if f is None or not is_dataclass(f.default_factory):
+            return "not a key of the config"
+        schema = f.default_factory
+    known = [f.name for f in fields(schema)]
+    close = difflib.get_close_matches(key, known, n=1)
+    hint = f" (did you mean {'.'.join([*path, close[0]])}?)" if close else ""
+    return f"not a key of {'.'.join(path) or 'the config'}, whose keys are {', '.join(known)}{hint}"
 
 
 def validate(cfg: Config) -> None:
