@@ -114,6 +114,30 @@ def _report(root: Path, tmp_path: Path, **kw) -> tuple[pd.DataFrame, pd.DataFram
             out)
 
 
+def test_a_run_made_before_a_switch_existed_pools_with_its_default_and_never_with_the_switch_on(tmp_path):
+    """Stage 1's run dirs predate train.update_every: read beside the seed study's loop (update_every=episode) in
+    one tree, they are per-step runs, labelled apart, and pool with a per-step run that names the key."""
+    from td3lab.analysis.load import load_runs
+
+    root = tmp_path / "s"
+    fake_run(root / "stage1", "baseline", 0, evals=[(1200, 10.0)])  # its config has no train.update_every
+    for seed, schedule in ((1, "step"), (0, "episode"), (1, "episode")):
+        d = fake_run(root / f"new_{schedule}", "baseline", seed, evals=[(1200, 20.0 + seed)])
+        d.joinpath("config.yaml").write_text(d.joinpath("config.yaml").read_text() + f"  update_every: {schedule}\n")
+    runs = load_runs(root).runs.set_index("run_dir")["configuration"].to_dict()
+    by_dir = {str(Path(k).relative_to(root)): v for k, v in runs.items()}
+    assert by_dir == {"stage1/baseline/seed_0": "baseline · train.update_every=step",
+                      "new_step/baseline/seed_1": "baseline · train.update_every=step",
+                      "new_episode/baseline/seed_0": "baseline · train.update_every=episode",
+                      "new_episode/baseline/seed_1": "baseline · train.update_every=episode"}
+    # Without the per-step run naming the key, the older run is still told apart (it once pooled, as 'baseline').
+    import shutil
+
+    shutil.rmtree(root / "new_step")
+    labels = load_runs(root).runs.groupby("configuration")["seed"].apply(sorted).to_dict()
+    assert labels == {"baseline · train.update_every=step": [0], "baseline · train.update_every=episode": [0, 1]}
+
+
 def test_two_envs_are_never_pooled(tmp_path):
     root = tmp_path / "s"
     fake_run(root, "baseline", 0, evals=[(1200, 62.5)])

@@ -232,3 +232,26 @@ def test_the_switches_change_what_is_computed_and_are_part_of_the_run(tmp_path):
         assert logs[name]["evals"] != logs["per_step"]["evals"], name
     with pytest.raises(ConfigError, match=r"train\.(truncation_as_terminal|update_every|warmup)=.*the run already"):
         train.run(compose_cfg([*base, "protocol=seed_study"]), tmp_path / "per_step")
+
+
+def test_a_run_dir_made_before_the_switches_resumes_per_step_and_refuses_the_seed_loop():
+    """A run dir written before train.update_every, truncation_as_terminal and warmup existed (Stage 1's) holds the
+    per-step loop: today's defaults resume it; protocol=seed_study is another run, refused, naming the key."""
+    from pathlib import Path
+
+    import yaml
+
+    from td3lab.train import check_same_run, config_yaml
+
+    now = compose_cfg([])
+    stored = yaml.safe_load(config_yaml(now))
+    for key in ("update_every", "truncation_as_terminal", "warmup"):
+        del stored["train"][key]
+    older = yaml.safe_dump(stored)
+    assert check_same_run(older, config_yaml(now), Path("runs/ablation/baseline/seed_0")) is False  # not extended
+    for overrides, key in ((["protocol=seed_study"], "train.truncation_as_terminal"),
+                           (["train.update_every=episode"], "train.update_every"),
+                           (["train.warmup=policy"], "train.warmup")):
+        with pytest.raises(ConfigError) as info:
+            check_same_run(older, config_yaml(compose_cfg(overrides)), Path("runs/ablation/baseline/seed_0"))
+        assert info.value.field == key, overrides

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import ast
 import difflib
+import functools
 import inspect
 import math
 import re
@@ -181,6 +182,27 @@ def check_keys(data: Mapping[str, Any], schema: type = Config, prefix: str = "")
             raise ConfigError(f"{prefix}{key}", value, keys_allowed(f"{prefix}{key}"))
         if is_dataclass(f.default_factory) and isinstance(value, Mapping):
             check_keys(value, f.default_factory, f"{prefix}{key}.")
+
+
+def with_added_keys(flat: dict, hashable: bool = False) -> dict:
+    """A stored run's config (dotted keys, as ``schema.flatten`` writes them) with each key it lacks set to its
+    default: a key added to td3lab after the run was made is, at its default, the behaviour the run had (a switch
+    defaults to the loop before it). The one rule by which a resume and the analysis read older run dirs, so that
+    a run made before ``train.update_every`` existed is a per-step run, never pooled with an episode-schedule one."""
+    sequence = tuple if hashable else list
+    added = {k: sequence(v) if isinstance(v, list) else v for k, v in _flat_defaults().items() if k not in flat}
+    return {**flat, **added}
+
+
+@functools.cache
+def _flat_defaults() -> dict:
+    """Every field's default as dotted keys, without those that have none to give (MISSING, interpolations)."""
+    from omegaconf import OmegaConf
+
+    from td3lab.schema import flatten
+
+    flat = flatten(OmegaConf.to_container(OmegaConf.structured(Config)))
+    return {k: v for k, v in flat.items() if not (isinstance(v, str) and (v == MISSING or v.startswith("${")))}
 
 
 def keys_allowed(dotted: str) -> str:

@@ -21,7 +21,7 @@ from omegaconf import OmegaConf
 
 from td3lab import schema
 from td3lab.buffer import ReplayBuffer
-from td3lab.config import Config, ConfigError, validate
+from td3lab.config import Config, ConfigError, validate, with_added_keys
 from td3lab.envs import EpisodeEnv, action_bounds, dims, eval_reset_seed, train_reset_seed
 from td3lab.progress import Progress
 from td3lab.provenance import provenance
@@ -123,10 +123,9 @@ def check_same_run(stored_yaml: str, new_yaml: str, run_dir: Path) -> bool:
 
     Returns whether the new config extends the run (a larger train.total_steps, the only key that may grow).
     """
-    old, new = schema.flatten(yaml.safe_load(stored_yaml)), schema.flatten(yaml.safe_load(new_yaml))
     # A key this td3lab version added, at its default, is the behaviour the run had before the key existed.
-    defaults = schema.flatten(OmegaConf.to_container(OmegaConf.structured(Config)))
-    old.update({k: v for k, v in new.items() if k not in old and k in defaults and defaults[k] == v})
+    old = with_added_keys(schema.flatten(yaml.safe_load(stored_yaml)))
+    new = schema.flatten(yaml.safe_load(new_yaml))
     extends = False
     for key in sorted(set(old) | set(new)):
         if key == EXTENDABLE_KEY and isinstance(new.get(key), int) and new[key] > old.get(key, 0):

@@ -19,6 +19,7 @@ import pandas as pd
 import yaml
 
 from td3lab import schema
+from td3lab.config import with_added_keys
 
 LOG_FILES = tuple(schema.CSV_FILES)
 IDENTITY = ["env_id", "configuration", "seed"]
@@ -168,7 +169,7 @@ def load_runs(path: str | Path, baseline: str = "baseline") -> Runs:
         except (json.JSONDecodeError, UnicodeDecodeError) as e:
             raise AnalysisError(f"cannot read {d / schema.STATUS}: {e}; move it aside (resuming the run writes a "
                                 "new one) or move the run dir out of the study") from None
-        flat = schema.flatten(config, hashable=True)
+        flat = with_added_keys(schema.flatten(config, hashable=True), hashable=True)  # older runs' missing keys
         flats.append(flat)
         metas.append({
             "run_dir": str(d), "study": config.get("study"), "env_id": flat.get("env.id"),
@@ -189,13 +190,13 @@ def load_runs(path: str | Path, baseline: str = "baseline") -> Runs:
     runs = pd.DataFrame(metas)
     configs = pd.DataFrame(flats)
     # The same run read twice (runs/ and its shipped copy in results/): the first path read counts, once.
-    key = configs.apply(lambda r: "|".join(map(str, r.values)), axis=1)  # keys an older config lacks are NaN
+    key = configs.apply(lambda r: "|".join(map(str, r.values)), axis=1)
     dup = key.duplicated()
     duplicates = runs.loc[dup, "run_dir"].tolist()
     runs, configs = runs[~dup].reset_index(drop=True), configs[~dup].reset_index(drop=True)
     logs = {name: [df for df in dfs if df["run_dir"].iloc[0] not in duplicates] for name, dfs in logs.items()}
     keys = [c for c in configs.columns if c not in schema.NON_IDENTITY_KEYS and c != "env.id"]
-    varying = [c for c in keys if configs[c].astype(str).nunique() > 1]
+    varying = [c for c in keys if configs[c].map(str).nunique() > 1]  # a key only some runs have ('nan') varies
     runs = pd.concat([runs, configs[varying]], axis=1)
 
     # The label: the name, and the keys that differ among the runs of that name (within one env).
