@@ -47,20 +47,27 @@ def test_compare_keeps_the_configurations_every_loop_ran_and_names_the_others(tm
     part = tmp_path / "part"
     for name in ("small_tau", "no_exploration_noise"):
         shutil.copytree(REPO / "results" / "ablation" / name, part / name)
+    # A loop whose sweep lists small_tau (its multirun.yaml) before small_tau's run has completed.
+    pending = tmp_path / "pending"
+    shutil.copytree(part / "no_exploration_noise", pending / "no_exploration_noise")
+    (pending / "multirun.yaml").write_text("hydra:\n  sweeper:\n    params:\n      ablation: "
+                                           "no_exploration_noise,small_tau\n")
     out = tmp_path / "cmp"
     # Five loops, as `make report-attribution` compares: td3lab's, three switches and the seed study's.
     loops = [f"per_step={REPO / 'results' / 'ablation'}", f"warmup={part}", f"update_every={part}",
-             f"truncation_as_terminal={part}", f"seed_study={REPO / 'results' / 'ablation'}"]
+             f"truncation_as_terminal={pending}", f"seed_study={REPO / 'results' / 'ablation'}"]
     result = subprocess.run([TD3LAB, "compare", *loops, "--out", str(out)], capture_output=True, text=True,
                             timeout=300)
     assert result.returncode == 0, result.stderr
     md = (out / "loops.md").read_text()
     rows = [line.split(" | ")[0].strip("| ") for line in md.splitlines() if line.startswith("| ")][1:]
     assert rows == ["no_exploration_noise", "small_tau"]  # the claims file's order
-    assert ("- Not compared (no completed run under every loop): baseline, no_target_noise, policy_delay_1, "
+    assert ("- Not compared (not run or swept under every loop): baseline, no_target_noise, policy_delay_1, "
             "policy_delay_3.\n") in md
     assert md.count("| small_tau | never rises above 0 | **confirmed** (0 of 3 evaluated >= 0") == 1
-    assert md.split("| small_tau |")[1].split("\n")[0].count("**confirmed** (0 of 3 evaluated >= 0") == 5
+    small_tau = md.split("| small_tau |")[1].split("\n")[0].split(" | ")[1:]  # the five loops' cells
+    assert [c.startswith("**confirmed** (0 of 3 evaluated >= 0") for c in small_tau] == [True, True, True, False, True]
+    assert small_tau[3] == "not run yet (swept, no completed run)"
     import matplotlib.image as mpimg
 
     for stem in ("loops_eval", "loops_training"):  # five columns of 2.9 in, 2.3 in of legend, 200 dpi; two rows

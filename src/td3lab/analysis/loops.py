@@ -46,9 +46,14 @@ def _row(summary: pd.DataFrame, name: str) -> pd.Series | None:
 
 
 def compared(loops: dict[str, dict], study: StudyClaims) -> list[str]:
-    """The claims' configurations that every loop has completed runs of, in the claims file's order."""
+    """The claims' configurations that every loop has completed runs of or sweeps (its multirun.yaml lists it: a
+    run still to come, shown as such), with completed runs under two loops at least, in the claims file's order."""
+    def has_runs(d: dict, name: str) -> bool:
+        return bool(len(_runs_of(d["table"], name)))
+
     return [c.configuration for c in study.claims
-            if all(len(_runs_of(d["table"], c.configuration)) for d in loops.values())]
+            if all(has_runs(d, c.configuration) or c.configuration in d["runs"].swept for d in loops.values())
+            and sum(has_runs(d, c.configuration) for d in loops.values()) >= 2]
 
 
 def claims_markdown(loops: dict[str, dict], study: StudyClaims, names: list[str]) -> str:
@@ -63,6 +68,9 @@ def claims_markdown(loops: dict[str, dict], study: StudyClaims, names: list[str]
         for label in labels:
             d = loops[label]
             runs, base = _runs_of(d["table"], claim.configuration), _runs_of(d["table"], "baseline")
+            if not len(runs):
+                cells.append("not run yet (swept, no completed run)")
+                continue
             evals = d["runs"].evals
             v, counts = evaluate(study, claim, runs, _row(d["summary"], claim.configuration), evals, base,
                                  evals[evals["run_dir"].isin(base["run_dir"])] if len(base) else evals.iloc[0:0])
@@ -82,7 +90,7 @@ def caption(loops: dict[str, dict], study: StudyClaims, names: list[str], n_boot
         out.append(f"{label} ({d['path']}): completed runs a configuration: {per or 'none'}; {origin}.")
     left = [c.configuration for c in study.claims if c.configuration not in names]
     if left:
-        out.append(f"Not compared (no completed run under every loop): {', '.join(left)}.")
+        out.append(f"Not compared (not run or swept under every loop): {', '.join(left)}.")
     out.append(rules(study))
     ns = sorted({len(_runs_of(d["table"], name)) for d in loops.values()
                  for name in names} - {0})
@@ -110,7 +118,7 @@ def loop_figures(loops: dict[str, dict], names: list[str], env_id: str, window: 
                                                 plots.BASELINE_COLOR, "baseline of the same loop: mean",
                                                 centre_only=True))
                 xmax = float(mine["episodes"].max()) if not sharex and len(mine) else None
-                row.append({"title": f"{name}\n{label}", "groups": groups, "xmax": xmax})
+                row.append({"title": f"{name}\n{label}", "groups": groups, "xmax": xmax})  # no run: "(no run)"
             rows.append(row)
         marks = any(len(d["table"]) and d["table"]["walks"].notna().any() for d in loops.values())
         origin = "; ".join(f"{label}: {made_by(d['table'], short=True) or 'no provenance recorded'}"
@@ -125,7 +133,8 @@ def loop_figures(loops: dict[str, dict], names: list[str], env_id: str, window: 
 
 def write_loops(paths: dict[str, Path], out: Path, claims: str | Path | None = None) -> tuple[Path, str]:
     """The claims table (loops.md) and the figures (loops_eval, loops_training: .png and .pdf) in ``out``, of the
-    claims' configurations that every loop ran (the caption names the others); returns (out, markdown).
+    claims' configurations that every loop ran or sweeps (``compared``; the caption names the others); returns
+    (out, markdown).
     The claims: ``claims`` (a file), else the first claims file that lists every study compared."""
     loaded = {label: load_runs(p) for label, p in paths.items()}
     studies = sorted({str(s) for r in loaded.values() for s in r.runs["study"]})
@@ -138,7 +147,7 @@ def write_loops(paths: dict[str, Path], out: Path, claims: str | Path | None = N
     names = compared(loops, study)
     if not names:
         raise AnalysisError(f"no configuration of {study.path.name} has completed runs under every loop compared "
-                            f"({', '.join(loops)})")
+                            f"({', '.join(loops)}), or under two of them and swept under the others")
     if len(loops) > len(LOOP_COLORS):
         raise AnalysisError(f"{len(loops)} loops compared; at most {len(LOOP_COLORS)} (one colour each)")
     # Everything is computed before anything is written: an error leaves out as it was.
