@@ -255,3 +255,21 @@ def test_a_run_dir_made_before_the_switches_resumes_per_step_and_refuses_the_see
         with pytest.raises(ConfigError) as info:
             check_same_run(older, config_yaml(compose_cfg(overrides)), Path("runs/ablation/baseline/seed_0"))
         assert info.value.field == key, overrides
+
+
+@pytest.mark.parametrize("as_terminal", [True, False])
+def test_a_terminal_transition_is_stored_terminal_whatever_the_switch(tmp_path, as_terminal):
+    """BipedalWalker-v3 ends an episode where the walker falls (terminated, never cut in 600 steps of a 1,600-step
+    limit): each such last step is stored with not_done = 0 under the switch and without it, every other step 1."""
+    cfg = compose_cfg(["env=bipedal_walker", *TINY, "agent.hidden_sizes=[16]", "train.total_steps=600",
+                       "train.eval_every=600", "train.eval_episodes=1",
+                       f"train.truncation_as_terminal={as_terminal}"])
+    trainer = make_trainer(cfg, tmp_path)
+    trainer.train()
+    trainer.rd.close()
+    episodes = logs_of(tmp_path)["episodes"]
+    assert len(episodes) >= 2 and all(float(r["terminated"]) == 1 for r in episodes)  # the falls tested here
+    ends = np.array([int(r["global_step"]) for r in episodes]) - 1  # buffer rows of each episode's last step
+    not_done = trainer.buffer.column(4)[:600, 0].numpy()
+    assert np.all(not_done[ends] == 0.0)
+    assert np.all(np.delete(not_done, ends) == 1.0)
