@@ -88,10 +88,13 @@ def test_an_episode_is_followed_by_exactly_its_updates_and_none_happen_during_it
     assert all(i is None for _, i, _ in per_step_calls)
 
 
+@pytest.mark.parametrize("impl", ["fast", "autograd"])
 @pytest.mark.parametrize("delay, per_block", [(1, 200), (2, 100), (3, 67)])
-def test_actor_updates_within_a_block_count_from_its_start(tmp_path, delay, per_block):
-    """A 200-update block moves the actor at i = 0, d, 2d, ...: ceil(200 / d) times (67 for d = 3, i = 0..198)."""
-    cfg = compose_cfg([*PENDULUM, *SEED_LOOP, f"agent.policy_delay={delay}", "train.total_steps=800"])
+def test_actor_updates_within_a_block_count_from_its_start(tmp_path, delay, per_block, impl):
+    """A 200-update block moves the actor at i = 0, d, 2d, ...: ceil(200 / d) times (67 for d = 3, i = 0..198),
+    with the fast update and with the readable one."""
+    cfg = compose_cfg([*PENDULUM, *SEED_LOOP, f"agent.policy_delay={delay}", "train.total_steps=800",
+                       f"agent.impl={impl}"])
     trainer = make_trainer(cfg, tmp_path)
     calls = _spy_updates(trainer)
     trainer.train()
