@@ -118,7 +118,7 @@ def loop_figures(loops: dict[str, dict], names: list[str], env_id: str, window: 
                                                 plots.BASELINE_COLOR, "baseline of the same loop: mean",
                                                 centre_only=True))
                 xmax = float(mine["episodes"].max()) if not sharex and len(mine) else None
-                row.append({"title": f"{name}\n{label}", "groups": groups, "xmax": xmax})  # no run: "(no run)"
+                row.append({"title": f"{name}\n{label}", "groups": groups, "xmax": xmax})
             rows.append(row)
         marks = any(len(d["table"]) and d["table"]["walks"].notna().any() for d in loops.values())
         origin = "; ".join(f"{label}: {made_by(d['table'], short=True) or 'no provenance recorded'}"

@@ -105,14 +105,14 @@ def final_scores(summary: pd.DataFrame, order: list[str], env_id: str = "", last
         fig, axes = plt.subplots(1, 3 if compared else 1, figsize=(9.6 if compared else 4.8,
                                  0.42 * len(names) + 1.4), constrained_layout=True, sharey=True, squeeze=False)
         ax, *compared_axes = axes[0]
+        ax_d, ax_p = compared_axes if compared else (None, None)
         y = np.arange(len(names))[::-1]
         for yi, name in zip(y, names, strict=True):
             row = s.loc[name]
             c = palette[name]
             ax.errorbar(row["iqm"], yi, xerr=[[row["iqm"] - row["iqm_lo"]], [row["iqm_hi"] - row["iqm"]]], fmt="o",
                         color=c, capsize=3, label=_n_label(name, int(row["n"])))
-            if compared_axes and not pd.isna(row["iqm_diff_vs_baseline"]):
-                ax_d, ax_p = compared_axes
+            if compared and not pd.isna(row["iqm_diff_vs_baseline"]):
                 d = row["iqm_diff_vs_baseline"]
                 ax_d.errorbar(d, yi, xerr=[[d - row["iqm_diff_lo"]], [row["iqm_diff_hi"] - d]], fmt="o", color=c,
                               capsize=3)
@@ -122,9 +122,8 @@ def final_scores(summary: pd.DataFrame, order: list[str], env_id: str = "", last
         ax.set_yticks(y, [_n_label(name, int(s.loc[name, "n"])) for name in names])  # n in the label: no legend
         ax.set(title=f"{env_id} final score\n(IQM, {CONFIDENCE:.0%} bootstrap CI over runs)",
                xlabel=f"mean of the last <={last_n} evaluations (last {last_frac:.0%})", ylabel="configuration")
-        if not compared_axes:
+        if not compared:
             return fig
-        ax_d, ax_p = compared_axes
         ax_d.axvline(0.0, color="#999999", lw=0.8, ls="--")
         ax_d.set(title="IQM - baseline IQM\n(X and Y resampled independently)", xlabel="return")
         ax_p.axvline(0.5, color="#999999", lw=0.8, ls="--")
