@@ -22,6 +22,17 @@ def pytest_collection_modifyitems(config, items) -> None:
             item.add_marker(pytest.mark.quick)
 
 
+@pytest.fixture(autouse=True)
+def _close_figures():
+    # The plot functions return their figures open, for notebooks; a test that draws closes them here, so that one
+    # worker's figures do not pile up (matplotlib warns past 20). Imported only where a test has drawn one.
+    yield
+    import sys
+
+    if "matplotlib.pyplot" in sys.modules:
+        sys.modules["matplotlib.pyplot"].close("all")
+
+
 @pytest.fixture
 def tmp_cwd(tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
