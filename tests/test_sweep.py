@@ -142,6 +142,21 @@ def test_a_failing_run_does_not_stop_the_others(tmp_cwd):
     assert "sweep failed: 1 of 3 runs did not complete: baseline seed -1: config error: seed=-1" in result.stderr
 
 
+def test_the_sweeps_failure_line_names_an_error_shared_by_runs_once():
+    from td3lab.sweep import failure_summary
+
+    def job(name, seed, error=None):
+        return {"name": name, "seed": seed, "state": "failed" if error else "completed", "error": error}
+
+    tau = "config error: agent.tau=5.0 is not allowed: a number in (0, 1]"
+    every = [job("baseline", 0, tau), job("baseline", 1, tau), job("small_tau", 0, tau)]
+    assert failure_summary(every) == f"sweep failed: 3 of 3 runs did not complete: every run: {tau}"
+    mixed = [job("baseline", 0, tau), job("baseline", 1), job("small_tau", 0, "diverged"), job("small_tau", 1, tau)]
+    assert failure_summary(mixed) == ("sweep failed: 3 of 4 runs did not complete: "
+                                      f"baseline seed 0, small_tau seed 1: {tau}; small_tau seed 0: diverged")
+    assert failure_summary([job("baseline", 0, tau)]).endswith(f"did not complete: baseline seed 0: {tau}")
+
+
 def test_submitit_local_sweep_completes_and_a_killed_run_resumes(tmp_cwd):
     args = ["+sweep=quick", "hydra/launcher=submitit_local", "ablation=baseline", "seed=0,1",
             "agent.hidden_sizes=[32,32]", "agent.start_steps=200", "agent.batch_size=32", "train.eval_episodes=2",

@@ -68,10 +68,20 @@ class SweepReport(Callback):
         print(format_table(jobs, live=False), flush=True)
         bad = [j for j in jobs if j["state"] != COMPLETED]
         if bad:
-            print(f"td3lab-train: sweep failed: {len(bad)} of {len(jobs)} runs did not complete: "
-                  + "; ".join(f"{j['name']} seed {j['seed']}: {j.get('error')}" for j in bad), file=sys.stderr,
-                  flush=True)
+            print(f"td3lab-train: {failure_summary(jobs)}", file=sys.stderr, flush=True)
             raise SystemExit(1)
+
+
+def failure_summary(jobs: list[dict[str, Any]]) -> str:
+    """One line for the runs of a sweep that did not complete, one part an error: the runs that share an error
+    (a bad override fails every run the same way) are named once, beside it."""
+    bad = [j for j in jobs if j["state"] != COMPLETED]
+    runs_of: dict[str, list[str]] = {}
+    for j in bad:
+        runs_of.setdefault(str(j.get("error")), []).append(f"{j['name']} seed {j['seed']}")
+    parts = [f"{'every run' if len(runs) == len(jobs) > 1 else ', '.join(runs)}: {error}"
+             for error, runs in runs_of.items()]
+    return f"sweep failed: {len(bad)} of {len(jobs)} runs did not complete: " + "; ".join(parts)
 
 
 # The keys a sweep may vary although override_dirname leaves them out: the run dir's path names them itself
