@@ -66,8 +66,7 @@ class SweepReport(Callback):
     def on_multirun_end(self, config: DictConfig, **kwargs: Any) -> None:
         jobs = read_jobs(config.hydra.sweep.dir)
         print(format_table(jobs, live=False), flush=True)
-        bad = [j for j in jobs if j["state"] != COMPLETED]
-        if bad:
+        if any(j["state"] != COMPLETED for j in jobs):
             print(f"td3lab-train: {failure_summary(jobs)}", file=sys.stderr, flush=True)
             raise SystemExit(1)
 
