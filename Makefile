@@ -11,7 +11,7 @@ TORCH_PIP_ARGS ?=
 
 .PHONY: setup quickstart test test-quick lint clean study ship report study-stage2 ship-stage2 report-stage2 \
         study-stage3 ship-stage3 report-stage3 study-td3paper \
-        study-attribution ship-attribution report-attribution
+        study-attribution ship-attribution report-attribution study-stage4 ship-stage4 report-stage4
 
 setup: $(STAMP)
 
@@ -100,6 +100,25 @@ report-attribution: $(STAMP)
 	    if [ -d $$d ]; then loops="$$loops $${s%%:*}=$$d"; fi; done; \
 	$(BIN)/td3lab compare per_step=results/ablation $$loops seed_study=results/ablation_seed_study \
 	    --out results/attribution --readme README.md
+
+# Stage 4: the seed study's loop at the seed study's budget (sweeps/ablation_seed_budget.yaml: 1,000 training
+# episodes, capped at 1.6M env steps), two runs at a time, in the order of priority: (1) baseline and
+# no_exploration_noise, seeds 0-2, a seed at a time; (2) baseline seeds 3 and 4; (3) policy_delay_1 and
+# policy_delay_3, seeds 0-2. About 2-2.5 h a pair on 2 cores; completed runs are skipped, a stopped one resumes
+# from its checkpoint: rerun until all are done, and ship each completed run at once (make ship-stage4).
+STAGE4 = baseline,no_exploration_noise:0 baseline,no_exploration_noise:1 baseline,no_exploration_noise:2 \
+         baseline:3,4 policy_delay_1,policy_delay_3:0 policy_delay_1,policy_delay_3:1 policy_delay_1,policy_delay_3:2
+
+study-stage4: $(STAMP)
+	for s in $(STAGE4); do \
+	    $(BIN)/td3lab-train +sweep=ablation_seed_budget hydra.sweeper.params.ablation=$${s%%:*} \
+	        hydra.sweeper.params.seed=$${s#*:} || exit 1; done
+
+ship-stage4: $(STAMP)
+	$(BIN)/td3lab ship runs/ablation_seed_budget --to results/ablation_seed_budget
+
+report-stage4: $(STAMP)
+	$(BIN)/td3lab report results/ablation_seed_budget --out results/ablation_seed_budget/report --readme README.md
 
 lint: $(STAMP)
 	$(BIN)/ruff check .

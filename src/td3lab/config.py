@@ -86,7 +86,12 @@ class TrainConfig:
     """The schedule of a run."""
 
     total_steps: int = 1_000_000
-    """Environment steps to train for (steps)."""
+    """Environment steps to train for (steps); with train.total_episodes, a cap: the run stops at whichever
+    budget it reaches first."""
+    total_episodes: int | None = None
+    """Training episodes to train for (episodes): the run stops at the end of this episode, or at
+    train.total_steps if that comes first (under train.update_every=episode, after the episode's block).
+    null: no episode budget. A budget like total_steps: a larger one extends a completed run."""
     eval_every: int = 5000
     """Deterministic evaluation every this many env steps, and once at the end (steps)."""
     eval_episodes: int = 10
@@ -256,6 +261,8 @@ def validate(cfg: Config) -> None:
         _check(math.isfinite(noise) and noise >= 0, f"agent.{noise_field}", noise, "a finite number >= 0")
 
     _check(_positive_int(t.total_steps), "train.total_steps", t.total_steps, "an integer >= 1")
+    _check(t.total_episodes is None or _positive_int(t.total_episodes), "train.total_episodes", t.total_episodes,
+           "an integer >= 1, or null (no episode budget)")
     _check(0 <= a.start_steps < t.total_steps, "agent.start_steps", a.start_steps,
            f"an integer in [0, train.total_steps={t.total_steps})")
     for int_field in ("eval_every", "eval_episodes", "checkpoint_every", "snapshot_every_episodes",

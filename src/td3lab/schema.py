@@ -50,6 +50,9 @@ PROCESS_GONE, SILENT = "process gone", "silent"
 # Keys that may change between the launches of one run: they do not change what is computed.
 RESUMABLE_KEYS = frozenset({"threads", "flush_denormal", "train.progress_every_s", "train.checkpoint_every",
                             "train.keep_buffer", "train.time_phases", "train.tensorboard", "train.wandb"})
+# A run's budgets: it stops at whichever it reaches first. A resume may raise either (nothing computed before the
+# old budget depends on it); None (null) is no budget in that unit, larger than any number.
+BUDGET_KEYS = ("train.total_steps", "train.total_episodes")
 # Keys that are never part of a configuration's identity (a seed is a sample of a configuration).
 NON_IDENTITY_KEYS = RESUMABLE_KEYS | {"name", "description", "study", "seed", "device",
                                      "train.snapshot_after_episode", "train.snapshot_every_episodes"}

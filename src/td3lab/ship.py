@@ -25,18 +25,20 @@ SHIPPED = (schema.CONFIG, schema.STATUS, schema.PROVENANCE, schema.EPISODES, sch
 FINAL_ACTOR = schema.FINAL_ACTOR
 
 
-def _budget(run: Path, status: dict) -> int | None:
-    """A run's step budget: its status's total_steps, else its config's train.total_steps."""
-    if status.get("total_steps") is not None:
-        return status["total_steps"]
+def _budget(run: Path, status: dict) -> tuple[int | None, int | None]:
+    """A run's budgets (steps, episodes): its status's total_steps and total_episodes, else its config's."""
     try:
-        return (yaml.safe_load((run / schema.CONFIG).read_text()) or {}).get("train", {}).get("total_steps")
+        train = (yaml.safe_load((run / schema.CONFIG).read_text()) or {}).get("train", {})
     except (OSError, yaml.YAMLError, AttributeError):
-        return None
+        train = {}
+    return (status.get("total_steps", train.get("total_steps")),
+            status.get("total_episodes", train.get("total_episodes")))
 
 
-def _steps(n: int | None) -> str:
-    return "an unknown" if n is None else f"{n:,}"
+def _steps(budget: tuple[int | None, int | None]) -> str:
+    steps, episodes = budget
+    text = "an unknown-step" if steps is None else f"a {steps:,}-step"
+    return text + ("" if episodes is None else f", {episodes:,}-episode")
 
 
 @dataclass
@@ -75,8 +77,8 @@ def ship(study: Path, dest: Path, actors: set[str], only: set[str] | None = None
                 continue
             before = _budget(out, json.loads((out / schema.STATUS).read_text()))
             if before != _budget(run, status):
-                result.conflicts.append(f"{out} holds a {_steps(before)}-step run; {run} is a "
-                                        f"{_steps(_budget(run, status))}-step run: left as shipped")
+                result.conflicts.append(f"{out} holds {_steps(before)} run; {run} is "
+                                        f"{_steps(_budget(run, status))} run: left as shipped")
                 continue
         tmp = out.with_name(f".{out.name}.shipping")
         shutil.rmtree(tmp, ignore_errors=True)

@@ -7,6 +7,7 @@ train.update_every=episode, an episode's updates in one block at its end.
 
 from __future__ import annotations
 
+import math
 import signal
 import time
 from collections import deque
@@ -32,8 +33,6 @@ from td3lab.td3_fast import FastTD3, check_implements
 CHECKPOINT_VERSION = 1
 # Keys that may change between a run and its resume: they do not change what is computed on the CPU.
 RESUMABLE_KEYS = schema.RESUMABLE_KEYS
-# A resume may raise the step budget: nothing computed before the old budget depends on it.
-EXTENDABLE_KEY = "train.total_steps"
 STATUS_EVERY_S = 10.0
 # agent.impl: the update that trains. Both give the same numbers (to float rounding; tests/test_td3_reference.py).
 AGENTS = {"fast": FastTD3, "autograd": TD3}
@@ -121,21 +120,32 @@ def config_yaml(cfg: Config) -> str:
 def check_same_run(stored_yaml: str, new_yaml: str, run_dir: Path) -> bool:
     """A run dir resumes only the run it holds: any other differing key is a ConfigError.
 
-    Returns whether the new config extends the run (a larger train.total_steps, the only key that may grow).
+    Returns whether the new config extends the run: a larger budget (schema.BUDGET_KEYS, the only keys that may
+    grow; None, no budget in that unit, is larger than any number), neither budget smaller.
     """
     # A key this td3lab version added, at its default, is the behaviour the run had before the key existed.
     old = with_added_keys(schema.flatten(yaml.safe_load(stored_yaml)))
     new = schema.flatten(yaml.safe_load(new_yaml))
     extends = False
     for key in sorted(set(old) | set(new)):
-        if key == EXTENDABLE_KEY and isinstance(new.get(key), int) and new[key] > old.get(key, 0):
-            extends = True
+        if key in schema.BUDGET_KEYS and _budget_order(new.get(key)) >= _budget_order(old.get(key)):
+            extends = extends or _budget_order(new.get(key)) > _budget_order(old.get(key))
             continue
         if key not in RESUMABLE_KEYS and old.get(key) != new.get(key):
             raise ConfigError(key, new.get(key),
                               f"{old.get(key)!r}, the value of the run already in {run_dir} "
                               "(resume it unchanged, or choose another hydra.run.dir)")
     return extends
+
+
+def _budget_order(value) -> float:
+    """A budget's value for comparing budgets: None (no budget in that unit) is larger than any number."""
+    return math.inf if value is None else value
+
+
+def budget_reached(global_step: int, episode: int, t) -> bool:
+    """Whether a run at ``global_step`` steps and ``episode`` episodes has reached either of its budgets."""
+    return global_step >= t.total_steps or (t.total_episodes is not None and episode >= t.total_episodes)
 
 
 def check_device(device: str) -> torch.device:
@@ -286,7 +296,7 @@ class Trainer:
 
     def load_state_dict(self, state: dict) -> None:
         self.check_checkpoint(state)
-        finished = state["loop"]["global_step"] >= self.cfg.train.total_steps
+        finished = budget_reached(state["loop"]["global_step"], state["loop"]["episode"], self.cfg.train)
         if state.get("buffer") is None and not finished:
             raise ConfigError("train.total_steps", self.cfg.train.total_steps,
                               f"at most {state['loop']['global_step']}: the run in {self.rd.path} completed "
@@ -310,7 +320,8 @@ class Trainer:
 
     # -- the loop ------------------------------------------------------------------------
     def train(self, extended_yaml: str | None = None) -> dict:
-        """Run (or resume) to total_steps; ``extended_yaml``: the new config of a run being extended."""
+        """Run (or resume) to the budget (total_steps, or total_episodes if it comes first); ``extended_yaml``: the
+        new config of a run being extended."""
         cfg, a, t = self.cfg, self.cfg.agent, self.cfg.train
         self.rd.remove_stale_temp_files()
         try:
@@ -352,7 +363,7 @@ class Trainer:
             obs, _ = self.env.reset(seed=train_reset_seed(cfg.seed, self.loop.episode))
             ep_return, ep_length = 0.0, 0
             clock.lap("episode end and reset")
-            while self.loop.global_step < t.total_steps:
+            while not budget_reached(self.loop.global_step, self.loop.episode, t):
                 # The warm-up acts uniformly at random (train.warmup=uniform) or with the untrained policy; after
                 # it, the policy plus Gaussian exploration noise.
                 if self.loop.global_step < a.start_steps and t.warmup == "uniform":
@@ -402,6 +413,8 @@ class Trainer:
                                    f"(checkpoint saved); run the same command to resume")
                         self.write_status(schema.INTERRUPTED, force=True, error=message)
                         raise Stopped(stop.signum, message, stop.previous.get(stop.signum))
+                    if budget_reached(self.loop.global_step, self.loop.episode, t):
+                        break  # the episode budget: no reset for an episode that is not trained
                     obs, _ = self.env.reset(seed=train_reset_seed(cfg.seed, self.loop.episode))
                     ep_return, ep_length = 0.0, 0
                     clock.lap("episode end and reset")
@@ -560,6 +573,7 @@ class Trainer:
             "env_id": self.cfg.env.id,
             "global_step": self.loop.global_step,
             "total_steps": self.cfg.train.total_steps,
+            "total_episodes": self.cfg.train.total_episodes,
             "episodes": self.loop.episode,
             "last_return": self.loop.recent_returns[-1] if self.loop.recent_returns else None,
             "moving_average": self.moving_average(),

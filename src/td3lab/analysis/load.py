@@ -176,6 +176,7 @@ def load_runs(path: str | Path, baseline: str = "baseline") -> Runs:
             "name": config.get("name"), "seed": config.get("seed"), "state": run_state(status, now, d),
             "error": status.get("error"), "global_step": status.get("global_step"),
             "total_steps": status.get("total_steps", flat.get("train.total_steps")),
+            "total_episodes": status.get("total_episodes", flat.get("train.total_episodes")),
             "solve_threshold": flat.get("env.solve_threshold"),
             "solve_window": flat.get("env.solve_window", 100), "gamma": flat.get("agent.gamma", 0.99),
             "eval_every": flat.get("train.eval_every"), "eval_episodes": flat.get("train.eval_episodes"),
@@ -204,9 +205,10 @@ def load_runs(path: str | Path, baseline: str = "baseline") -> Runs:
     for (env, _name), group in runs.groupby(["env_id", "name"], dropna=False):
         differ = [k for k in varying if group[k].astype(str).nunique() > 1]
         # A budget that differs anywhere in the env is always named: runs of different lengths never compare.
-        budget = "train.total_steps"
-        if budget in varying and budget not in differ and runs.loc[runs["env_id"] == env, budget].nunique() > 1:
-            differ = [budget, *differ]
+        for budget in reversed(schema.BUDGET_KEYS):
+            if budget in varying and budget not in differ and \
+                    runs.loc[runs["env_id"] == env, budget].astype(str).nunique() > 1:
+                differ = [budget, *differ]
         if differ:
             for i in group.index:
                 labels[i] = str(runs.at[i, "name"]) + SEP + ", ".join(

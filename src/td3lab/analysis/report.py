@@ -149,12 +149,22 @@ def what_ran(table: pd.DataFrame) -> str | None:
     seed_text = f"seeds {seeds[0]}-{seeds[-1]}" if seeds == list(range(seeds[0], seeds[-1] + 1)) and len(seeds) > 1 \
         else "seed" + ("s " if len(seeds) > 1 else " ") + ", ".join(map(str, seeds))
     line = (f"Runs counted: {len(t)} ({t['configuration'].nunique()} configurations, {seed_text}); "
-            f"{_span(t['total_steps'])} env steps a run")
+            f"{_budget(t)}")
     if "eval_episodes" in t and t["eval_episodes"].notna().any():
         line += (f"; evaluation: {_span(t['eval_episodes'])} deterministic episodes every "
                  f"{_span(t['eval_every'])} env steps")
     episodes = t["episodes"].astype(int)
     return line + f"; {episodes.min()}-{episodes.max()} training episodes a run."
+
+
+def _budget(t: pd.DataFrame) -> str:
+    """A study's budget in both units: its step budget, and its episode budget where it has one (the one a run
+    reaches first stops it), with the steps and episodes its runs reached."""
+    episodes = t["total_episodes"] if "total_episodes" in t else pd.Series(dtype=float)
+    if not episodes.notna().any():
+        return f"{_span(t['total_steps'])} env steps a run"
+    return (f"a budget of {_span(episodes)} training episodes or {_span(t['total_steps'])} env steps a run, "
+            f"whichever comes first (they stopped at {_span(t['reached_step'])} env steps)")
 
 
 def _union(values) -> list[str]:

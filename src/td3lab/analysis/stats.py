@@ -167,6 +167,12 @@ def outcomes(episodes: pd.DataFrame, walk_return: float | None, last_frac: float
     return out
 
 
+def _end_step(run) -> int:
+    """Where a completed run ended: its last step (an episode budget ends it before total_steps)."""
+    step = getattr(run, "global_step", None)
+    return int(step) if step is not None and not pd.isna(step) else run.total_steps
+
+
 def per_run(runs: Runs, last_n: int = 10, last_frac: float = 0.2, margin: float = 100.0,
             at_step: int | None = None, walk_return: float | None = None) -> pd.DataFrame:
     """One row a run: its final score (and the evaluations and steps it covers), sample efficiency, stability,
@@ -182,7 +188,7 @@ def per_run(runs: Runs, last_n: int = 10, last_frac: float = 0.2, margin: float 
         if at_step is not None:
             ep, ev = ep[ep["global_step"] <= at_step], ev[ev["global_step"] <= at_step]
         reached = at_step if at_step is not None else (
-            run.total_steps if run.state == schema.COMPLETED else
+            _end_step(run) if run.state == schema.COMPLETED else
             (ev["global_step"].max() if len(ev) else run.global_step))
         threshold = run.solve_threshold if run.solve_threshold is not None and not pd.isna(run.solve_threshold) \
             else None
@@ -210,7 +216,8 @@ def per_run(runs: Runs, last_n: int = 10, last_frac: float = 0.2, margin: float 
             "value_bias": float((used["q_estimate"] - target).mean()) if len(used) else np.nan,
             "value_bias_tail_bootstrapped": bool(has_tail),
             **outcomes(ep, walk_return, last_frac),
-            "total_steps": run.total_steps, "eval_every": run.eval_every, "eval_episodes": run.eval_episodes,
+            "total_steps": run.total_steps, "total_episodes": getattr(run, "total_episodes", None),
+            "eval_every": run.eval_every, "eval_episodes": run.eval_episodes,
             "wall_s": run.wall_s, "commits": run.commits, "cpu": run.cpu, "torch": run.torch,
             "gymnasium": run.gymnasium,
         })
@@ -332,4 +339,5 @@ def final_score_of(run_dir) -> float | None:
     evals = read_log(run_dir / schema.EVALS)
     if status.get("state") != schema.COMPLETED or evals.empty:
         return None
-    return final_score(evals["eval_mean"], evals["global_step"], status["total_steps"])
+    # A completed run ends at its budget: total_steps, or earlier at its episode budget (train.total_episodes).
+    return final_score(evals["eval_mean"], evals["global_step"], status.get("global_step", status["total_steps"]))
