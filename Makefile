@@ -111,8 +111,7 @@ STAGE4 = baseline,no_exploration_noise:0 baseline,no_exploration_noise:1 baselin
 
 study-stage4: $(STAMP)
 	for s in $(STAGE4); do \
-	    $(BIN)/td3lab-train +sweep=ablation_seed_budget hydra.sweeper.params.ablation=$${s%%:*} \
-	        hydra.sweeper.params.seed=$${s#*:} || exit 1; done
+	    $(BIN)/td3lab-train +sweep=ablation_seed_budget ablation=$${s%%:*} seed=$${s#*:} || exit 1; done
 
 ship-stage4: $(STAMP)
 	$(BIN)/td3lab ship runs/ablation_seed_budget --to results/ablation_seed_budget
