@@ -574,7 +574,7 @@ def test_the_claims_answered_are_those_of_the_configurations_run_or_swept(tmp_pa
                       "above 300): **average test score: confirmed, every test episode: confirmed, training "
                       "average: inconclusive at this budget** (2 of 2 evaluated >= 50 by episode 850; episodes run "
                       "6; 2 of 2 had every evaluation episode >= 50 by episode 850; 0 of 2 reached a 2-episode "
-                      "training average of 50 by episode 850; IQM 181.8 [62.5, 301.0]; n=2); 2 of 2 evaluated >= 50; "
+                      "training average of 50 by episode 850; mean 181.8 [62.5, 301.0]; n=2); 2 of 2 evaluated >= 50; "
                       "dips 0.0 a run; 0 of 2 seeds walk to the end in their last 20% of episodes. seed 0: first "
                       "eval >= 0 at 1.2k, final 62.5, 0 dips, walks 0%, falls 0%, stands 100%, times out 0%; seed 1: "
                       "first eval >= 0 at 0.6k, final 301.0, 0 dips, walks 0%, falls 0%, stands 100%, times out 0%."]
@@ -632,7 +632,7 @@ def test_the_final_score_figure_compares_with_the_baseline_only_where_there_is_s
     fake_run(root, "small_tau", 0, evals=[(600, -80.0), (1200, -60.0)], episodes=6)
     fig = figures(*build(root, n_boot=50))["final_scores"]
     assert [ax.get_title().split("\n")[0] for ax in fig.axes] == [
-        "Pendulum-v1 final score", "IQM - baseline IQM", "P(configuration > baseline)"]
+        "Pendulum-v1 final score", "mean - baseline", "P(configuration > baseline)"]  # one run a side: the mean
     # One point a configuration in the first panel; the ablation's alone in the other two: -60 - 10, and 0 of 1.
     assert [len(ax.containers) for ax in fig.axes] == [2, 1, 1]
     (d,), (p,) = (ax.containers[0].lines[0].get_xdata() for ax in fig.axes[1:])

@@ -11,9 +11,10 @@ import pandas as pd
 import pytest
 from helpers import REPO, TRAIN, fake_run
 
-from td3lab.analysis.claims import evaluate, find_claims, reached, read_claims, walk_returns
+from td3lab.analysis.claims import evaluate, find_claims, read_claims, walk_returns
 from td3lab.analysis.load import AnalysisError, load_runs
-from td3lab.analysis.stats import outcomes, summarize
+from td3lab.analysis.measures import Evidence, reached, train_first_reached
+from td3lab.analysis.stats import dips, iqm, iqm_trims, outcomes, summarize
 
 SEED = read_claims(REPO / "sweeps" / "claims" / "seed_study.yaml")
 TD3LAB = str(Path(TRAIN).with_name("td3lab"))
@@ -22,10 +23,10 @@ ROW = pd.Series({"iqm": 100.0, "iqm_lo": 50.0, "iqm_hi": 150.0, "iqm_diff_vs_bas
 
 
 def _runs(n: int, dips=None, episodes=None, threshold: float = 300.0, prefix: str = "r",
-          solved=None) -> pd.DataFrame:
+          solved=None, window: int = 100) -> pd.DataFrame:
     return pd.DataFrame({"run_dir": [f"{prefix}{i}" for i in range(n)], "dips": dips or [0] * n,
                          "episodes": episodes or [400] * n, "solve_threshold": [threshold] * n,
-                         "solve_window": [100] * n, "episodes_to_solve": solved or [NAN] * n})
+                         "solve_window": [window] * n, "episodes_to_solve": solved or [NAN] * n})
 
 
 def _evals(curves: list[list[tuple[int, int, float]]], prefix: str = "r") -> pd.DataFrame:
@@ -35,37 +36,165 @@ def _evals(curves: list[list[tuple[int, int, float]]], prefix: str = "r") -> pd.
     return pd.DataFrame(rows, columns=["run_dir", "global_step", "episode", "eval_mean", "eval_min"])
 
 
-def _verdict(name: str, runs, evals, row=ROW, base_runs=None, base_evals=None):
-    return evaluate(SEED, SEED.for_configuration(name), runs, row, evals, base_runs, base_evals)
+def _episodes(returns: list[list[float]], prefix: str = "r") -> pd.DataFrame:
+    """One list of training returns a run, episode 1 first."""
+    rows = [{"run_dir": f"{prefix}{i}", "episode": e + 1, "return": r} for i, rs in enumerate(returns)
+            for e, r in enumerate(rs)]
+    return pd.DataFrame(rows, columns=["run_dir", "episode", "return"])
 
 
-@pytest.mark.parametrize("best, expected", [((-5.0, -10.0, -0.1), "confirmed"), ((-5.0, 0.0, -0.1), "refuted")])
-def test_never_above_zero_is_refuted_by_one_evaluation_at_zero(best, expected):
-    evals = _evals([[(5000, 10, -90.0), (10000, 20, b)] for b in best])
-    v, counts = _verdict("small_tau", _runs(3), evals)
-    assert v == expected
-    assert counts == f"{int(expected == 'refuted')} of 3 evaluated >= 0; IQM 100.0 [50.0, 150.0]"
+def _ev(runs, evals=None, episodes=None, row=None) -> Evidence:
+    return Evidence.of(runs, evals if evals is not None else _evals([]), episodes, row)
 
 
-def test_learns_needs_more_than_half_and_dips_their_mean():
-    evals = _evals([[(5000, 10, 5.0)], [(5000, 10, 1.0)], [(5000, 10, -1.0)]])
-    v, counts = _verdict("policy_delay_3", _runs(3, dips=[3, 2, 0]), evals)
-    assert v == "learns: confirmed, several dips: not seen"  # 5/3 = 1.7 dips a run < 2
-    assert counts.startswith("2 of 3 evaluated >= 0; 1.7 dips a run")
-    evals = _evals([[(5000, 10, 5.0)], [(5000, 10, -1.0)], [(5000, 10, -1.0)]])
-    v, _ = _verdict("policy_delay_3", _runs(3, dips=[6, 0, 0]), evals)
-    assert v == "learns: not seen, several dips: confirmed"
+def _verdict(name: str, runs, evals, row=ROW, base_runs=None, base_evals=None, episodes=None, claims=SEED,
+             base_episodes=None):
+    """``name``'s claim on ``runs``; the baseline runs are also the control (the seed file's control)."""
+    base = _ev(base_runs, base_evals, base_episodes) if base_runs is not None else None
+    return evaluate(claims, claims.for_configuration(name), _ev(runs, evals, episodes, row), base, base)
 
+
+# -- "never" (holds: none): refuted by any run; confirmed only past the horizon beside a control that rose -----
+
+BELOW = [[(5000, 10, -90.0), (10000, 900, -5.0)]] * 3  # three runs that never evaluated >= 0
+CONTROL_ROSE = [[(5000, 300, 10.0)], [(5000, 850, 0.0)], [(5000, 100, -1.0)]]  # 2 of 3 by episode 850
+
+
+@pytest.mark.parametrize("best, expected", [(-0.1, "not refuted at this budget"), (0.0, "refuted"),
+                                            (0.1, "refuted")])
+def test_never_is_refuted_by_one_evaluation_at_or_above_zero_whatever_the_budget(best, expected):
+    evals = _evals([[(5000, 10, -90.0), (10000, 20, best)], *BELOW[:2]])
+    v, counts = _verdict("small_tau", _runs(3, episodes=[30, 30, 30]), evals)
+    assert v.split(", ")[0] == f"evaluations: {expected}"
+    assert counts.startswith(f"{int(expected == 'refuted')} of 3 evaluated >= 0")
+
+
+def test_never_is_confirmed_past_the_horizon_beside_a_control_that_rose():
+    """Every run trained 850 episodes or more; the control evaluated >= 0 by episode 850 in 2 of 3 (one exactly
+    at 0 at episode 850, the boundary counts), so the evaluations' never is confirmed."""
+    v, counts = _verdict("small_tau", _runs(3, episodes=[850, 900, 1000]), _evals(BELOW), ROW,
+                         _runs(3, prefix="b"), _evals(CONTROL_ROSE, prefix="b"))
+    assert v.startswith("evaluations: confirmed, ")
+    assert "0 of 3 evaluated >= 0; episodes run 850-1000 of the horizon's 850; control baseline: 2 of 3 " \
+           "evaluated >= 0 by episode 850;" in counts
+
+
+def test_never_is_not_refuted_one_episode_short_of_the_horizon():
+    v, counts = _verdict("small_tau", _runs(3, episodes=[849, 900, 1000]), _evals(BELOW), ROW,
+                         _runs(3, prefix="b"), _evals(CONTROL_ROSE, prefix="b"))
+    assert v.startswith("evaluations: not refuted at this budget, ")
+    assert "episodes run 849-1000 of the horizon's 850" in counts
+
+
+def test_never_is_not_refuted_where_the_control_did_not_rise_within_the_horizon():
+    """The control's second run reaches 0 at episode 851, one past the horizon: 1 of 3, not a majority."""
+    late = [[(5000, 300, 10.0)], [(5000, 851, 0.0)], [(5000, 100, -1.0)]]
+    v, counts = _verdict("small_tau", _runs(3, episodes=[900] * 3), _evals(BELOW), ROW, _runs(3, prefix="b"),
+                         _evals(late, prefix="b"))
+    assert v.startswith("evaluations: not refuted at this budget, ")
+    assert "control baseline: 1 of 3 evaluated >= 0 by episode 850, not a majority" in counts
+    v, counts = _verdict("small_tau", _runs(3, episodes=[900] * 3), _evals(BELOW))  # no control at all
+    assert v.startswith("evaluations: not refuted at this budget, ")
+    assert "no control (baseline) run here to show the measure can rise" in counts
+
+
+def test_never_on_the_training_average_needs_the_controls_training_average():
+    """Window 2: the control's returns -50 up to episode 400, then +50: its 2-episode average is (-50 + 50) / 2 = 0
+    at episode 401, >= 0 there; mine stay at -50. Past the horizon both checks are read on their own measure."""
+    mine = _episodes([[-50.0] * 900] * 3)
+    control = _episodes([[-50.0] * 400 + [50.0] * 500] * 2 + [[-50.0] * 900], prefix="b")
+    base = _runs(3, prefix="b", window=2)
+    assert train_first_reached(_ev(base, None, control), 0.0) == {"b0": 401, "b1": 401}
+    v, counts = _verdict("no_exploration_noise", _runs(3, episodes=[900] * 3, window=2), _evals(BELOW), ROW, base,
+                         _evals(CONTROL_ROSE, prefix="b"), mine, base_episodes=control)
+    assert v == "evaluations: confirmed, training average: confirmed"
+    assert "0 of 3 reached a 2-episode training average >= 0; control baseline: 2 of 3 reached a 2-episode " \
+           "training average >= 0 by episode 850" in counts
+    # The control rises on the evaluations only: the training average's never stays open.
+    flat = _episodes([[-50.0] * 900] * 3, prefix="b")
+    v, counts = _verdict("no_exploration_noise", _runs(3, episodes=[900] * 3, window=2), _evals(BELOW), ROW, base,
+                         _evals(CONTROL_ROSE, prefix="b"), mine, base_episodes=flat)
+    assert v == "evaluations: confirmed, training average: not refuted at this budget"
+    assert "control baseline: 0 of 3 reached a 2-episode training average >= 0 by episode 850, not a majority" \
+        in counts
+    # One of mine reaches an average of exactly 0 (at episode 3: (-50 + 50) / 2): refuted, at any episode.
+    rises = _episodes([[-50.0, -50.0, 50.0] + [-50.0] * 897] + [[-50.0] * 900] * 2)
+    v, _ = _verdict("no_exploration_noise", _runs(3, episodes=[900] * 3, window=2), _evals(BELOW), ROW, base,
+                    _evals(CONTROL_ROSE, prefix="b"), rises, base_episodes=control)
+    assert v == "evaluations: confirmed, training average: refuted"
+
+
+def test_a_never_without_a_horizon_or_control_is_refused(tmp_path):
+    path = tmp_path / "c.yaml"
+    path.write_text(MADE_UP.replace("horizon: 5\n", ""))
+    with pytest.raises(AnalysisError, match=r"claims\[1\].checks\[0\].holds = 'none': a never needs the file's "
+                                            "horizon"):
+        read_claims(path)
+
+
+# -- "learns" (holds: majority) ------------------------------------------------------------------------------
+
+@pytest.mark.parametrize("means, episodes, expected", [
+    ([5.0, 0.0, -1.0], [400] * 3, "confirmed"),  # 2 of 3 > half (0.0 counts as reaching 0)
+    ([5.0, -0.1, -1.0], [900] * 3, "not seen"),  # 1 of 3, every run past the horizon
+    ([5.0, -0.1, -1.0], [900, 900, 849], "not yet at this budget"),  # one run short of it
+    ([5.0, -0.1, -1.0], [900, 900, 850], "not seen"),  # at the horizon is past it
+])
+def test_learns_needs_more_than_half_and_reads_not_yet_short_of_the_horizon(means, episodes, expected):
+    evals = _evals([[(5000, 10, m)] for m in means])
+    v, _ = _verdict("policy_delay_3", _runs(3, episodes=episodes), evals)
+    assert v.startswith(f"learns: {expected}, ")
+
+
+def test_half_is_not_a_majority():
+    evals = _evals([[(5000, 10, m)] for m in (5.0, 1.0, -1.0, -2.0)])
+    assert _verdict("policy_delay_3", _runs(4, episodes=[900] * 4), evals)[0].startswith("learns: not seen")
+
+
+# -- several dips, against the baseline's ------------------------------------------------------------------------
+
+@pytest.mark.parametrize("mine, base, expected, text", [
+    ([3, 4, 5], [1, 1, 1], "confirmed", "4.0 dips a run against the baseline's 1.0 (difference 3.0 [2.0, 4.0])"),
+    ([0, 0, 1], [7, 8, 8], "refuted (fewer)", "0.3 dips a run against the baseline's 7.7"),
+    ([2, 2, 2], [2, 2, 2], "inconclusive", "2.0 dips a run against the baseline's 2.0 (difference 0.0 [0.0, 0.0])"),
+    ([1, 1, 2], [1, 1, 1], "inconclusive", "(difference 0.3 [0.0, 1.0])"),  # the interval touches 0: not above it
+    ([3, 4], [1, 1, 1], "inconclusive (fewer than 3 runs)", "3.5 dips a run"),
+])
+def test_several_dips_is_a_difference_to_the_baselines_dips(mine, base, expected, text):
+    evals = _evals([[(5000, 10, 5.0)]] * len(mine))
+    v, counts = _verdict("policy_delay_3", _runs(len(mine), dips=mine), evals, ROW,
+                         _runs(len(base), dips=base, prefix="b"), _evals([[(5000, 10, 5.0)]] * len(base), "b"))
+    assert v.endswith(f"several dips: {expected}")
+    assert text in counts
+
+
+def test_several_dips_without_a_baseline_is_inconclusive():
+    v, counts = _verdict("policy_delay_3", _runs(3, dips=[5, 5, 5]), _evals([[(5000, 10, 5.0)]] * 3))
+    assert v.endswith("several dips: inconclusive") and "no baseline to compare with" in counts
+
+
+def test_a_dip_is_counted_from_the_first_evaluation_above_zero():
+    """Best so far minus more than 100: -300 after -150 is 150 below, but before any evaluation above 0; 0.0 is
+    not above 0; after 10.0, -90.0 is exactly 100 below (not a dip) and -90.1 is one."""
+    assert dips([-150.0, -300.0, 0.0, -150.0]) == 0
+    assert dips([10.0, -90.0]) == 0 and dips([10.0, -90.1]) == 1
+    # From 1.0: -99.0 is exactly 100 below (no), -100.0 is 101 below (a dip); from 50.0: -50.0 no, -51.0 a dip.
+    assert dips([-150.0, 1.0, -99.0, -100.0, 50.0, -50.0, -51.0]) == 2
+
+
+# -- the comparisons with the baseline -------------------------------------------------------------------------
 
 @pytest.mark.parametrize("lo, hi, word", [(10.0, 50.0, "confirmed"), (-5.0, 30.0, "inconclusive"),
-                                          (-50.0, -1.0, "refuted (lower)")])
+                                          (0.0, 30.0, "inconclusive"), (0.01, 30.0, "confirmed"),
+                                          (-50.0, -1.0, "refuted (lower)"), (-50.0, 0.0, "inconclusive")])
 def test_slightly_higher_only_where_the_interval_excludes_zero(lo, hi, word):
     row = pd.Series({**ROW, "iqm_diff_vs_baseline": (lo + hi) / 2, "iqm_diff_lo": lo, "iqm_diff_hi": hi})
     evals = _evals([[(5000, 10, 1.0)]] * 3)
     v, counts = _verdict("policy_delay_1", _runs(3, dips=[2, 2, 2]), evals, row, _runs(3, prefix="b"),
                          _evals([[(5000, 10, 1.0)]] * 3, prefix="b"))
     assert v.split(", ")[2] == f"slightly higher: {word}"
-    assert f"IQM - baseline {(lo + hi) / 2:.1f} [{lo:.1f}, {hi:.1f}]" in counts
+    # Three runs a side: the IQM trims none, so the difference is the means' and says so.
+    assert f"mean - baseline {(lo + hi) / 2:.1f} [{lo:.1f}, {hi:.1f}]" in counts
 
 
 def test_higher_or_lower_needs_min_runs_of_each():
@@ -73,7 +202,7 @@ def test_higher_or_lower_needs_min_runs_of_each():
     row = pd.Series({**ROW, "iqm_diff_vs_baseline": -61.7, "iqm_diff_lo": -61.7, "iqm_diff_hi": -61.7})
     ev = _evals([[(5000, 10, -1.0)]] * 3)
     for n, base_n, expected in [(1, 1, "inconclusive (fewer than 3 runs)"), (3, 2, "inconclusive (fewer than 3 runs)"),
-                                (3, 3, "refuted (lower)")]:
+                                (2, 3, "inconclusive (fewer than 3 runs)"), (3, 3, "refuted (lower)")]:
         v, _ = _verdict("policy_delay_1", _runs(n), ev, row, _runs(base_n, prefix="b"), ev.iloc[0:0])
         assert f"slightly higher: {expected}" in v
 
@@ -84,9 +213,12 @@ def test_at_times_faster_counts_runs_before_the_baselines_median_first():
     v, counts = _verdict("policy_delay_1", _runs(3), mine, ROW, _runs(3, prefix="b"), base)
     assert "at times faster: confirmed" in v
     assert "1 of 3 first evaluated >= 0 before the baseline's median 100k (here: 90k, 200k)" in counts
-    late = mine.assign(global_step=[110_000, 200_000, 100_000])
-    assert "at times faster: not seen" in _verdict("policy_delay_1", _runs(3), late, ROW, _runs(3, prefix="b"),
-                                                   base)[0]
+    at_median = mine.assign(global_step=[100_000, 200_000, 100_000])  # at the median is not before it
+    assert "at times faster: not seen" in _verdict("policy_delay_1", _runs(3), at_median, ROW,
+                                                   _runs(3, prefix="b"), base)[0]
+    just_before = mine.assign(global_step=[99_999, 200_000, 100_000])
+    assert "at times faster: confirmed" in _verdict("policy_delay_1", _runs(3), just_before, ROW,
+                                                    _runs(3, prefix="b"), base)[0]
 
 
 @pytest.mark.parametrize("mine, base, expected, diff", [
@@ -100,8 +232,8 @@ def test_overestimation_is_the_value_bias_difference_to_the_baseline(mine, base,
     td3 = read_claims(REPO / "sweeps" / "claims" / "td3_paper.yaml")
     runs = _runs(len(mine)).assign(value_bias=mine)
     base_runs = _runs(len(base), prefix="b").assign(value_bias=base)
-    v, counts = evaluate(td3, td3.for_configuration("single_critic"), runs, ROW, _evals([[(5000, 10, 1.0)]] *
-                         len(mine)), base_runs, _evals([[(5000, 10, 1.0)]] * len(base), prefix="b"))
+    v, counts = _verdict("single_critic", runs, _evals([[(5000, 10, 1.0)]] * len(mine)), ROW, base_runs,
+                         _evals([[(5000, 10, 1.0)]] * len(base), prefix="b"), claims=td3)
     assert v.split(", ")[-1] == f"overestimates: {expected}"
     assert f"(difference {diff} [" in counts
 
@@ -112,6 +244,7 @@ def test_the_baseline_headline_counts_evaluations_and_the_training_average_by_ep
     evals = _evals([[(1, 700, 305.0), (2, 900, 200.0)], [(1, 840, 250.0), (2, 860, 315.0)]])
     assert reached(evals, 300.0, 850) == {"r0"}  # r0 at episode 700; r1 only at 860, past 850
     assert reached(evals, 300.0, 850, of="min") == set()  # r0's worst episode then: 305 - 10 < 300
+    assert reached(evals, 305.0, 700) == {"r0"} and reached(evals, 305.0, 699) == set()  # both bounds inclusive
     v, counts = _verdict("baseline", _runs(2, episodes=[900, 600], solved=[800, NAN]), evals)
     assert v == ("average test score: inconclusive at this budget, every test episode: inconclusive at this "
                  "budget, training average: inconclusive at this budget")  # one run stopped at episode 600
@@ -126,6 +259,21 @@ def test_the_baseline_headline_counts_evaluations_and_the_training_average_by_ep
     assert v == "average test score: confirmed, every test episode: refuted, training average: confirmed"
     # threshold: solved is the runs' own solve threshold.
     assert _verdict("baseline", _runs(2, threshold=250.0), evals)[1].startswith("2 of 2 evaluated >= 250")
+
+
+# -- small n: the IQM of fewer than 4 runs is their mean -------------------------------------------------------
+
+def test_the_iqm_trims_from_four_runs_on():
+    assert [iqm_trims(n) for n in (1, 2, 3, 4, 5, 8)] == [False, False, False, True, True, True]
+    assert iqm([1.0, 2.0, 9.0]) == pytest.approx(4.0)  # n = 3: nothing trimmed, the mean
+    assert iqm([1.0, 2.0, 3.0, 10.0]) == pytest.approx(2.5)  # n = 4: the middle two; the mean is 4.0
+    assert iqm([1.0, 2.0, 3.0, 4.0, 100.0]) == pytest.approx(3.0)  # n = 5: one trimmed from each end
+
+
+def test_counts_name_the_mean_below_four_runs_and_the_iqm_from_four():
+    evals = _evals([[(5000, 10, 5.0)]] * 4)
+    assert _verdict("policy_delay_3", _runs(3), evals.iloc[:3])[1].endswith("; mean 100.0 [50.0, 150.0]")
+    assert _verdict("policy_delay_3", _runs(4), evals)[1].endswith("; IQM 100.0 [50.0, 150.0]")
 
 
 def test_outcomes_of_a_run_built_by_hand():
@@ -147,6 +295,8 @@ MADE_UP = """\
 studies: [s]
 env: Pendulum-v1
 outcomes: {walk_return: -150}
+horizon: 5
+control: baseline
 claims:
   - configuration: quick
     words: reaches -200 in every seed
@@ -187,7 +337,7 @@ def test_a_made_up_claims_file_on_a_small_study_is_checked_by_hand(tmp_path):
     lines = [ln for ln in md.split("### The study's claims")[1].split("\n\n")[1].splitlines()]
     # quick: both seeds evaluated >= -200 (-190 at 1200; -199 at 600); slow: -200 at 1200 counts as reaching it.
     assert lines[0].startswith("- **quick** (the study: reaches -200 in every seed): **confirmed** (2 of 2 "
-                               "evaluated >= -200; IQM -197.5 [-205.0, -190.0]; n=2)")
+                               "evaluated >= -200; mean -197.5 [-205.0, -190.0]; n=2)")
     assert lines[1].startswith("- **slow** (the study: never reaches -200): **refuted** (1 of 1 evaluated >= -200;")
     assert len(lines) == 2  # absent, neither run nor swept, is not answered but named
     assert "\nNot run here: absent (claims of made_up.yaml).\n" in md
@@ -230,7 +380,9 @@ def test_two_claims_files_are_two_sections_and_must_agree_on_walk_return(tmp_pat
 
 @pytest.mark.parametrize("edit, field, allowed", [
     (("measure: dips", "measure: dipz"), "claims[2].checks[0].measure",
-     "one of eval_reached, solved_in_training, dips"),
+     "one of eval_reached, train_reached, solved_in_training, dips, dips_vs_baseline"),
+    (("horizon: 5", "horizon: 0"), "horizon", "an integer >= 1 (training episodes)"),
+    (("control: baseline", "control: ''"), "control", "a configuration's name"),
     (("holds: none", "holds: never"), "claims[1].checks[0].holds", "one of none, all, majority"),
     (("threshold: -200, holds: all", "threshold: high, holds: all"), "claims[0].checks[0].threshold",
      "a finite number or 'solved'"),

@@ -22,8 +22,12 @@ def test_compare_writes_the_table_the_figure_and_the_readme_block(tmp_path):
     md = (out / "loops.md").read_text()
     rows = {line.split(" | ")[0].strip("| "): line for line in md.splitlines() if line.startswith("| ")}
     # Stage 1's counts: no_target_noise 3 of 3 above 0, small_tau 0 of 3; both loops columns alike here.
-    assert rows["no_target_noise"].count("**refuted** (3 of 3 evaluated >= 0") == 2
-    assert rows["small_tau"].count("**confirmed** (0 of 3 evaluated >= 0") == 2
+    assert rows["no_target_noise"].count("**evaluations: refuted, training average: refuted** (3 of 3 evaluated "
+                                         ">= 0; 3 of 3 reached a 100-episode training average >= 0") == 2
+    # small_tau: no seed rose, the loop's own baseline did within the horizon, but one seed stopped at episode 774.
+    assert rows["small_tau"].count("**evaluations: not refuted at this budget, training average: not refuted at "
+                                   "this budget** (0 of 3 evaluated >= 0; episodes run 774-923 of the horizon's 850; "
+                                   "control baseline: 2 of 3 evaluated >= 0 by episode 850;") == 2
     assert rows["baseline"].count("**average test score: inconclusive at this budget, every test episode: "
                                   "inconclusive at this budget, training average: inconclusive at this budget** (1 "
                                   "of 3 evaluated >= 300 by episode 850") == 2
@@ -64,10 +68,14 @@ def test_compare_keeps_the_configurations_every_loop_ran_and_names_the_others(tm
     assert rows == ["no_exploration_noise", "small_tau"]  # the claims file's order
     assert ("- Not compared (not run or swept under every loop): baseline, no_target_noise, policy_delay_1, "
             "policy_delay_3.\n") in md
-    assert md.count("| small_tau | never rises above 0 | **confirmed** (0 of 3 evaluated >= 0") == 1
     small_tau = md.split("| small_tau |")[1].split("\n")[0].split(" | ")[1:]  # the five loops' cells
-    assert [c.startswith("**confirmed** (0 of 3 evaluated >= 0") for c in small_tau] == [True, True, True, False, True]
+    assert [c.startswith("**evaluations: not refuted at this budget") for c in small_tau] == \
+        [True, True, True, False, True]
     assert small_tau[3] == "not run yet (swept, no completed run)"
+    # Each loop is judged against its own control: the loops with a baseline name it, the others have none.
+    assert ["control baseline: 2 of 3 evaluated >= 0 by episode 850" in c for c in small_tau] == \
+        [True, False, False, False, True]
+    assert ["no control (baseline) run here" in c for c in small_tau] == [False, True, True, False, False]
     import matplotlib.image as mpimg
 
     for stem in ("loops_eval", "loops_training"):  # five columns of 2.9 in, 2.3 in of legend, 200 dpi; two rows

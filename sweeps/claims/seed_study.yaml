@@ -13,6 +13,10 @@ outcomes:
   walk_return: 200
 # "higher" or "lower" than the baseline needs this many runs of each: below it the interval is one point.
 min_runs: 3
+# The seed reads its claims over at least its baseline's "by episode 850": a "never" is confirmed only where every
+# run trained past it and the same study's baseline (the positive control) rose on the same measure within it.
+horizon: 850
+control: baseline
 claims:
   - configuration: baseline
     words: 301.9 average test score by episode ~850, every test episode above 300
@@ -24,25 +28,28 @@ claims:
       - {label: training average, measure: solved_in_training, by_episode: 850, holds: all}
   - configuration: no_target_noise
     words: never rises above 0 reward
-    checks:
-      - {measure: eval_reached, threshold: 0, holds: none}
+    checks:  # the seed's Figure 2 (the evaluations) and Figure 1 (the 100-episode training average)
+      - {label: evaluations, measure: eval_reached, threshold: 0, holds: none}
+      - {label: training average, measure: train_reached, threshold: 0, holds: none}
   - configuration: no_exploration_noise
     words: never rises above 0
-    checks:
-      - {measure: eval_reached, threshold: 0, holds: none}
+    checks:  # the seed's Figure 2 (the evaluations) and Figure 1 (the 100-episode training average)
+      - {label: evaluations, measure: eval_reached, threshold: 0, holds: none}
+      - {label: training average, measure: train_reached, threshold: 0, holds: none}
   - configuration: small_tau
     words: never rises above 0
-    checks:
-      - {measure: eval_reached, threshold: 0, holds: none}
+    checks:  # the seed's Figure 2 (the evaluations) and Figure 1 (the 100-episode training average)
+      - {label: evaluations, measure: eval_reached, threshold: 0, holds: none}
+      - {label: training average, measure: train_reached, threshold: 0, holds: none}
   - configuration: policy_delay_1
     words: learns, at times faster; test score slightly higher but with several dips
     checks:
       - {label: learns, measure: eval_reached, threshold: 0, holds: majority}
       - {label: at times faster, measure: earlier_than_baseline, threshold: 0, holds: any}
       - {label: slightly higher, measure: final_vs_baseline, direction: higher}
-      - {label: several dips, measure: dips, at_least: 2}
+      - {label: several dips, measure: dips_vs_baseline, direction: more}
   - configuration: policy_delay_3
     words: learns; several dips in testing
     checks:
       - {label: learns, measure: eval_reached, threshold: 0, holds: majority}
-      - {label: several dips, measure: dips, at_least: 2}
+      - {label: several dips, measure: dips_vs_baseline, direction: more}

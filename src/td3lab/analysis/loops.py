@@ -15,6 +15,7 @@ import pandas as pd
 from td3lab.analysis import plots
 from td3lab.analysis.claims import StudyClaims, evaluate, find_claims, read_claims, rules, walk_returns
 from td3lab.analysis.load import SEP, AnalysisError, load_runs
+from td3lab.analysis.measures import Evidence
 from td3lab.analysis.report import SEED_FIGURES, SEED_LEGEND, included_runs, made_by, seed_group
 from td3lab.analysis.stats import CONFIDENCE, N_BOOT, summarize
 
@@ -23,6 +24,10 @@ LOOP_COLORS = ["#1f77b4", "#d62728", "#2ca02c", "#9467bd", "#ff7f0e", "#8c564b",
 
 def _runs_of(table: pd.DataFrame, name: str) -> pd.DataFrame:
     return included_runs(table, "name", name)
+
+
+def _included(table: pd.DataFrame) -> pd.DataFrame:
+    return table[table["included"]] if len(table) else pd.DataFrame(columns=["cpu"])
 
 
 def load_loops(paths: dict[str, Path], files: list[StudyClaims] = (), loaded: dict | None = None) -> dict[str, dict]:
@@ -67,13 +72,16 @@ def claims_markdown(loops: dict[str, dict], study: StudyClaims, names: list[str]
         cells = []
         for label in labels:
             d = loops[label]
-            runs, base = _runs_of(d["table"], claim.configuration), _runs_of(d["table"], "baseline")
+            runs = _runs_of(d["table"], claim.configuration)
             if not len(runs):
                 cells.append("not run yet (swept, no completed run)")
                 continue
-            evals = d["runs"].evals
-            v, counts = evaluate(study, claim, runs, _row(d["summary"], claim.configuration), evals, base,
-                                 evals[evals["run_dir"].isin(base["run_dir"])] if len(base) else evals.iloc[0:0])
+            evals, episodes = d["runs"].evals, d["runs"].episodes
+            # Each loop's claims are judged against that loop's own baseline and control.
+            base, control = (Evidence.of(_runs_of(d["table"], name), evals, episodes)
+                             for name in ("baseline", study.control or "baseline"))
+            v, counts = evaluate(study, claim, Evidence.of(runs, evals, episodes,
+                                                           _row(d["summary"], claim.configuration)), base, control)
             cells.append(f"**{v}** ({counts})" if counts else v)
         lines.append("| " + " | ".join([claim.configuration, claim.words, *cells]) + " |")
     return "\n".join(lines) + "\n"
@@ -88,6 +96,17 @@ def caption(loops: dict[str, dict], study: StudyClaims, names: list[str], n_boot
         per = ", ".join(f"{k} {v}" for k, v in n.items())
         origin = made_by(t, short=True) or "no provenance recorded"
         out.append(f"{label} ({d['path']}): completed runs a configuration: {per or 'none'}; {origin}.")
+    kinds = {label: sorted({c for c in _included(d["table"])["cpu"] if isinstance(c, str) and c})
+             for label, d in loops.items()}
+    every = sorted({c for k in kinds.values() for c in k})
+    if len(every) > 1:
+        out.append(f"The loops' runs come from {len(every)} CPU kinds ("
+                   + "; ".join(f"{label}: {', '.join(k) or 'not recorded'}" for label, k in kinds.items())
+                   + "): a run is bit-identical only on one CPU kind, so a seed number under loops on two kinds is "
+                   "two independent draws, never a pair.")
+    elif every:
+        out.append(f"Every run on one CPU kind ({every[0]}); each loop is still its own sample: no comparison here "
+                   "pairs runs by seed.")
     left = [c.configuration for c in study.claims if c.configuration not in names]
     if left:
         out.append(f"Not compared (not run or swept under every loop): {', '.join(left)}.")

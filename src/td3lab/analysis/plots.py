@@ -14,7 +14,7 @@ import numpy as np
 import pandas as pd
 
 from td3lab.analysis.load import SEP
-from td3lab.analysis.stats import CONFIDENCE
+from td3lab.analysis.stats import CONFIDENCE, iqm_trims
 
 _PALETTE = ["#d62728", "#1f77b4", "#2ca02c", "#ff7f0e", "#9467bd", "#8c564b", "#e377c2", "#17becf", "#bcbd22",
             "#7f7f7f"]
@@ -120,12 +120,15 @@ def final_scores(summary: pd.DataFrame, order: list[str], env_id: str = "", last
                               xerr=[[row["p_improve_vs_baseline"] - row["p_improve_lo"]],
                                     [row["p_improve_hi"] - row["p_improve_vs_baseline"]]], fmt="o", color=c, capsize=3)
         ax.set_yticks(y, [_n_label(name, int(s.loc[name, "n"])) for name in names])  # n in the label: no legend
-        ax.set(title=f"{env_id} final score\n(IQM, {CONFIDENCE:.0%} bootstrap CI over runs)",
+        # Below 4 runs a cell the IQM trims no run: it is the mean, and the figure says so (stats.iqm_trims).
+        what = "IQM" if all(iqm_trims(int(n)) for n in s.loc[names, "n"]) else \
+            "IQM; below 4 runs the mean" if any(iqm_trims(int(n)) for n in s.loc[names, "n"]) else "mean"
+        ax.set(title=f"{env_id} final score\n({what}, {CONFIDENCE:.0%} bootstrap CI over runs)",
                xlabel=f"mean of the last <={last_n} evaluations (last {last_frac:.0%})", ylabel="configuration")
         if not compared:
             return fig
         ax_d.axvline(0.0, color="#999999", lw=0.8, ls="--")
-        ax_d.set(title="IQM - baseline IQM\n(X and Y resampled independently)", xlabel="return")
+        ax_d.set(title=f"{what.split(';')[0]} - baseline\n(X and Y resampled independently)", xlabel="return")
         ax_p.axvline(0.5, color="#999999", lw=0.8, ls="--")
         ax_p.set(title="P(configuration > baseline)\n(with its bootstrap CI)", xlabel="probability of improvement",
                  xlim=(-0.05, 1.05))

@@ -19,7 +19,8 @@ from td3lab.analysis.claims import StudyClaims, evaluate, find_claims, read_clai
 from td3lab.analysis.curves import curves as make_curves
 from td3lab.analysis.curves import performance_profile, run_series
 from td3lab.analysis.load import SEP, AnalysisError, Runs, load_runs
-from td3lab.analysis.stats import CONFIDENCE, N_BOOT, summarize
+from td3lab.analysis.measures import Evidence
+from td3lab.analysis.stats import CONFIDENCE, N_BOOT, iqm_trims, summarize
 from td3lab.text import num as _num
 
 
@@ -30,9 +31,11 @@ def columns_explained(last_n: int = 10, last_frac: float = 0.2, thresholds: str 
         ("configuration", "the run's name, and the config keys that differ among runs of that name"),
         ("n", "runs in the statistics (completed ones; with --include-running, unfinished ones too)"),
         ("final score IQM [CI]", f"interquartile mean over runs of each run's final score ({window}), with its "
-                                 "percentile-bootstrap interval"),
+                                 "percentile-bootstrap interval; shown where a cell has 4 runs or more: below that "
+                                 "a 25% trim removes no run and the IQM is the mean"),
         ("mean [CI]", "the plain mean of the same final scores"),
-        ("IQM - baseline [CI]", "the IQM difference to the baseline, both resampled independently"),
+        ("IQM (mean) - baseline [CI]", "the difference of the IQMs to the baseline's (of the means, below 4 runs), "
+                                       "both resampled independently"),
         ("P(> baseline) [CI]", "probability that a run of this configuration beats a run of the baseline "
                                "(Agarwal et al. 2021), with its bootstrap interval"),
         ("eval >= 0", "runs whose evaluation mean ever reached 0: k of n, and the median step of the first such "
@@ -72,10 +75,14 @@ STUDY_MEASURES = ("eval >= 0", "dips [95% CI]")
 
 
 def markdown_table(summary: pd.DataFrame, study_measures: bool = True) -> str:
-    head = ["configuration", "n", "final score IQM [95% CI]", "mean [95% CI]", "IQM - baseline [95% CI]",
-            "P(> baseline) [95% CI]", "eval >= 0", "eval >= solved", "mean eval over training [95% CI]",
-            "dips [95% CI]", "late spread", "value bias"]
-    keep = [study_measures or h not in STUDY_MEASURES for h in head]
+    """The summary as a markdown table. The IQM column appears only where a cell has enough runs for the IQM to
+    trim (stats.iqm_trims: 4 on); below that it is the mean, so a cell says so instead of repeating it."""
+    ns = summary.loc[summary["n"] > 0, "n"].astype(int) if len(summary) else pd.Series(dtype=int)
+    show_iqm = any(iqm_trims(n) for n in ns)
+    head = ["configuration", "n", "final score IQM [95% CI]", "mean [95% CI]",
+            f"{'IQM' if show_iqm else 'mean'} - baseline [95% CI]", "P(> baseline) [95% CI]", "eval >= 0",
+            "eval >= solved", "mean eval over training [95% CI]", "dips [95% CI]", "late spread", "value bias"]
+    keep = [(study_measures or h not in STUDY_MEASURES) and (show_iqm or i != 2) for i, h in enumerate(head)]
     lines = ["| " + " | ".join(h for h, k in zip(head, keep, strict=True) if k) + " |", "|" + "---|" * sum(keep)]
     for _, r in summary.iterrows():
         extra = []
@@ -84,8 +91,11 @@ def markdown_table(summary: pd.DataFrame, study_measures: bool = True) -> str:
         if r.get("not_included", 0):
             extra.append(f"{int(r['not_included'])} unfinished")
         n = f"{int(r['n'])}" + (f" (+{', '.join(extra)})" if extra else "")
+        trims = iqm_trims(int(r["n"]))
         cells = [
-            str(r["configuration"]), n, _ci(r, "iqm", "iqm_lo", "iqm_hi"), _ci(r, "mean", "mean_lo", "mean_hi"),
+            str(r["configuration"]), n,
+            _ci(r, "iqm", "iqm_lo", "iqm_hi") if trims or not r["n"] else f"= mean (n = {int(r['n'])})",
+            _ci(r, "mean", "mean_lo", "mean_hi"),
             _ci(r, "iqm_diff_vs_baseline", "iqm_diff_lo", "iqm_diff_hi"),
             _ci(r, "p_improve_vs_baseline", "p_improve_lo", "p_improve_hi", 2),
             _k_of_n(r, "reached_eval_0", "median_steps_to_eval_0"),
@@ -117,6 +127,9 @@ def caption(summary: pd.DataFrame, table: pd.DataFrame, n_boot: int, last_n: int
         lo_n, hi_n = int(s["n"].min()), int(s["n"].max())
         lines.append(f"With fewer than 5 runs (here n = {lo_n if lo_n == hi_n else f'{lo_n}-{hi_n}'}) a percentile "
                      "interval on n runs is close to [min, max] of the runs and under-covers; judge on counts too.")
+    if len(s) and not s["n"].map(lambda n: iqm_trims(int(n))).all():
+        lines.append("Below 4 runs a cell the IQM (a 25% trimmed mean) trims no run and is the mean: those cells "
+                     "give the mean, and their difference to the baseline is the means' difference.")
     k = int((s["name"] != "baseline").sum()) if len(s) else 0
     if k > 1:
         lines.append(f"{k} configurations are each compared with one baseline: at a 5% level each, about "
@@ -125,6 +138,9 @@ def caption(summary: pd.DataFrame, table: pd.DataFrame, n_boot: int, last_n: int
     origin = made_by(table)
     if origin:
         lines.append(origin)
+    kinds = cpu_kinds(table)
+    if kinds:
+        lines.append(kinds)
     if len(table):
         for r in table[table["state"] == schema.FAILED].itertuples():
             lines.append(f"Failed, left out: {r.configuration} seed {r.seed} at step {r.reached_step}: {r.error}")
@@ -198,6 +214,24 @@ def made_by(table: pd.DataFrame, short: bool = False) -> str | None:
     return line + " (each run's provenance.json records every launch)."
 
 
+def cpu_kinds(table: pd.DataFrame) -> str | None:
+    """Which CPU kinds made which cells' runs, where the counted runs come from more than one kind: a seed's runs
+    are bit-identical on one CPU kind only, so one seed number on two kinds is two independent draws."""
+    t = table[table["included"]] if len(table) and "included" in table else table
+    if not len(t) or "cpu" not in t:
+        return None
+    cpu = t["cpu"].map(lambda v: v if isinstance(v, str) and v else "not recorded")
+    if cpu.nunique() < 2:
+        return None
+
+    def cells(g: pd.DataFrame) -> str:
+        return ", ".join(f"{c} {k}" for c, k in g.groupby("configuration", sort=False).size().items())
+
+    per = "; ".join(f"{kind}: {cells(g)}" for kind, g in t.assign(cpu=cpu).groupby("cpu", sort=True))
+    return (f"Runs by CPU kind ({per}): a run is bit-identical only on one CPU kind, so the same seed on two kinds is "
+            "two independent draws; no comparison here pairs runs by seed.")
+
+
 def _pct(v) -> str:
     return "-" if v is None or pd.isna(v) else f"{100 * v:.0f}%"
 
@@ -211,7 +245,8 @@ def _seed_line(r) -> str:
 
 
 def claim_lines(summary: pd.DataFrame, table: pd.DataFrame, evals: pd.DataFrame, study: StudyClaims,
-                swept: list[str] | tuple = (), last_frac: float = 0.2) -> dict[str, str]:
+                swept: list[str] | tuple = (), last_frac: float = 0.2,
+                episodes: pd.DataFrame | None = None) -> dict[str, str]:
     """Beside each claim of the study, its verdict (td3lab.analysis.claims) and what these runs show: counts over
     runs, the final score, and per seed its first evaluation above 0, final score, dips and how its last episodes
     end. A claim is answered for each configuration with runs here, or that the study's sweeps list (``swept``):
@@ -219,6 +254,13 @@ def claim_lines(summary: pd.DataFrame, table: pd.DataFrame, evals: pd.DataFrame,
     configuration, in the claims file's order."""
     s = summary.set_index("configuration")
     t = table[table["included"]] if len(table) else table
+
+    def evidence(label) -> Evidence | None:
+        if not isinstance(label, str):
+            return None
+        return Evidence.of(t[t["configuration"] == label], evals, episodes,
+                           s.loc[label] if label in s.index else None)
+
     out = {}
     for claim in study.claims:
         name = claim.configuration
@@ -233,9 +275,8 @@ def claim_lines(summary: pd.DataFrame, table: pd.DataFrame, evals: pd.DataFrame,
             continue
         r, runs = s.loc[name], t[t["configuration"] == name]
         base = s.loc[name, "baseline"] if "baseline" in s.columns else None
-        base_runs = t[t["configuration"] == base] if isinstance(base, str) else None
-        base_evals = evals[evals["run_dir"].isin(base_runs["run_dir"])] if base_runs is not None else None
-        verdict, counts = evaluate(study, claim, runs, r, evals, base_runs, base_evals)
+        verdict, counts = evaluate(study, claim, evidence(name), evidence(base),
+                                   evidence(control_label(s, base, study.control)))
         n = int(r["n"])
         line = f"{head}: **{verdict}** ({counts}; n={n})"
         thr = runs["solve_threshold"].dropna()
@@ -253,6 +294,17 @@ def claim_lines(summary: pd.DataFrame, table: pd.DataFrame, evals: pd.DataFrame,
         line += ". " + "; ".join(_seed_line(x) for x in runs.sort_values("seed").itertuples()) + "."
         out[claim.configuration] = line
     return out
+
+
+def control_label(summary: pd.DataFrame, baseline, control: str | None) -> str | None:
+    """The configuration of a study (``summary`` indexed by configuration) that is the claims' positive control: the
+    configuration's own baseline where it bears the control's name, else the one configuration of that name."""
+    if control is None:
+        return None
+    if isinstance(baseline, str) and baseline.split(SEP)[0] == control:
+        return baseline
+    named = [c for c in summary.index if c.split(SEP)[0] == control]
+    return named[0] if len(named) == 1 else None
 
 
 def _slug(text: str) -> str:
@@ -453,7 +505,7 @@ def write_report(path: str | Path, out: str | Path | None = None, n_boot: int = 
         for study in ours:
             if {c.configuration for c in study.claims} & set(s["name"]):
                 answered = claim_lines(s, t, runs.evals[runs.evals["env_id"] == env_id], study, runs.swept,
-                                       last_frac)
+                                       last_frac, runs.episodes[runs.episodes["env_id"] == env_id])
                 missing = [c.configuration for c in study.claims if c.configuration not in answered]
                 not_run = [f"\nNot run here: {', '.join(missing)} (claims of {study.path.name}).\n"] if missing else []
                 rows = s[s["name"].isin({"baseline", *answered})]  # the claims' rows, if not the whole table

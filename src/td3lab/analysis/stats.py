@@ -23,6 +23,12 @@ def iqm(x, axis: int | None = None):
     return float(out) if axis is None else out
 
 
+def iqm_trims(n: int) -> bool:
+    """Whether the IQM of n scores trims any: scipy cuts int(0.25 n) from each end, none below 4 runs, where the
+    IQM is the plain mean (at 4 it is the mean of the middle two). Tables report the mean there, not an IQM."""
+    return int(0.25 * n) >= 1
+
+
 def _percentiles(values: np.ndarray, confidence: float) -> tuple:
     tail = (1 - confidence) / 2 * 100
     with warnings.catch_warnings():
