@@ -24,7 +24,7 @@ $(STAMP): pyproject.toml
 	touch $(STAMP)
 
 # The main job: the quick study (the study's six configurations on Pendulum-v1 x 2 seeds, two runs at a
-# time on 2 cores, about 15 minutes), then its report: figures, summary.csv and summary.md.
+# time on 2 cores, about 6 minutes), then its report: figures, summary.csv and summary.md.
 quickstart: $(STAMP)
 	$(BIN)/td3lab-train +sweep=quick
 	$(BIN)/td3lab report runs/quick --out reports/quick
@@ -40,7 +40,7 @@ ship: $(STAMP)
 	$(BIN)/td3lab ship runs/ablation --to results/ablation
 
 report: $(STAMP)
-	$(BIN)/td3lab report results/ablation --out results/ablation/report --readme README.md
+	$(BIN)/td3lab report results/ablation --out results/ablation/report --readme docs/results.md
 
 # The TD3 paper's own ablation (issue 20): its two rows Stage 1 lacks, single_critic and ddpg_like, with Stage 1's
 # settings and seeds, into Stage 1's study (runs/ablation), so that `make ship report` puts them beside the others
@@ -62,7 +62,7 @@ ship-stage2: $(STAMP)
 	$(BIN)/td3lab ship runs/ablation --to results/ablation_1m --only baseline
 
 report-stage2: $(STAMP)
-	$(BIN)/td3lab report results/ablation_1m --out results/ablation_1m/report --readme README.md
+	$(BIN)/td3lab report results/ablation_1m --out results/ablation_1m/report --readme docs/results.md
 
 # Stage 3 (issue 17): Stage 1's six configurations x 3 seeds x 300k steps under the seed study's loop
 # (protocol=seed_study), in a study of their own so that Stage 1's per-step runs are never touched; rerun to resume.
@@ -74,9 +74,9 @@ ship-stage3: $(STAMP)
 
 # Its own report, then every claim under both loops side by side (results/loops: loops.md, loops_eval.png).
 report-stage3: $(STAMP)
-	$(BIN)/td3lab report results/ablation_seed_study --out results/ablation_seed_study/report --readme README.md
+	$(BIN)/td3lab report results/ablation_seed_study --out results/ablation_seed_study/report --readme docs/results.md
 	$(BIN)/td3lab compare per_step=results/ablation seed_study=results/ablation_seed_study --out results/loops \
-	    --readme README.md
+	    --readme docs/results.md --headline README.md
 
 # Attribution (issue 17): the configurations whose verdict flips between the loops, under td3lab's loop with one of
 # the seed loop's switches on at a time (sweeps/attribution.yaml), one study a switch; seed by seed, the switch most
@@ -99,7 +99,7 @@ report-attribution: $(STAMP)
 	loops=""; for s in $(ATTRIBUTION); do d=results/attribution_$${s%%:*}; \
 	    if [ -d $$d ]; then loops="$$loops $${s%%:*}=$$d"; fi; done; \
 	$(BIN)/td3lab compare per_step=results/ablation $$loops seed_study=results/ablation_seed_study \
-	    --out results/attribution --readme README.md
+	    --out results/attribution --readme docs/results.md
 
 # Stage 4: the seed study's loop at the seed study's budget (sweeps/ablation_seed_budget.yaml: 1,000 training
 # episodes, capped at 1.6M env steps), two runs at a time, in the order of priority: (1) baseline and
@@ -117,17 +117,18 @@ ship-stage4: $(STAMP)
 	$(BIN)/td3lab ship runs/ablation_seed_budget --to results/ablation_seed_budget
 
 report-stage4: $(STAMP)
-	$(BIN)/td3lab report results/ablation_seed_budget --out results/ablation_seed_budget/report --readme README.md
+	$(BIN)/td3lab report results/ablation_seed_budget --out results/ablation_seed_budget/report --readme docs/results.md
 
 lint: $(STAMP)
 	$(BIN)/ruff check .
 
 # One pytest worker a core (pytest-xdist), each test file on one worker so that a module's fixtures are built once;
 # the slowest tests are listed at the end. pytest's exit code 5 (no tests collected) is a failure here, not a pass.
+# About 15 minutes on a quiet 2-core machine, the setup included (measured on fresh clones: 15-17).
 test: $(STAMP) lint
 	$(BIN)/pytest -n auto --dist loadfile --durations=15; rc=$$?; if [ $$rc -eq 5 ]; then echo "pytest collected no tests"; exit 1; fi; exit $$rc
 
-# The quick tier, for working on the code (the whole suite is make test, which CI runs).
+# The quick tier, for working on the code (the whole suite is make test, which CI runs): about 2 minutes.
 test-quick: $(STAMP)
 	$(BIN)/pytest -m quick -q
 

@@ -48,3 +48,26 @@ def test_after_the_ring_wraps_every_stored_row_is_sampled_both_ways():
     assert len(block) == 5 and all(b.obs.shape == (40, 2) for b in block)
     assert set(torch.cat([b.obs[:, 0] for b in block]).tolist()) == {2.0, 3.0, 4.0, 5.0}
     assert all(torch.equal(b.reward[:, 0], 10 * b.obs[:, 0]) for b in block)  # whole rows, not mixed ones
+
+
+def test_a_blocks_batches_are_independent_uniform_draws_over_every_stored_row():
+    """sample_block(n, b): n batches, each b rows drawn with replacement from all `size` rows (the last row
+    included), the batches drawn apart from each other: the same torch seed gives the same indices as n
+    independent draws of one (n, b) call, and no two batches of a block are the same rows."""
+    buf = ReplayBuffer(obs_dim=2, act_dim=1, capacity=10)
+    _fill(buf, 7)
+    torch.manual_seed(0)
+    batches = list(buf.sample_block(400, 16))
+    assert len(batches) == 400 and all(b.obs.shape == (16, 2) for b in batches)
+    rows = torch.cat([b.obs[:, 0] for b in batches])
+    counts = torch.bincount(rows.long(), minlength=7)
+    assert counts.numel() == 7 and (counts > 0).all()  # every stored row, the last (6) included, none beyond
+    assert counts.sum() == 400 * 16 and counts.min() > 0.8 * 400 * 16 / 7  # about uniform (914 a row expected)
+    firsts = {tuple(b.obs[:, 0].tolist()) for b in batches}
+    assert len(firsts) == 400  # no batch repeats another's indices
+    torch.manual_seed(0)
+    expected = torch.randint(0, 7, (400, 16))
+    assert torch.equal(torch.stack([b.obs[:, 0] for b in batches]).long(), expected)
+    for b in batches[:5]:  # whole transitions
+        i = b.obs[:, 0]
+        assert torch.equal(b.action[:, 0], -i) and torch.equal(b.reward[:, 0], 10 * i)

@@ -291,6 +291,15 @@ def test_outcomes_of_a_run_built_by_hand():
     assert np.isnan(no_rule["walks"]) and np.isnan(no_rule["falls"]) and no_rule["stands"] == 0.2
 
 
+def test_outcome_classes_at_their_boundaries():
+    """A terminated return exactly at walk_return walks, one just below falls; a time-limit cut at exactly 0 times
+    out, one just below stands."""
+    ep = pd.DataFrame({"episode": [1, 2, 3, 4], "terminated": [1, 1, 0, 0], "return": [200.0, 199.99, 0.0, -0.01]})
+    for i, expected in enumerate(["walks", "falls", "times_out", "stands"]):
+        o = outcomes(ep.iloc[[i]], 200.0, last_frac=1.0)
+        assert {k for k in ("walks", "falls", "stands", "times_out") if o[k] == 1.0} == {expected}, i
+
+
 MADE_UP = """\
 studies: [s]
 env: Pendulum-v1

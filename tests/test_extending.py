@@ -29,7 +29,7 @@ class MinQTD3(TD3):
 
     def actor_objective(self, obs: torch.Tensor) -> torch.Tensor:
         if self.cfg.actor_min_q:
-            return self.critic(obs, self.actor(obs)).amin(dim=0)
+            return self.critic(obs, self.actor(obs), detach_weights=True).amin(dim=0)
         return super().actor_objective(obs)
 
 

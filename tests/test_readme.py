@@ -1,5 +1,6 @@
-"""The README is a contract: every command in its shell code blocks is read from the README itself and composes,
-parses or dry-runs here, so a renamed key, option or make target fails CI.
+"""The README and docs/ are a contract: every command in their shell code blocks is read from the files themselves and
+composes, parses or dry-runs here, so a renamed key, option or make target fails CI; the numbers the README quotes
+are the code's, and the results pages hold no hand-written number.
 
 - ``td3lab-train ...``: composed with Hydra and validated (a sweep's comma lists and ranges by their first value);
   the ones that print (``--help``, ``--cfg job``) run for real.
@@ -23,6 +24,8 @@ from td3lab.cli import build_parser
 from td3lab.config import validate
 
 README = (REPO / "README.md").read_text()
+DOCS = {p: p.read_text() for p in sorted((REPO / "docs").glob("*.md"))}
+PAGES = {REPO / "README.md": README, **DOCS}
 # Lines of the shell code blocks that are not td3lab's to check, and why.
 NOT_RUN = {
     "tensorboard": "TensorBoard's own command (the tensorboard extra); td3lab writes the event files it reads",
@@ -34,10 +37,10 @@ COMMAND_WORDS = ("td3lab-train", "td3lab", "make", *NOT_RUN)
 
 
 def readme_commands() -> list[str]:
-    """Every command line of the README's plain code blocks (its output blocks, tables of text, are left out),
-    comments stripped."""
+    """Every command line of the plain code blocks of the README and of docs/ (their output blocks, tables of text,
+    are left out), comments stripped."""
     out = []
-    for lang, block in re.findall(r"```([a-z]*)\n(.*?)```", README, re.S):
+    for lang, block in re.findall(r"```([a-z]*)\n(.*?)```", "\n".join(PAGES.values()), re.S):
         lines = [line for line in block.splitlines() if line.strip()]
         if lang not in ("", "sh", "bash") or not lines or lines[0].split()[0] not in COMMAND_WORDS:
             continue  # an output block (td3lab bench's figures, the layout) or another language
@@ -122,18 +125,20 @@ def test_every_other_command_is_listed_with_its_reason():
     assert others <= set(NOT_RUN)
 
 
-def test_the_readme_names_no_file_outside_the_repository():
-    for link in re.findall(r"\]\(([^)#]+)\)", README):
+@pytest.mark.parametrize("page", list(PAGES), ids=lambda p: p.name)
+def test_every_link_of_the_readme_and_docs_names_a_file_of_the_repository(page):
+    text = PAGES[page]
+    for link in re.findall(r"\]\(([^)#]+)(?:#[^)]*)?\)", text):
         if not link.startswith("http"):
-            assert (REPO / link).exists(), link
-    assert "STUDY.md" not in README and "../shared" not in README
+            target = (page.parent / link).resolve()
+            assert target.exists() and REPO in target.parents, f"{page.name}: {link}"
+    assert "STUDY.md" not in text and "../shared" not in text
 
 
 def _results_prose() -> str:
-    """README Results less what the reports write: its text outside the generated blocks, code spans and link
+    """docs/results.md less what the reports write: its text outside the generated blocks, code spans and link
     targets removed; the names "Stage N" and env ids (BipedalWalker-v3) are names, not numbers."""
-    text = (REPO / "README.md").read_text(encoding="utf-8")
-    section = text.split("\n## Results", 1)[1].split("\n## ", 1)[0]
+    section = (REPO / "docs" / "results.md").read_text(encoding="utf-8")
     section = re.sub(r"<!-- results:(\w+):start.*?<!-- results:\1:end -->", "", section, flags=re.S)
     section = re.sub(r"`[^`]*`", "", section)
     section = re.sub(r"\]\([^)]*\)", "]", section)
@@ -143,10 +148,53 @@ def _results_prose() -> str:
 def test_the_results_hold_no_hand_written_number():
     prose = _results_prose()
     numbers = re.findall(r"(?<![\w.-])\d[\d,.]*", prose)
-    assert numbers == [], f"README Results has hand-written numbers {numbers}: let td3lab report --readme write them"
+    assert numbers == [], f"docs/results.md has hand-written numbers {numbers}: let td3lab report --readme write them"
     assert "zero" in prose and "Stage" in prose  # the prose is there: it is read, not skipped
 
 
 def test_the_results_check_catches_a_hand_written_number():
     planted = "the baseline walked in 2 of 3 seeds"
     assert re.findall(r"(?<![\w.-])\d[\d,.]*", planted) == ["2", "3"]
+
+
+def test_the_readme_is_a_product_page_in_the_order_a_newcomer_reads():
+    """Under ~250 lines: what td3lab is, the two commands, the headline with a figure, then the links."""
+    assert len(README.splitlines()) <= 250
+    heads = [line for line in README.splitlines() if line.startswith("## ")]
+    assert heads[:2] == ["## Two commands", "## What the study found"] and "## Documentation" in heads
+    found = README.split("## What the study found", 1)[1].split("\n## ", 1)[0]
+    assert "![" in found and "<!-- results:headline:start" in found and "docs/results.md" in found
+    assert not re.search(r"\bissue \d+|Stage \d stopped", README)  # no project history
+    for page in DOCS:
+        assert f"docs/{page.name}" in README, page.name  # every docs page is linked
+
+
+def _minutes(text: str, where: str) -> str:
+    """The 'about N minutes' quoted in ``text`` right after ``where``."""
+    return re.search(r"about (\d+)\s+minutes", text.split(where, 1)[1], re.I).group(1)
+
+
+def test_the_times_the_readme_quotes_are_the_makefiles():
+    makefile = (REPO / "Makefile").read_text()
+    assert _minutes(README, "then the quick study:") == _minutes(makefile, "The main job: the quick study")
+    assert _minutes(README, "- `make test`:") == _minutes(makefile, "not a pass.")
+    assert _minutes(README, "`make test-quick` is the quick tier") == _minutes(makefile, "The quick tier")
+    assert _minutes(makefile, "The main job: the quick study") == \
+        _minutes((REPO / "sweeps" / "quick.yaml").read_text(), "Pendulum-v1")
+    assert "learns in about 15k steps" in README and "about 15k steps" in (REPO / "conf/env/pendulum.yaml").read_text()
+
+
+def test_the_band_rule_the_docs_state_is_the_plots_module():
+    from td3lab.analysis.plots import MIN_BAND_RUNS
+
+    analysis = (REPO / "docs" / "analysis.md").read_text()
+    assert f"only from {MIN_BAND_RUNS} seeds on (`plots.MIN_BAND_RUNS`" in analysis
+    assert "at least 2 seeds have data, and its band" in analysis
+
+
+def test_the_keys_a_launch_may_change_are_the_schemas():
+    from td3lab import schema
+
+    rundir = (REPO / "docs" / "rundir.md").read_text().replace("\n  ", " ")
+    for key in schema.RESUMABLE_KEYS:
+        assert f"`{key}`" in rundir, key

@@ -76,3 +76,28 @@ def test_a_study_from_one_cpu_kind_adds_no_line(tmp_path):
     summary, table = _study(tmp_path, 2, 2, cpus)
     assert cpu_kinds(table.assign(included=True)) is None
     assert any("on AMD EPYC (2 cores)" in line for line in caption(summary, table.assign(included=True), 50))
+
+
+def test_the_analysis_reads_and_reports_a_study_without_torch_gymnasium_or_hydra(tmp_path):
+    """As docs/troubleshooting.md says: a laptop with the analysis's libraries alone reads a study and writes its
+    report (torch, gymnasium and hydra made unimportable here)."""
+    import subprocess
+    import sys
+
+    from helpers import REPO
+
+    code = f"""
+import importlib.abc, sys
+class Block(importlib.abc.MetaPathFinder):
+    def find_spec(self, name, path, target=None):
+        if name.split('.')[0] in ('torch', 'gymnasium', 'hydra'):
+            raise ModuleNotFoundError(name)
+sys.meta_path.insert(0, Block())
+from td3lab.analysis.report import write_report
+summary, out, _ = write_report({str(REPO / 'results' / 'ablation_1m')!r}, {str(tmp_path / 'r')!r}, n_boot=50)
+print(int(summary['n'].sum()), sorted(m for m in sys.modules if m.split('.')[0] in ('torch', 'gymnasium', 'hydra')))
+"""
+    result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
+    assert result.returncode == 0, result.stderr
+    assert result.stdout.split()[0] == "3" and result.stdout.strip().endswith("[]")
+    assert (tmp_path / "r" / "summary.md").is_file() and (tmp_path / "r" / "eval_returns.png").is_file()

@@ -17,6 +17,7 @@ from td3lab.enjoy import load_actor
 from td3lab.ship import SHIPPED, ship
 
 COMMITTED = sorted((REPO / "results").glob("*/report/summary.csv"))
+RESULTS_PAGE = REPO / "docs" / "results.md"  # where make report ... writes each study's block
 
 
 def test_ship_copies_completed_runs_only_with_the_final_actor(tmp_path):
@@ -58,11 +59,11 @@ def test_committed_report_equals_what_the_committed_csvs_give(summary_csv, tmp_p
 
 
 @pytest.mark.parametrize("summary_csv", COMMITTED, ids=[p.parts[-3] for p in COMMITTED])
-def test_readme_shows_the_committed_table(summary_csv):
+def test_the_results_page_shows_the_committed_table(summary_csv):
     from td3lab.analysis.report import readme_block
 
     study = summary_csv.parent.parent.name
-    assert readme_block(study, (summary_csv.parent / "summary.md").read_text()) in (REPO / "README.md").read_text()
+    assert readme_block(study, (summary_csv.parent / "summary.md").read_text()) in RESULTS_PAGE.read_text()
 
 
 def test_update_readme_replaces_only_the_block(tmp_path):
@@ -159,7 +160,11 @@ def test_committed_loop_comparison_is_what_the_committed_csvs_give(name, tmp_pat
     monkeypatch.chdir(REPO)  # the captions name the studies by their paths in the repository
     _, md = write_loops({label: Path(p) for label, p in LOOPS[name].items()}, tmp_path / name)
     assert (REPO / "results" / name / "loops.md").read_text() == md
-    assert readme_block(name, md) in (REPO / "README.md").read_text()
+    assert readme_block(name, md) in RESULTS_PAGE.read_text()
+    headline = (tmp_path / name / "headline.md").read_text()
+    assert (REPO / "results" / name / "headline.md").read_text() == headline
+    if name == "loops":  # make report-stage3 writes the README's headline table from it
+        assert readme_block("headline", headline) in (REPO / "README.md").read_text()
 
 
 def test_enjoy_plays_a_shipped_runs_final_actor_when_it_has_no_latest(tmp_path):

@@ -11,7 +11,7 @@ from datetime import datetime
 from pathlib import Path
 
 import pytest
-from helpers import TINY, TRAIN, attribution_switches, compose_cfg, kill_when, logs_of, run_cli
+from helpers import TINY, TRAIN, attribution_switches, compose_cfg, fake_run, kill_when, logs_of, run_cli
 
 from td3lab.cli import SWEEPS_DIR
 from td3lab.config import ConfigError
@@ -63,10 +63,15 @@ def test_every_sweep_composes(sweep):
     assert cfg.study == {"ablation_300k": "ablation", "ablation_stage2": "ablation"}.get(sweep, sweep)
     ablations = cfg.hydra.sweeper.params.ablation.split(",")
     expected = {"ablation": 6, "ablation_300k": 6, "ablation_stage2": 1, "td3_paper": 5, "quick": 6,
-                "quick_walker": 6, "attribution": 2}[sweep]
+                "quick_walker": 6, "attribution": 2, "ablation_seed_budget": 2}[sweep]
     assert len(ablations) == expected
     for ablation in ablations:  # every named ablation exists and the sweep's budget composes with it
         compose_cfg([f"+sweep={sweep}", f"ablation={ablation}"])
+    if sweep == "ablation_seed_budget":  # Stage 4: the seed study's loop to 1,000 episodes, capped at 1.6M steps
+        cfg4 = compose_cfg(["+sweep=ablation_seed_budget", "ablation=baseline"])
+        assert (cfg4.train.total_episodes, cfg4.train.total_steps, cfg4.train.keep_buffer) == (1000, 1_600_000, True)
+        assert (cfg4.train.update_every, cfg4.train.truncation_as_terminal, cfg4.train.warmup) == \
+            ("episode", True, "policy")
     if sweep == "ablation_stage2":  # it extends Stage 1's own runs: their config but for the budget
         from td3lab.train import check_same_run, config_yaml
 
@@ -157,6 +162,19 @@ def test_the_sweeps_failure_line_names_an_error_shared_by_runs_once():
     assert failure_summary([job("baseline", 0, tau)]).endswith(f"did not complete: baseline seed 0: {tau}")
 
 
+@pytest.mark.parametrize("state", ["failed", "interrupted", "held elsewhere", "running", "stopped"])
+def test_the_sweeps_failure_line_counts_every_state_but_completed(state):
+    """Every state a job can end in other than completed is a run that did not complete, counted and named; where
+    one run of the sweep completed, the others that share an error are named, never 'every run'."""
+    from td3lab.sweep import failure_summary
+
+    jobs = [{"name": "baseline", "seed": s, "state": state, "error": "why"} for s in (0, 1)]
+    assert failure_summary(jobs) == "sweep failed: 2 of 2 runs did not complete: every run: why"
+    done = {"name": "baseline", "seed": 2, "state": "completed", "error": None}
+    assert failure_summary([*jobs, done]) == ("sweep failed: 2 of 3 runs did not complete: baseline seed 0, "
+                                              "baseline seed 1: why")
+
+
 def test_submitit_local_sweep_completes_and_a_killed_run_resumes(tmp_cwd):
     args = ["+sweep=quick", "hydra/launcher=submitit_local", "ablation=baseline", "seed=0,1",
             "agent.hidden_sizes=[32,32]", "agent.start_steps=200", "agent.batch_size=32", "train.eval_episodes=2",
@@ -187,8 +205,8 @@ def test_status_command_prints_the_table(tmp_cwd):
                             capture_output=True, text=True)
     assert status.returncode == 0
     lines = status.stdout.splitlines()
-    assert lines[0].split() == ["ablation", "seed", "state", "steps", "final", "eval", "best", "eval", "wall",
-                                "steps/s", "ETA"]
+    assert lines[0].split() == ["ablation", "seed", "state", "steps", "last", "eval", "final", "score", "best", "eval",
+                                "wall", "steps/s", "ETA"]
     assert lines[1].split()[:4] == ["baseline", "0", "completed", "400/400"]
     assert lines[-1] == "2 of 2 runs completed"
     empty = subprocess.run([str(Path(TRAIN).with_name("td3lab")), "status", "nowhere"], cwd=tmp_cwd,
@@ -241,6 +259,21 @@ def test_status_table_shows_a_silent_run_and_a_run_whose_process_is_gone_as_stop
     assert "running" in states[3] and "stopped" not in states[3]
     # Not live (the sweep's own end-of-run table): the status is shown as written.
     assert "stopped" not in format_table([row(4, age_s=3600)], live=False)
+
+
+def test_status_table_names_the_last_eval_and_the_reports_final_score(tmp_path):
+    """The last evaluation and the final score (the mean of the last <=10 evaluations in the last 20% of steps)
+    are two columns, named as the report names them; the final score only once a run has completed."""
+    from td3lab.sweep import format_table
+
+    d = fake_run(tmp_path, "baseline", 0, evals=[(200, -300.0), (1000, -120.0), (1200, -100.0)])
+    row = {**json.loads((d / "status.json").read_text()), "run_dir": str(d), "seed": 0}
+    head, line = format_table([row], live=False).splitlines()[:2]
+    assert head.split()[3:8] == ["steps", "last", "eval", "final", "score"]
+    # The evaluations at 1,000 and 1,200 are in the last 20% of 1,200 steps: (-120 - 100) / 2 = -110.
+    assert line.split()[4:6] == ["-100.0", "-110.0"]
+    running = format_table([{**row, "state": "running"}], live=False).splitlines()[1]
+    assert running.split()[4:6] == ["-100.0", "-"]
 
 
 @pytest.mark.parametrize("sweep_over", ["device=cpu,cuda", "train.snapshot_every_episodes=10,20", "threads=1,2"])

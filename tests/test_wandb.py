@@ -80,7 +80,32 @@ def test_off_by_default(tmp_path):
     assert not (tmp_path / "wandb").exists() and not (tmp_path / schema.WANDB_RUN).exists()
 
 
+def test_extending_a_run_that_logged_rows_logs_each_step_once_with_the_csvs_values(tmp_cwd):
+    """A completed run (its W&B records all written: the process ended cleanly) extended with its kept buffer from
+    1,200 to 1,800 steps: the second launch continues the same W&B run past the rows the first one logged, so the
+    "log nothing twice" filter has earlier rows to skip, and every step appears once, with the final CSVs' values."""
+    run_dir = tmp_cwd / "run"
+    base = [*ARGS, "train.keep_buffer=true", "train.eval_every=600", f"hydra.run.dir={run_dir}"]
+    assert run_cli([*base, "train.total_steps=1200"], cwd=tmp_cwd).returncode == 0
+    before = history(run_dir)
+    assert _rows(before, "train/return") and max(row["_step"] for row in before) == 1200  # rows to filter
+    first = json.loads((run_dir / schema.WANDB_RUN).read_text())["id"]
+    result = run_cli([*base, "train.total_steps=1800"], cwd=tmp_cwd)
+    assert result.returncode == 0, result.stderr
+    assert json.loads((run_dir / schema.WANDB_RUN).read_text())["id"] == first
+    hist = history(run_dir)
+    steps = [row["_step"] for row in hist]
+    assert steps == sorted(set(steps)) and max(steps) == 1800  # every step once, across both launches
+    ep, ev = pd.read_csv(run_dir / schema.EPISODES), pd.read_csv(run_dir / schema.EVALS)
+    assert _rows(hist, "train/return") == list(zip(ep["global_step"], ep["return"], strict=True))
+    assert _rows(hist, "eval/mean") == list(zip(ev["global_step"], ev["eval_mean"], strict=True))
+
+
 def test_sigkill_and_resume_continue_the_same_wandb_run_and_log_nothing_twice(tmp_cwd):
+    """What this can show: a SIGKILLed launch's W&B run is continued, not duplicated, and the final history has each
+    step once and the CSVs' values. What it cannot: W&B writes its records behind, so the killed launch may leave
+    no history rows at all, and then the resume's filter has nothing to skip (the extension test above exercises
+    it)."""
     run_dir = tmp_cwd / "run"
     args = [*ARGS, "train.total_steps=3000", "train.checkpoint_every=600", f"hydra.run.dir={run_dir}"]
     kill_when([*args, "train.progress_every_s=0.1"], tmp_cwd, lambda: (run_dir / "checkpoints" / "latest.pt").exists()

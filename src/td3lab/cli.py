@@ -227,6 +227,9 @@ def compare_command(args) -> int:
         if args.readme:
             changed = update_readme(args.readme, args.out.name, md)
             print(f"{args.readme}: the {args.out.name} block {'updated' if changed else 'already current'}")
+        if args.headline:
+            changed = update_readme(args.headline, "headline", (out / "headline.md").read_text())
+            print(f"{args.headline}: the headline block {'updated' if changed else 'already current'}")
     except AnalysisError as e:
         print(f"td3lab compare: {e}", file=sys.stderr)
         return 2
@@ -298,7 +301,8 @@ def build_parser():
     p.add_argument("--final-evals", type=int, default=10, help="evaluations a final score averages (at most)")
     p.add_argument("--final-fraction", type=float, default=0.2,
                    help="the final score never reaches back past this fraction of a run's last steps")
-    p.add_argument("--readme", type=Path, help="also put the table into this README, between its results markers")
+    p.add_argument("--readme", type=Path, help="also put the table into this markdown file (a README or a docs "
+                                               "page), between its results:<study> markers")
     p.add_argument("--claims", type=Path, action="append",
                    help="a claims file, repeatable (default: those in sweeps/claims that list the runs' study)")
     p.set_defaults(func=report_command)
@@ -307,7 +311,11 @@ def build_parser():
     p.add_argument("loops", nargs="+", metavar="LABEL=PATH", help="a label and a study's runs, e.g. "
                                                                  "per_step=results/ablation")
     p.add_argument("--out", type=Path, required=True, help="output folder; its name names the README block")
-    p.add_argument("--readme", type=Path, help="also put the table into this README, between its markers")
+    p.add_argument("--readme", type=Path, help="also put the table into this markdown file (a README or a docs "
+                                               "page), between its results:<out's name> markers")
+    p.add_argument("--headline", type=Path, help="also put the comparison in brief (headline.md: final score and "
+                                                 "verdict a claim and loop) into this file, between its "
+                                                 "results:headline markers")
     p.add_argument("--claims", type=Path, help="the claims file (default: the one in sweeps/claims that lists the "
                                                "first study's runs)")
     p.set_defaults(func=compare_command)

@@ -52,12 +52,12 @@ class Critic(nn.Module):
             self.weights.append(nn.Parameter(torch.stack([lin[layer].weight.detach().T for lin in linears])))
             self.biases.append(nn.Parameter(torch.stack([lin[layer].bias.detach()[None] for lin in linears])))
 
-    def forward(self, obs: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
-        """Every member's Q(s, a), shape (n, batch, 1)."""
+    def forward(self, obs: torch.Tensor, action: torch.Tensor, detach_weights: bool = False) -> torch.Tensor:
+        """Every member's Q(s, a), shape (n, batch, 1); ``detach_weights`` as in ``q1``."""
         h = torch.cat([obs, action], dim=-1).unsqueeze(0).expand(self.n, -1, -1)
         last = len(self.weights) - 1
         for i, (w, b) in enumerate(zip(self.weights, self.biases, strict=True)):
-            h = torch.baddbmm(b, h, w)
+            h = torch.baddbmm(b.detach(), h, w.detach()) if detach_weights else torch.baddbmm(b, h, w)
             if i < last:
                 h = torch.relu(h)
         return h

@@ -117,12 +117,26 @@ def _duration(seconds: float | None) -> str:
     return f"{h}:{m:02d}:{s:02d}"
 
 
+def _final_score(row: dict[str, Any]) -> float | None:
+    """A completed run's final score as the report defines it (the mean of its last <=10 evaluations within its last
+    20% of steps), so that the table and the report name one figure alike; None before it completes."""
+    if row.get("state") != COMPLETED or not row.get("run_dir"):
+        return None
+    from td3lab.analysis.stats import final_score_of
+
+    try:
+        return final_score_of(row["run_dir"])
+    except (OSError, ValueError, KeyError):
+        return None
+
+
 def format_table(rows: list[dict[str, Any]], live: bool = True) -> str:
-    """One line a run, sorted by ablation then seed; ``live`` adds steps/s and ETA of running runs."""
+    """One line a run, sorted by ablation then seed; ``live`` adds steps/s and ETA of running runs. "last eval" is
+    the last evaluation's mean, "final score" the report's (``_final_score``)."""
     with_study = len({r.get("study") for r in rows}) > 1
     with_overrides = any(r.get("overrides") for r in rows)
     header = (["study"] * with_study + ["ablation"] + ["overrides"] * with_overrides
-              + ["seed", "state", "steps", "final eval", "best eval", "wall"])
+              + ["seed", "state", "steps", "last eval", "final score", "best eval", "wall"])
     if live:
         header += ["steps/s", "ETA"]
     lines = [header]
@@ -137,7 +151,7 @@ def format_table(rows: list[dict[str, Any]], live: bool = True) -> str:
         steps = f"{r.get('global_step', 0)}/{r.get('total_steps', '?')}"
         line = [str(r.get("study"))] * with_study + [str(r.get("name"))]
         line += [str(r.get("overrides") or "-")] * with_overrides
-        line += [str(r.get("seed")), state, steps, _num(r.get("last_eval")),
+        line += [str(r.get("seed")), state, steps, _num(r.get("last_eval")), _num(_final_score(r)),
                  _num(r.get("best_eval")), _duration(r.get("wall_s"))]
         if live:
             rate = r.get("steps_per_s")

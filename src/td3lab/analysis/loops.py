@@ -15,7 +15,7 @@ import pandas as pd
 from td3lab.analysis import plots
 from td3lab.analysis.claims import StudyClaims, evaluate, find_claims, read_claims, rules, walk_returns
 from td3lab.analysis.load import SEP, AnalysisError, load_runs
-from td3lab.analysis.measures import Evidence
+from td3lab.analysis.measures import Evidence, central
 from td3lab.analysis.report import SEED_FIGURES, SEED_LEGEND, included_runs, made_by, seed_group
 from td3lab.analysis.stats import CONFIDENCE, N_BOOT, summarize
 
@@ -84,6 +84,35 @@ def claims_markdown(loops: dict[str, dict], study: StudyClaims, names: list[str]
                                                            _row(d["summary"], claim.configuration)), base, control)
             cells.append(f"**{v}** ({counts})" if counts else v)
         lines.append("| " + " | ".join([claim.configuration, claim.words, *cells]) + " |")
+    return "\n".join(lines) + "\n"
+
+
+def headline_markdown(loops: dict[str, dict], study: StudyClaims, names: list[str]) -> str:
+    """The comparison in brief, for a README: a claim a row, and under each loop its runs' final score (n, the
+    mean or IQM by stats.iqm_trims, its interval) and the verdict alone; the counts are in loops.md."""
+    labels = list(loops)
+    head = ["configuration", "the study's claim", *(f"{label}: final score (n)" for label in labels),
+            *(f"{label}: verdict" for label in labels)]
+    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    for claim in study.claims:
+        if claim.configuration not in names:
+            continue
+        scores, verdicts = [], []
+        for d in loops.values():
+            runs = _runs_of(d["table"], claim.configuration)
+            row = _row(d["summary"], claim.configuration)
+            if not len(runs) or row is None:
+                scores.append("not run yet")
+                verdicts.append("-")
+                continue
+            evals, episodes = d["runs"].evals, d["runs"].episodes
+            base, control = (Evidence.of(_runs_of(d["table"], name), evals, episodes)
+                             for name in ("baseline", study.control or "baseline"))
+            v, _ = evaluate(study, claim, Evidence.of(runs, evals, episodes, row), base, control)
+            n = len(runs)
+            scores.append(f"{central(n)} {row['iqm']:.1f} [{row['iqm_lo']:.1f}, {row['iqm_hi']:.1f}] ({n})")
+            verdicts.append(v)
+        lines.append("| " + " | ".join([claim.configuration, claim.words, *scores, *verdicts]) + " |")
     return "\n".join(lines) + "\n"
 
 
@@ -181,4 +210,15 @@ def write_loops(paths: dict[str, Path], out: Path, claims: str | Path | None = N
                         metadata={"CreationDate": None} if ext == "pdf" else None)
         plt.close(fig)
     (out / "loops.md").write_text(md)
+    (out / "headline.md").write_text("# headline\n\n" + headline_markdown(loops, study, names) + "\n" + "".join(
+        f"- {line}\n" for line in headline_caption(loops, names)))
     return out, md
+
+
+def headline_caption(loops: dict[str, dict], names: list[str]) -> list[str]:
+    ns = sorted({len(_runs_of(d["table"], name)) for d in loops.values() for name in names} - {0})
+    at = f"n = {ns[0]}" if len(ns) == 1 else f"n = {ns[0]}-{ns[-1]}" if ns else "these n"
+    cpus = sorted({c for d in loops.values() for c in _included(d["table"])["cpu"] if isinstance(c, str) and c})
+    return [f"Final score: each run's mean of its last <=10 evaluations within its last 20% of steps; over runs the "
+            f"mean below 4 runs (the IQM trims none there), the IQM from 4; 95% percentile-bootstrap interval, about "
+            f"[min, max] at {at}. Runs on {'; '.join(cpus) or 'CPUs not recorded'}."]
