@@ -1,6 +1,7 @@
 # Stage 4: the seed study's loop (protocol=seed_study) at the seed study's budget: 1,000 training episodes, past the
 # "by episode 850" its claims are read at, with 1.6M env steps as a cap; in a study of its own. Checkpointed every
-# 25k steps, the buffer kept so that a finished run can be extended (train.total_episodes=<more>).
+# 25k steps, the buffer kept so that a finished run can be extended: by a sweep file of its own with a larger
+# train.total_episodes (on the command line the key would land in the run dir's path: another run).
 # The configurations and seeds come from the command line, in the order of priority (make study-stage4):
 #   td3lab-train +sweep=ablation_seed_budget ablation=baseline,no_exploration_noise seed=0,1,2
 defaults:

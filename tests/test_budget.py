@@ -148,3 +148,31 @@ def test_the_report_names_each_runs_budget_in_both_units(tmp_path):
     line = what_ran(table)
     assert "a budget of 4 training episodes or 5,000 env steps a run, whichever comes first" in line
     assert "(they stopped at 800 env steps)" in line and "4-4 training episodes a run" in line
+
+
+def test_a_larger_budget_that_the_other_still_stops_is_the_same_completed_run(tmp_path):
+    """Stopped at 3 episodes with a cap of 1,000 steps: a larger cap trains nothing more (the episode budget still
+    stops it where it stopped), so it is the completed run: nothing written, its identity unchanged."""
+    base = [*PENDULUM, "train.keep_buffer=true", "train.total_episodes=3"]
+    train.run(compose_cfg([*base, "train.total_steps=1000"]), tmp_path)
+    before = {p.name: p.read_bytes() for p in tmp_path.iterdir() if p.is_file()}
+    status, already = train.run(compose_cfg([*base, "train.total_steps=5000"]), tmp_path)
+    assert already and status["global_step"] == 600
+    assert {p.name: p.read_bytes() for p in tmp_path.iterdir() if p.is_file()} == before
+
+
+def test_extending_without_the_buffer_names_the_budget_that_grew(tmp_path):
+    train.run(compose_cfg([*PENDULUM, "train.total_steps=1000", "train.total_episodes=3"]), tmp_path)
+    with pytest.raises(ConfigError, match=r"train.total_episodes=4 is not allowed: 3, the budget of the completed "
+                                          r"run .*train.keep_buffer=true"):
+        train.run(compose_cfg([*PENDULUM, "train.total_steps=1000", "train.total_episodes=4"]), tmp_path)
+
+
+def test_runs_with_and_without_an_episode_budget_are_labelled_apart(tmp_path):
+    from td3lab.analysis import load_runs
+
+    fake_run(tmp_path, "baseline", 0, evals=[(400, -50.0)], total=5000, episodes=4)
+    d = fake_run(tmp_path, "baseline", 1, evals=[(400, -40.0)], total=5000, episodes=4)
+    (d / "config.yaml").write_text((d / "config.yaml").read_text() + "  total_episodes: 4\n")
+    labels = sorted(load_runs(tmp_path).runs["configuration"])
+    assert labels == ["baseline · train.total_episodes=4", "baseline · train.total_episodes=None"]

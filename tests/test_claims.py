@@ -93,6 +93,11 @@ def test_never_is_not_refuted_where_the_control_did_not_rise_within_the_horizon(
                          _evals(late, prefix="b"))
     assert v.startswith("evaluations: not refuted at this budget, ")
     assert "control baseline: 1 of 3 evaluated >= 0 by episode 850, not a majority" in counts
+    # Half of the control is not a majority: 1 of 2.
+    v, counts = _verdict("small_tau", _runs(3, episodes=[900] * 3), _evals(BELOW), ROW, _runs(2, prefix="b"),
+                         _evals(CONTROL_ROSE[:1] + CONTROL_ROSE[2:], prefix="b"))
+    assert v.startswith("evaluations: not refuted at this budget, ")
+    assert "control baseline: 1 of 2 evaluated >= 0 by episode 850, not a majority" in counts
     v, counts = _verdict("small_tau", _runs(3, episodes=[900] * 3), _evals(BELOW))  # no control at all
     assert v.startswith("evaluations: not refuted at this budget, ")
     assert "no control (baseline) run here to show the measure can rise" in counts
@@ -105,6 +110,15 @@ def test_never_on_the_training_average_needs_the_controls_training_average():
     control = _episodes([[-50.0] * 400 + [50.0] * 500] * 2 + [[-50.0] * 900], prefix="b")
     base = _runs(3, prefix="b", window=2)
     assert train_first_reached(_ev(base, None, control), 0.0) == {"b0": 401, "b1": 401}
+    # The control's average reaching 0 at episode 850 itself is within the horizon: 2 of 3, confirmed.
+    at_horizon = _episodes([[-50.0] * 849 + [50.0] * 51] * 2 + [[-50.0] * 900], prefix="b")
+    v, _ = _verdict("no_exploration_noise", _runs(3, episodes=[900] * 3, window=2), _evals(BELOW), ROW, base,
+                    _evals(CONTROL_ROSE, prefix="b"), mine, base_episodes=at_horizon)
+    assert v == "evaluations: confirmed, training average: confirmed"
+    past = _episodes([[-50.0] * 850 + [50.0] * 50] * 2 + [[-50.0] * 900], prefix="b")  # at 851: past it
+    v, _ = _verdict("no_exploration_noise", _runs(3, episodes=[900] * 3, window=2), _evals(BELOW), ROW, base,
+                    _evals(CONTROL_ROSE, prefix="b"), mine, base_episodes=past)
+    assert v == "evaluations: confirmed, training average: not refuted at this budget"
     v, counts = _verdict("no_exploration_noise", _runs(3, episodes=[900] * 3, window=2), _evals(BELOW), ROW, base,
                          _evals(CONTROL_ROSE, prefix="b"), mine, base_episodes=control)
     assert v == "evaluations: confirmed, training average: confirmed"
@@ -122,6 +136,26 @@ def test_never_on_the_training_average_needs_the_controls_training_average():
     v, _ = _verdict("no_exploration_noise", _runs(3, episodes=[900] * 3, window=2), _evals(BELOW), ROW, base,
                     _evals(CONTROL_ROSE, prefix="b"), rises, base_episodes=control)
     assert v == "evaluations: confirmed, training average: refuted"
+
+
+def test_a_never_is_read_at_any_budget_so_a_by_episode_is_refused(tmp_path):
+    path = tmp_path / "c.yaml"
+    path.write_text(MADE_UP.replace("threshold: -200, holds: none}", "threshold: -200, holds: none, by_episode: 3}"))
+    with pytest.raises(AnalysisError, match=r"claims\[1\].checks\[0\].by_episode = 3: absent: a never"):
+        read_claims(path)
+
+
+def test_a_never_on_solving_in_training_reads_its_control_too(tmp_path):
+    path = tmp_path / "c.yaml"
+    path.write_text(MADE_UP.replace("- {measure: eval_reached, threshold: -200, holds: none}",
+                                    "- {measure: solved_in_training, holds: none}"))
+    claims = read_claims(path)
+    mine, control = _runs(3, episodes=[10] * 3), _runs(3, prefix="b", solved=[4, 5, NAN])  # 2 of 3 by episode 5
+    v, counts = evaluate(claims, claims.for_configuration("slow"), _ev(mine), _ev(control), _ev(control))
+    assert v == "confirmed" and "control baseline: 2 of 3 reached it by episode 5" in counts
+    control = _runs(3, prefix="b", solved=[4, 6, NAN])
+    v, _ = evaluate(claims, claims.for_configuration("slow"), _ev(mine), _ev(control), _ev(control))
+    assert v == "not refuted at this budget"
 
 
 def test_a_never_without_a_horizon_or_control_is_refused(tmp_path):
@@ -159,6 +193,7 @@ def test_half_is_not_a_majority():
     ([2, 2, 2], [2, 2, 2], "inconclusive", "2.0 dips a run against the baseline's 2.0 (difference 0.0 [0.0, 0.0])"),
     ([1, 1, 2], [1, 1, 1], "inconclusive", "(difference 0.3 [0.0, 1.0])"),  # the interval touches 0: not above it
     ([3, 4], [1, 1, 1], "inconclusive (fewer than 3 runs)", "3.5 dips a run"),
+    ([3, 4, 5], [1, 1], "inconclusive (fewer than 3 runs)", "against the baseline's 1.0"),  # the baseline's n
 ])
 def test_several_dips_is_a_difference_to_the_baselines_dips(mine, base, expected, text):
     evals = _evals([[(5000, 10, 5.0)]] * len(mine))
@@ -252,6 +287,9 @@ def test_the_baseline_headline_counts_evaluations_and_the_training_average_by_ep
                              "evaluation episode >= 300 by episode 850; 1 of 2 reached a "
                              "100-episode training average of 300 by episode 850 (first at episode 800)")
     v, _ = _verdict("baseline", _runs(2, episodes=[900, 1000], solved=[800, 860]), evals)
+    assert v == "average test score: refuted, every test episode: refuted, training average: refuted"
+    # A run that trained exactly 850 episodes is past the episode named: still refuted, not "inconclusive".
+    v, _ = _verdict("baseline", _runs(2, episodes=[850, 1000], solved=[800, 860]), evals)
     assert v == "average test score: refuted, every test episode: refuted, training average: refuted"
     both = evals.assign(eval_mean=[305.0, 200.0, 315.0, 250.0])  # r1 at 315 by episode 840
     both = both.assign(eval_min=both["eval_mean"] - 10.0)  # r1's worst episode 305, r0's 295

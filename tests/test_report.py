@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 
+import pytest
 from helpers import fake_run
 
 from td3lab.analysis import load_runs
@@ -54,11 +55,17 @@ def test_from_four_runs_a_cell_the_iqm_column_is_back_and_a_smaller_cell_says_it
 
 
 def test_at_five_runs_the_iqm_trims_and_differs_from_the_mean(tmp_path):
-    summary, _ = _study(tmp_path, 5, 5)
+    summary, _ = _study(tmp_path, 4, 5)
+    fake_run(tmp_path, "baseline", 4, evals=[(600, -300.0), (1200, 250.0)])  # one far above the others
+    summary, _ = summarize(load_runs(tmp_path), n_boot=50)
     s = summary.set_index("configuration")
-    # The baseline's five final scores -250, -240, -230, -220, -210: the IQM drops -250 and -210: -230, the mean -230.
-    assert s.loc["baseline", "iqm"] == -230.0 and s.loc["baseline", "mean"] == -230.0
-    assert "final score IQM [95% CI]" in _header(markdown_table(summary, study_measures=False))
+    # The baseline's five final scores -250, -240, -230, -220 and 250: the IQM drops -250 and 250 and is -230; the
+    # mean is -138.
+    assert s.loc["baseline", "iqm"] == pytest.approx(-230.0) and s.loc["baseline", "mean"] == pytest.approx(-138.0)
+    md = markdown_table(summary, study_measures=False)
+    assert "final score IQM [95% CI]" in _header(md)
+    base = next(line for line in md.splitlines() if line.startswith("| baseline ")).split(" | ")
+    assert base[2].startswith("-230.0 [") and base[3].startswith("-138.0 [")
 
 
 def test_a_study_from_two_cpu_kinds_names_the_kind_of_each_cells_runs(tmp_path):

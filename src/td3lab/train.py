@@ -143,6 +143,14 @@ def _budget_order(value) -> float:
     return math.inf if value is None else value
 
 
+def grown_budget(stored_yaml: str, new_yaml: str) -> str:
+    """The budget key (schema.BUDGET_KEYS) that the new config raises over the stored one; the step budget when
+    neither does."""
+    old, new = (with_added_keys(schema.flatten(yaml.safe_load(y))) for y in (stored_yaml, new_yaml))
+    grown = [k for k in schema.BUDGET_KEYS if _budget_order(new.get(k)) > _budget_order(old.get(k))]
+    return grown[0] if grown else schema.BUDGET_KEYS[0]
+
+
 def budget_reached(global_step: int, episode: int, t) -> bool:
     """Whether a run at ``global_step`` steps and ``episode`` episodes has reached either of its budgets."""
     return global_step >= t.total_steps or (t.total_episodes is not None and episode >= t.total_episodes)
@@ -177,12 +185,17 @@ def run(cfg: Config, run_dir: str | Path, hydra_files: dict[str, str] | None = N
         extends = check_same_run(stored, new_yaml, rd.path)
         status = rd.read_status()
         completed = status is not None and status.get("state") == schema.COMPLETED
-        if completed and not extends:
-            return status, True  # nothing to do, nothing written (not even the lock's holder)
+        done = completed and budget_reached(status.get("global_step", 0), status.get("episodes", 0), cfg.train)
+        if completed and (not extends or done):
+            # Nothing to do, nothing written (not even the lock's holder): a larger budget in one unit that the
+            # other still stops at the point the run stopped trains nothing, so it is the same completed run.
+            return status, True
         if completed and not schema.flatten(yaml.safe_load(stored)).get("train.keep_buffer", False):
-            raise ConfigError("train.total_steps", cfg.train.total_steps,
-                              f"{status.get('total_steps')}, the budget of the completed run in {rd.path}: it was "
-                              "not started with train.keep_buffer=true, so it kept no replay buffer to continue from")
+            key = grown_budget(stored, new_yaml)
+            raise ConfigError(key, OmegaConf.select(OmegaConf.structured(cfg), key),
+                              f"{status.get(key.split('.')[1])}, the budget of the completed run in {rd.path}: it "
+                              "was not started with train.keep_buffer=true, so it kept no replay buffer to "
+                              "continue from")
     elif any((rd.path / f).exists() for f in (schema.EPISODES, schema.EVALS, schema.STATUS, schema.CHECKPOINTS)):
         raise ConfigError("hydra.run.dir", str(rd.path),
                           "an empty directory or a td3lab run dir (this one has run files but no config.yaml)")

@@ -193,6 +193,9 @@ def read_claims(path: str | Path) -> StudyClaims:
             j = next(j for j, k in enumerate(parsed) if k.label is None)
             raise _bad(path, f"{where}.checks[{j}].label", None, "a claim of several checks labels each")
         for j, k in enumerate(parsed):
+            if k.holds == "none" and k.by_episode is not None:
+                raise _bad(path, f"{where}.checks[{j}].by_episode", k.by_episode, "absent: a never (holds: none) is "
+                           "refuted by any run at any budget, and read against the file's horizon")
             if k.holds == "none" and (horizon is None or control is None):
                 raise _bad(path, f"{where}.checks[{j}].holds", "none", "a never needs the file's horizon (training "
                            "episodes) and control (the configuration that must rise within it)")

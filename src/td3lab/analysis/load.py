@@ -124,8 +124,14 @@ def read_provenance(run_dir: Path) -> dict:
 
 
 def _fmt_value(v) -> str:
+    """A config value in a label: lists as [a,b]; a missing value (a key a run lacks, read as NaN) as None; a float
+    that holds an integer (a budget next to a missing one) as that integer."""
     if isinstance(v, tuple):
         return "[" + ",".join(_fmt_value(x) for x in v) + "]"
+    if isinstance(v, float) and v != v:
+        return "None"
+    if isinstance(v, float) and v.is_integer() and abs(v) >= 1:
+        return str(int(v))
     return str(v)
 
 
@@ -203,11 +209,11 @@ def load_runs(path: str | Path, baseline: str = "baseline") -> Runs:
     # The label: the name, and the keys that differ among the runs of that name (within one env).
     labels = pd.Series(runs["name"].astype(str), index=runs.index)
     for (env, _name), group in runs.groupby(["env_id", "name"], dropna=False):
-        differ = [k for k in varying if group[k].astype(str).nunique() > 1]
+        differ = [k for k in varying if group[k].map(_fmt_value).nunique() > 1]
         # A budget that differs anywhere in the env is always named: runs of different lengths never compare.
         for budget in reversed(schema.BUDGET_KEYS):
             if budget in varying and budget not in differ and \
-                    runs.loc[runs["env_id"] == env, budget].astype(str).nunique() > 1:
+                    runs.loc[runs["env_id"] == env, budget].map(_fmt_value).nunique() > 1:
                 differ = [budget, *differ]
         if differ:
             for i in group.index:
@@ -223,7 +229,7 @@ def load_runs(path: str | Path, baseline: str = "baseline") -> Runs:
     ordered: list[str] = []
     for name in names:  # within a name, numeric values ascending (a dose-response reads left to right)
         labels_of = list(dict.fromkeys(runs.loc[runs["name"] == name, "configuration"]))
-        differ = [k for k in varying if lookup.loc[labels_of, k].astype(str).nunique() > 1]
+        differ = [k for k in varying if lookup.loc[labels_of, k].map(_fmt_value).nunique() > 1]
         ordered += sorted(labels_of, key=lambda lab: ([_sort_key(lookup.at[lab, k]) for k in differ], lab))
     ident = runs[["run_dir", *IDENTITY, "name"]]
 

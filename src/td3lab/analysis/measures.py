@@ -225,7 +225,10 @@ def _solved_in_training(case: Case) -> tuple[str, str]:
     firsts = ", ".join(str(int(e)) for e in first.dropna().sort_values())
     text = f"{k} of {case.mine.n} reached a {window_of(runs)} training average of {solve_threshold(runs):g}{by}" + \
         (f" (first at episode {firsts})" if firsts else "")
-    verdict, notes = _holds(case, k, None)
+    def control_k(c: Evidence) -> int:
+        return int((pd.to_numeric(c.runs["episodes_to_solve"], errors="coerce") <= case.horizon).sum())
+
+    verdict, notes = _holds(case, k, control_k, "reached it")
     return verdict, "; ".join(x for x in (text, notes) if x)
 
 

@@ -129,7 +129,8 @@ def caption(summary: pd.DataFrame, table: pd.DataFrame, n_boot: int, last_n: int
                      "interval on n runs is close to [min, max] of the runs and under-covers; judge on counts too.")
     if len(s) and not s["n"].map(lambda n: iqm_trims(int(n))).all():
         lines.append("Below 4 runs a cell the IQM (a 25% trimmed mean) trims no run and is the mean: those cells "
-                     "give the mean, and their difference to the baseline is the means' difference.")
+                     "give the mean; a difference to the baseline is of the two sides' IQMs, each the mean below 4 "
+                     "runs.")
     k = int((s["name"] != "baseline").sum()) if len(s) else 0
     if k > 1:
         lines.append(f"{k} configurations are each compared with one baseline: at a 5% level each, about "
@@ -319,7 +320,7 @@ def swept_keys(runs: Runs) -> list[tuple[str, str, int | None]]:
     step budget; the budget is None when every run has the same one. A longer baseline beside a tau sweep
     (Stage 2's 1M runs beside Stage 1's 300k) then leaves the sweep's figure in place, drawn per budget."""
     by_budget = BUDGET in runs.varying
-    keys = [k for k in runs.varying if k != BUDGET]
+    keys = [k for k in runs.varying if k not in schema.BUDGET_KEYS]  # a budget is never a swept dose
     out = []
     for group, g in runs.runs.groupby(["env_id", "name", *([BUDGET] if by_budget else [])]):
         name, budget = group[1], (int(group[2]) if by_budget else None)

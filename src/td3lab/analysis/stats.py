@@ -231,8 +231,8 @@ def per_run(runs: Runs, last_n: int = 10, last_frac: float = 0.2, margin: float 
 
 
 def baseline_for(config: str, configs: list[str], budget: pd.Series, baseline: str = "baseline") -> str | None:
-    """The baseline a configuration is compared with: one named ``baseline`` with the same step budget (the
-    plain label first), else the first baseline-named one."""
+    """The baseline a configuration is compared with: one named ``baseline`` with the same budgets (``budget``: each
+    configuration's (total_steps, total_episodes); the plain label first), else the first baseline-named one."""
     named = [c for c in configs if c.split(SEP)[0] == baseline]
     same = [c for c in named if budget.get(c) == budget.get(config)]
     for pool in (same, named):
@@ -280,7 +280,10 @@ def summarize(runs: Runs, baseline: str = "baseline", include_running: bool = Fa
 
         configs = list(r.configurations)
         scored = table_all[table_all["included"] & table_all["final_score"].notna()] if len(table_all) else table_all
-        budget = r.runs.drop_duplicates("configuration").set_index("configuration")["total_steps"]
+        firsts = r.runs.drop_duplicates("configuration").set_index("configuration")
+        budget = pd.Series([(s, None if pd.isna(e) else e) for s, e in zip(
+            firsts["total_steps"], firsts.get("total_episodes", pd.Series([None] * len(firsts))), strict=True)],
+            index=firsts.index, dtype=object)
         for config in configs:
             base_label = baseline_for(config, configs, budget, baseline)
             base = scored.loc[scored["configuration"] == base_label, "final_score"] if len(scored) else pd.Series([])
