@@ -11,7 +11,8 @@ TORCH_PIP_ARGS ?=
 
 .PHONY: setup quickstart test test-quick lint clean study ship report study-stage2 ship-stage2 report-stage2 \
         study-stage3 ship-stage3 report-stage3 study-td3paper \
-        study-attribution ship-attribution report-attribution study-stage4 ship-stage4 report-stage4
+        study-attribution ship-attribution report-attribution study-stage4 ship-stage4 report-stage4 \
+        study-paper-tasks ship-paper-tasks report-paper-tasks
 
 setup: $(STAMP)
 
@@ -118,6 +119,19 @@ ship-stage4: $(STAMP)
 
 report-stage4: $(STAMP)
 	$(BIN)/td3lab report results/ablation_seed_budget --out results/ablation_seed_budget/report --readme docs/results.md
+
+# td3lab beside the TD3 paper's own learning curves (sweeps/td3_paper_tasks.yaml, docs/results.md): the baseline on
+# HalfCheetah-v5 and Hopper-v5, 3 seeds x 300k steps, under the paper's loop first, then under td3lab's per-step
+# loop; a pair of runs about 40 minutes on 2 cores. `td3lab paper` compares them with the paper's ten seeds a task
+# (results/td3_paper_reference/, copied from the authors' repository).
+study-paper-tasks: $(STAMP)
+	for p in td3_paper per_step; do $(BIN)/td3lab-train +sweep=td3_paper_tasks protocol=$$p || exit 1; done
+
+ship-paper-tasks: $(STAMP)
+	$(BIN)/td3lab ship runs/td3_paper_tasks --to results/td3_paper_tasks
+
+report-paper-tasks: $(STAMP)
+	$(BIN)/td3lab paper results/td3_paper_tasks --out results/td3_paper_tasks/report --readme docs/results.md
 
 lint: $(STAMP)
 	$(BIN)/ruff check .

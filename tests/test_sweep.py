@@ -63,7 +63,8 @@ def test_every_sweep_composes(sweep):
     assert cfg.study == {"ablation_300k": "ablation", "ablation_stage2": "ablation"}.get(sweep, sweep)
     ablations = cfg.hydra.sweeper.params.ablation.split(",")
     expected = {"ablation": 6, "ablation_300k": 6, "ablation_stage2": 1, "td3_paper": 5, "quick": 6,
-                "quick_walker": 6, "attribution": 2, "ablation_seed_budget": 2}[sweep]
+                "quick_walker": 6, "attribution": 2, "ablation_seed_budget": 2,
+                "td3_paper_tasks": 1}[sweep]
     assert len(ablations) == expected
     for ablation in ablations:  # every named ablation exists and the sweep's budget composes with it
         compose_cfg([f"+sweep={sweep}", f"ablation={ablation}"])

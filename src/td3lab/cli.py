@@ -238,6 +238,23 @@ def compare_command(args) -> int:
     return 0
 
 
+def paper_command(args) -> int:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    from td3lab.analysis.load import AnalysisError
+    from td3lab.analysis.paper import write_comparison
+
+    try:
+        out, md = write_comparison(args.path, args.reference, args.out, args.readme)
+    except AnalysisError as e:
+        print(f"td3lab paper: {e}", file=sys.stderr)
+        return 2
+    print(md, end="")
+    print(f"written to {out}/ (paper.md, paper.csv, paper_curves.png/.pdf)")
+    return 0
+
+
 def enjoy_command(args) -> int:
     from td3lab.enjoy import EnjoyError, checkpoint_path, enjoy
 
@@ -319,6 +336,15 @@ def build_parser():
     p.add_argument("--claims", type=Path, help="the claims file (default: the one in sweeps/claims that lists the "
                                                "first study's runs)")
     p.set_defaults(func=compare_command)
+    p = sub.add_parser("paper", help="td3lab's runs of the TD3 paper's MuJoCo tasks beside the paper's own learning "
+                                     "curves: a table at 100k, 200k and 300k steps with a verdict, and a figure")
+    p.add_argument("path", type=Path, help="a study of td3lab runs (e.g. results/td3_paper_tasks)")
+    p.add_argument("--reference", type=Path, default=Path("results/td3_paper_reference/learning_curves.csv"),
+                   help="the paper's curves: env, seed, step, eval_return (default: the copy in the repository)")
+    p.add_argument("--out", type=Path, required=True, help="output folder")
+    p.add_argument("--readme", type=Path, help="also put the table into this markdown file, between its "
+                                               "results:td3_paper_curves markers")
+    p.set_defaults(func=paper_command)
     p = sub.add_parser("enjoy", help="render a run's policy into an animated GIF (or MP4)")
     p.add_argument("run_dir", type=Path)
     p.add_argument("--checkpoint", default="latest", help="a file stem in checkpoints/: latest, actor_ep400, ...")

@@ -130,6 +130,11 @@ class TrainConfig:
     truncation_as_terminal: bool = False
     """Store a time-limit cut (truncated) as terminal, never bootstrapped: what code that stores gym < 0.26's
     `done` did (the seed study's). false: only termination stops the target, as TD3 defines it."""
+    warmup_updates: bool = False
+    """Under train.update_every=episode: an episode's block is as many updates as all its steps, the warm-up's
+    included, from the first episode's end on (the TD3 paper's 2018 code); false: only its steps past the warm-up
+    (the seed study's reading), so that both schedules make total_steps - start_steps updates. Refused with
+    train.update_every=step, where it would do nothing."""
     warmup: str = "uniform"
     """What acts during the agent.start_steps warm-up. uniform: uniformly random actions (sfujim's code).
     policy: the untrained policy plus the exploration noise (the seed study's), the pure policy when
@@ -273,6 +278,8 @@ def validate(cfg: Config) -> None:
            "an integer >= 0")
     _check(t.update_every in UPDATE_EVERY, "train.update_every", t.update_every, " or ".join(UPDATE_EVERY))
     _check(t.warmup in WARMUP, "train.warmup", t.warmup, " or ".join(WARMUP))
+    _check(not t.warmup_updates or t.update_every == "episode", "train.warmup_updates", t.warmup_updates,
+           "false under train.update_every=step (a block's count is a switch of the episode schedule only)")
     _check(t.progress_every_s > 0, "train.progress_every_s", t.progress_every_s, "a number > 0")
 
     _check(_positive_int(cfg.env.solve_window), "env.solve_window", cfg.env.solve_window, "an integer >= 1")
@@ -291,6 +298,16 @@ def reward_threshold(env_id: str) -> float | None:
     except gymnasium.error.Error:
         return None
     return None if threshold is None else float(threshold)
+
+
+# The TD3 paper's uniformly random start steps a task (its run_experiments.sh): 10,000 on HalfCheetah and Ant,
+# 1,000 on the others.
+PAPER_START_STEPS = {"HalfCheetah": 10_000, "Ant": 10_000}
+
+
+def paper_start_steps(env_id: str) -> int:
+    """agent.start_steps under protocol=td3_paper: the paper's for ``env_id``'s task, whatever its version."""
+    return PAPER_START_STEPS.get(str(env_id).split("-")[0], 1_000)
 
 
 def field_docs(cls: type) -> dict[str, str]:
@@ -328,6 +345,7 @@ def register_configs() -> None:
     from omegaconf import OmegaConf
 
     OmegaConf.register_new_resolver("td3lab_reward_threshold", reward_threshold, replace=True)
+    OmegaConf.register_new_resolver("td3lab_paper_start_steps", paper_start_steps, replace=True)
     cs = ConfigStore.instance()
     cs.store(name="td3lab_schema", node=Config)
     header = (

@@ -409,7 +409,9 @@ class Trainer:
                         clock.lap("loss logging")
                 elif terminated or truncated or self.loop.global_step == t.total_steps:
                     # The episode's updates in one block at its end: one for each of its steps past the warm-up.
-                    self.update_block(min(ep_length, self.loop.global_step - a.start_steps))
+                    # (train.warmup_updates: as many as all its steps, the warm-up's too, as the 2018 code.)
+                    self.update_block(ep_length if t.warmup_updates else
+                                      min(ep_length, self.loop.global_step - a.start_steps))
                     clock.lap("update block")
 
                 if self.loop.global_step % t.eval_every == 0:

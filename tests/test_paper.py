@@ -1,0 +1,98 @@
+"""td3lab beside the TD3 paper's own learning curves (td3lab.analysis.paper, `td3lab paper`): the reference data
+in the repository, its numbers at 100k and 300k worked out from the file, and the verdict rule on runs written by
+hand; the paper's loop as a protocol."""
+
+from __future__ import annotations
+
+import subprocess
+from pathlib import Path
+
+import pandas as pd
+import pytest
+from helpers import REPO, TINY, TRAIN, compose_cfg, fake_run
+
+from td3lab import train
+from td3lab.analysis import load_runs
+from td3lab.analysis.paper import STEPS, comparison, load_reference, values_at
+from td3lab.config import ConfigError
+
+REFERENCE = REPO / "results" / "td3_paper_reference" / "learning_curves.csv"
+TD3LAB = str(Path(TRAIN).with_name("td3lab"))
+
+
+def test_the_reference_is_the_papers_ten_seeds_a_task_every_5000_steps():
+    paper = load_reference(REFERENCE)
+    assert sorted(set(paper.runs["env_id"])) == ["Ant-v1", "HalfCheetah-v1", "Hopper-v1", "Walker2d-v1"]
+    assert paper.runs.groupby("env_id").size().tolist() == [10, 10, 10, 10]
+    assert sorted(set(paper.evals["global_step"]))[:3] == [0, 5000, 10000]
+    # The means (and population standard deviations) the paper's own curves give, as the issue quotes them.
+    for env, step, mean, std in [("HalfCheetah-v1", 100_000, 5514, 554), ("HalfCheetah-v1", 300_000, 7697, 727),
+                                 ("Hopper-v1", 100_000, 659, 752), ("Hopper-v1", 300_000, 2410, 900)]:
+        x = values_at(paper.evals[paper.evals["env_id"] == env], step)
+        assert len(x) == 10 and round(x.mean()) == mean and round(x.std(ddof=0)) == std
+
+
+def _mine(tmp_path, values: dict[int, list[float]]) -> Path:
+    root = tmp_path / "tasks"
+    for seed in range(3):
+        fake_run(root, "baseline", seed, env="HalfCheetah-v5", total=300_000, episodes=300,
+                 evals=[(step, values[step][seed]) for step in STEPS])
+    return root
+
+
+def test_the_verdict_is_the_overlap_of_the_two_intervals(tmp_path):
+    """At 100k td3lab's 5,000-6,000 around the paper's 5,514: consistent; at 300k its 3,000-3,200 lie wholly below
+    the paper's interval around 7,697: below. The range column counts td3lab's seeds within the paper's ten."""
+    root = _mine(tmp_path, {100_000: [5000.0, 5500.0, 6000.0], 200_000: [6500.0, 6600.0, 6700.0],
+                            300_000: [3000.0, 3100.0, 3200.0]})
+    paper = load_reference(REFERENCE)
+    table = comparison(load_runs(root), paper, n_boot=200).set_index("step")
+    assert table.loc[100_000, "verdict"] == "consistent" and table.loc[300_000, "verdict"] == "below"
+    assert table.loc[100_000, "mean"] == 5500.0 and table.loc[100_000, "n"] == 3
+    assert round(table.loc[300_000, "paper_mean"]) == 7697 and table.loc[300_000, "paper_n"] == 10
+    ref = values_at(paper.evals[paper.evals["env_id"] == "HalfCheetah-v1"], 100_000)
+    inside = sum(ref.min() <= v <= ref.max() for v in (5000.0, 5500.0, 6000.0))
+    assert table.loc[100_000, "in_range"] == inside and table.loc[300_000, "in_range"] == 0
+    high = comparison(load_runs(_mine(tmp_path / "high", {s: [20_000.0, 20_100.0, 20_200.0] for s in STEPS})),
+                      paper, n_boot=200)
+    assert set(high["verdict"]) == {"above"}
+
+
+def test_td3lab_paper_writes_the_table_the_figure_and_the_block(tmp_path):
+    root = _mine(tmp_path, {s: [5000.0, 5500.0, 6000.0] for s in STEPS})
+    page = tmp_path / "results.md"
+    page.write_text("a\n<!-- results:td3_paper_curves:start (x) -->\nold\n<!-- results:td3_paper_curves:end -->\n")
+    r = subprocess.run([TD3LAB, "paper", str(root), "--reference", str(REFERENCE), "--out", str(tmp_path / "out"),
+                        "--readme", str(page)], capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr
+    md = (tmp_path / "out" / "paper.md").read_text()
+    assert md.count("| HalfCheetah (HalfCheetah-v5 / HalfCheetah-v1) | baseline |") == 3
+    assert "5500 [" in md and "(10) |" in md and "Verdict rule: consistent where" in md
+    assert (tmp_path / "out" / "paper_curves.png").stat().st_size > 10_000
+    assert "\nold\n" not in page.read_text() and "| HalfCheetah (" in page.read_text()
+    none = subprocess.run([TD3LAB, "paper", str(REPO / "results" / "ablation"), "--reference", str(REFERENCE),
+                           "--out", str(tmp_path / "none")], capture_output=True, text=True, timeout=300)
+    assert none.returncode == 2 and "no completed td3lab run" in none.stderr and not (tmp_path / "none").exists()
+
+
+def test_the_papers_loop_is_a_protocol_with_the_papers_start_steps():
+    for env, start in [("half_cheetah", 10_000), ("ant", 10_000), ("hopper", 1_000), ("walker2d", 1_000)]:
+        cfg = compose_cfg([f"env={env}", "protocol=td3_paper"])
+        assert cfg.agent.start_steps == start
+        assert (cfg.train.update_every, cfg.train.warmup_updates, cfg.train.truncation_as_terminal,
+                cfg.train.warmup) == ("episode", True, False, "uniform")
+
+
+def test_warmup_updates_makes_each_block_as_long_as_its_episode_from_the_first(tmp_path):
+    """Pendulum's 200-step episodes, a 200-step warm-up, 600 steps: blocks of 200, 200 and 200 updates with the
+    warm-up's steps counted (600), 0, 200 and 200 without (400)."""
+    base = ["env=pendulum", *TINY, "train.total_steps=600", "train.update_every=episode"]
+    train.run(compose_cfg([*base, "train.warmup_updates=true"]), tmp_path / "paper")
+    train.run(compose_cfg(base), tmp_path / "seed")
+    assert pd.read_csv(tmp_path / "paper" / "losses.csv")["updates"].max() == 600
+    assert pd.read_csv(tmp_path / "seed" / "losses.csv")["updates"].max() == 400
+    with pytest.raises(ConfigError, match="train.warmup_updates=True is not allowed: false under "
+                                          "train.update_every=step"):
+        train.run(compose_cfg(["env=pendulum", *TINY, "train.total_steps=600", "train.warmup_updates=true"]),
+                  tmp_path / "refused")
+    assert not (tmp_path / "refused").exists()
