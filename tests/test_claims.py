@@ -212,6 +212,7 @@ def test_a_dip_is_counted_from_the_first_evaluation_above_zero():
     """Best so far minus more than 100: -300 after -150 is 150 below, but before any evaluation above 0; 0.0 is
     not above 0; after 10.0, -90.0 is exactly 100 below (not a dip) and -90.1 is one."""
     assert dips([-150.0, -300.0, 0.0, -150.0]) == 0
+    assert dips([-100.0, -250.0, 10.0]) == 0  # -250 is 150 below -100, but before the first evaluation above 0
     assert dips([10.0, -90.0]) == 0 and dips([10.0, -90.1]) == 1
     # From 1.0: -99.0 is exactly 100 below (no), -100.0 is 101 below (a dip); from 50.0: -50.0 no, -51.0 a dip.
     assert dips([-150.0, 1.0, -99.0, -100.0, 50.0, -50.0, -51.0]) == 2

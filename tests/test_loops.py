@@ -91,3 +91,29 @@ def test_compare_keeps_the_configurations_every_loop_ran_and_names_the_others(tm
                          capture_output=True, text=True, timeout=300)
     assert bad.returncode == 2 and "no configuration of seed_study.yaml has completed runs under every loop" in \
         bad.stderr and not (tmp_path / "y").exists()
+
+
+def test_each_loops_panel_is_drawn_and_titled_even_where_a_loop_has_no_run_yet(tmp_path):
+    """One row a configuration, one column a loop, each panel titled '<configuration>\\n<loop>': a loop whose
+    sweep has not completed a configuration still gets its (empty) panel, so the columns stay aligned."""
+    import shutil
+
+    from td3lab.analysis.claims import read_claims
+    from td3lab.analysis.loops import compared, load_loops, loop_figures
+
+    part, pending = tmp_path / "part", tmp_path / "pending"
+    for name in ("small_tau", "no_exploration_noise"):
+        shutil.copytree(REPO / "results" / "ablation" / name, part / name)
+    shutil.copytree(part / "no_exploration_noise", pending / "no_exploration_noise")
+    (pending / "multirun.yaml").write_text("hydra:\n  sweeper:\n    params:\n      ablation: "
+                                           "no_exploration_noise,small_tau\n")
+    study = read_claims(REPO / "sweeps" / "claims" / "seed_study.yaml")
+    loops = load_loops({"per_step": REPO / "results" / "ablation", "part": part, "pending": pending}, [study])
+    names = compared(loops, study)
+    assert names == ["no_exploration_noise", "small_tau"]
+    for stem, fig in loop_figures(loops, names, study.env).items():
+        titles = [ax.get_title() for ax in fig.axes if ax.get_title()]
+        # Each title names the configuration, the loop and its runs: three each, none yet in the pending loop.
+        n = dict.fromkeys(loops, "(n=3)")
+        assert titles == [f"{c}\n{label} " + (n[label] if (c, label) != ("small_tau", "pending") else "(no run)")
+                          for c in names for label in loops], stem

@@ -108,3 +108,25 @@ print(int(summary['n'].sum()), sorted(m for m in sys.modules if m.split('.')[0] 
     assert result.returncode == 0, result.stderr
     assert result.stdout.split()[0] == "3" and result.stdout.strip().endswith("[]")
     assert (tmp_path / "r" / "summary.md").is_file() and (tmp_path / "r" / "eval_returns.png").is_file()
+
+
+def test_the_control_of_a_never_is_the_baseline_of_the_same_budget(tmp_path):
+    """Two baselines (1,200 and 2,400 steps) beside small_tau at 1,200: its never is read against the 1,200-step
+    baseline, which rose above 0 by the horizon, not against the other or none."""
+    from helpers import REPO
+
+    from td3lab.analysis.claims import read_claims
+    from td3lab.analysis.report import claim_lines
+
+    env = "BipedalWalker-v3"
+    for seed in range(3):
+        fake_run(tmp_path, "baseline", seed, env=env, evals=[(600, -50.0), (1200, 10.0)], episodes=900)
+        fake_run(tmp_path, "baseline", seed, env=env, evals=[(600, -50.0), (2400, -20.0)], total=2400,
+                 episodes=900, sub="long")
+        fake_run(tmp_path, "small_tau", seed, env=env, evals=[(600, -90.0), (1200, -80.0)], episodes=900)
+    runs = load_runs(tmp_path)
+    summary, table = summarize(runs, n_boot=50)
+    seed = read_claims(REPO / "sweeps" / "claims" / "seed_study.yaml")
+    line = claim_lines(summary, table, runs.evals, seed, episodes=runs.episodes)["small_tau"]
+    assert "control baseline: 3 of 3 evaluated >= 0 by episode 850" in line  # the long one: 0 of 3
+    assert "**evaluations: confirmed," in line

@@ -167,6 +167,19 @@ def test_committed_loop_comparison_is_what_the_committed_csvs_give(name, tmp_pat
         assert readme_block("headline", headline) in (REPO / "README.md").read_text()
 
 
+def test_a_run_of_another_episode_budget_is_never_shipped_over_a_shipped_one(tmp_path):
+    """The episode budget is a budget too: a run whose train.total_episodes differs from the shipped run's is left
+    alone and named, as one of another step budget is."""
+    study, dest = tmp_path / "runs", tmp_path / "results"
+    fake_run(study, "baseline", 0, evals=[(600, -50.0)], total=600)
+    ship(study, dest, set())
+    status = study / "baseline" / "seed_0" / "status.json"
+    status.write_text(status.read_text().replace('"total_steps": 600', '"total_steps": 600, "total_episodes": 3'))
+    result = ship(study, dest, set())
+    assert result.conflicts and "a 600-step run;" in result.conflicts[0] and "a 600-step, 3-episode run" in \
+        result.conflicts[0]
+
+
 def test_enjoy_plays_a_shipped_runs_final_actor_when_it_has_no_latest(tmp_path):
     """As the README suggests: td3lab enjoy results/ablation/baseline/seed_0 (no latest.pt there) takes the final
     actor, and says so."""
