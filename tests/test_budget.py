@@ -8,7 +8,7 @@ import signal
 
 import pandas as pd
 import pytest
-from helpers import TINY, compose_cfg, fake_run, logs_of, run_cli
+from helpers import TINY, compose_cfg, fake_run, logs_of
 
 from td3lab import train
 from td3lab.config import ConfigError
@@ -118,21 +118,6 @@ def test_check_same_run_orders_budgets_with_none_as_the_largest(tmp_path):
         train.check_same_run(old, config(999, 6), tmp_path)
     with pytest.raises(ConfigError, match="train.total_episodes=5"):  # no budget is larger than any
         train.check_same_run(config(1000, "null"), old, tmp_path)
-
-
-@pytest.mark.parametrize("value", ["0", "-3", "2.5", "true"])
-def test_a_bad_episode_budget_is_refused_naming_the_field(value, tmp_path):
-    result = run_cli(["env=pendulum", f"train.total_episodes={value}", f"hydra.run.dir={tmp_path / 'r'}"],
-                     cwd=tmp_path, timeout=120)
-    assert result.returncode != 0
-    assert "train.total_episodes" in result.stderr
-    assert not (tmp_path / "r").exists()
-
-
-def test_help_shows_the_episode_budget(tmp_path):
-    result = run_cli(["--help"], cwd=tmp_path, timeout=120)
-    assert "train.total_episodes = None" in result.stdout
-    assert "Training episodes to train for (episodes)" in result.stdout
 
 
 def test_the_report_names_each_runs_budget_in_both_units(tmp_path):

@@ -142,3 +142,18 @@ def test_the_solve_threshold_is_gymnasiums_unless_a_config_sets_one(overrides, t
     cfg = compose_cfg(overrides)
     validate(cfg)
     assert cfg.env.solve_threshold == threshold
+
+
+@pytest.mark.parametrize("value", ["0", "-3", "2.5", "true"])
+def test_a_bad_episode_budget_is_refused_naming_the_field(value, tmp_path):
+    result = run_cli(["env=pendulum", f"train.total_episodes={value}", f"hydra.run.dir={tmp_path / 'r'}"],
+                     cwd=tmp_path, timeout=120)
+    assert result.returncode != 0
+    assert "train.total_episodes" in result.stderr
+    assert not (tmp_path / "r").exists()
+
+
+def test_help_shows_the_episode_budget(tmp_path):
+    result = run_cli(["--help"], cwd=tmp_path, timeout=120)
+    assert "train.total_episodes = None" in result.stdout
+    assert "Training episodes to train for (episodes)" in result.stdout
