@@ -125,7 +125,7 @@ def figure(mine: Runs, paper: Runs, table: pd.DataFrame) -> plt.Figure:
             grid = ref.pivot_table(index="global_step", columns="run_dir", values="eval_mean")
             ax.fill_between(grid.index, grid.min(axis=1), grid.max(axis=1), color="#cccccc", lw=0,
                             label=f"{PAPER}: range of {grid.shape[1]} seeds")
-            ax.plot(grid.index, grid.mean(axis=1), color="#555555", lw=1.6, label=f"{PAPER}: mean")
+            ax.plot(grid.index, grid.mean(axis=1), color="#666666", lw=1.6, ls="--", label=f"{PAPER}: mean")
             for config in mine.configurations:
                 runs = mine.runs[(mine.runs["env_id"] == env_id) & (mine.runs["configuration"] == config)]
                 mine_grid = ev[ev["run_dir"].isin(runs["run_dir"])].pivot_table(
@@ -141,8 +141,8 @@ def figure(mine: Runs, paper: Runs, table: pd.DataFrame) -> plt.Figure:
             ax.set(title=f"{task(env_id)}: {env_id} beside the paper's {paper_env}", xlabel="env steps",
                    ylabel="evaluation return (10 episodes)")
             ax.legend(fontsize=7, loc="upper left")
-        fig.suptitle("td3lab's seeds over the TD3 paper's learning curves (bold: the mean where every seed has a "
-                     "value)", fontsize=9)
+        fig.suptitle("td3lab's seeds over the TD3 paper's learning curves (thin: each td3lab seed; bold: their mean "
+                     "where every seed has a value; no interval drawn)", fontsize=9)
     return fig
 
 
@@ -169,6 +169,8 @@ def write_comparison(path: str | Path, reference: str | Path, out: str | Path,
                   "results/td3_paper_reference/.\n",
                   f"- td3lab: {origin}\n"])
     fig = figure(mine, paper, table)
+    plots.footer(fig, made_by(per_run.assign(included=per_run["state"] == "completed"), short=True)
+                 or "no provenance recorded")
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     for ext in ("png", "pdf"):
