@@ -38,3 +38,19 @@ def test_the_average_is_named_after_its_window_and_says_when_it_is_not_full():
     p = Progress(total=600, initial=0, label="x", every_s=1e-9, stream=out, window=10)
     p.update(600, 12, -150.0, -160.0, None, 100.0, avg_of=10)
     assert out.getvalue().splitlines()[-1].count("| avg10 -160.0 | eval") == 1
+
+
+def test_with_an_episode_budget_the_line_counts_episodes_and_the_eta_is_to_the_budget_reached_first():
+    """400 steps in 4 episodes (100 a episode), 10 episodes or 100,000 steps: 6 episodes of 100 steps are left,
+    600 steps at 50 steps/s, 0.2 min; the step budget would say 33 min."""
+    from td3lab.progress import steps_left
+
+    out = io.StringIO()
+    p = Progress(total=100_000, initial=0, label="x", every_s=1e-9, stream=out, total_episodes=10)
+    p.update(400, 4, -1.0, -1.0, None, 50.0)
+    line = out.getvalue().splitlines()[-1]
+    assert "| ep 4/10 |" in line and line.endswith("| 50 steps/s | ETA 0.2 min")
+    assert steps_left(400, 100_000, 4, 10) == 600.0 and steps_left(400, 500, 4, 10) == 100.0  # the cap first
+    assert steps_left(400, 100_000) == 99_600.0 and steps_left(400, 100_000, 0, 10) == 99_600.0
+    p.update(1000, 10, -1.0, -1.0, None, 50.0)  # the episode budget's end is always printed
+    assert out.getvalue().splitlines()[-1].startswith("[x] step 1000/100000 | ep 10/10 |")

@@ -19,6 +19,7 @@ from hydra.experimental.callback import Callback
 from omegaconf import DictConfig, OmegaConf
 
 from td3lab import schema
+from td3lab.progress import steps_left
 from td3lab.rundir import atomic_write
 from td3lab.schema import COMPLETED, PROCESS_GONE, RUNNING, SILENT, status_age_s, stop_reason
 from td3lab.text import num as _num
@@ -156,7 +157,8 @@ def format_table(rows: list[dict[str, Any]], live: bool = True) -> str:
         if live:
             rate = r.get("steps_per_s")
             running = r.get("state") == RUNNING and rate
-            eta = (r["total_steps"] - r["global_step"]) / rate if running else None
+            eta = steps_left(r["global_step"], r["total_steps"], r.get("episodes") or 0,
+                             r.get("total_episodes")) / rate if running else None
             line += [_num(rate, 0) if running else "-", _duration(eta)]
         lines.append(line)
     widths = [max(len(row[i]) for row in lines) for i in range(len(header))]

@@ -363,7 +363,7 @@ class Trainer:
         self.rd.record_launch({**provenance(), "from_step": self.loop.global_step})
         self.write_status(schema.RUNNING, force=True)
         progress = Progress(t.total_steps, self.loop.global_step, f"{cfg.name} seed {cfg.seed}", t.progress_every_s,
-                            window=cfg.env.solve_window)
+                            window=cfg.env.solve_window, total_episodes=t.total_episodes)
         if note is not None:
             progress.note(note)
         if state is not None:
