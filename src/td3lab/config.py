@@ -3,7 +3,7 @@
 The dataclasses are the single source of every default; the YAML files under
 ``conf/`` only override them. ``validate`` holds every range check, so a bad
 value is reported once, here, naming the field, the value and what is allowed.
-No torch and no gymnasium in this module.
+No torch here; gymnasium only inside ``reward_threshold``, when an env's default solve threshold is resolved.
 """
 
 from __future__ import annotations

@@ -37,9 +37,11 @@ from td3lab.schema import (
     CSV_FILES,
     EPISODE_COLUMNS,
     EVAL_COLUMNS,
+    LATEST,
     LOCK,
     LOSS_COLUMNS,
     MIRROR_SCALARS,
+    PREVIOUS,
     PROVENANCE,
     STATUS,
     TB_PREFIX,
@@ -173,8 +175,8 @@ class RunDir:
         self.status_path = self.path / STATUS
         self.provenance_path = self.path / PROVENANCE
         self.checkpoint_dir = self.path / CHECKPOINTS
-        self.latest_path = self.checkpoint_dir / "latest.pt"
-        self.previous_path = self.checkpoint_dir / "previous.pt"
+        self.latest_path = self.checkpoint_dir / LATEST
+        self.previous_path = self.checkpoint_dir / PREVIOUS
         self.lock_path = self.path / LOCK
         self.logs: dict[str, CsvLog] = {}
         self._lock_fd: int | None = None

@@ -16,6 +16,7 @@ PROVENANCE = "provenance.json"
 PHASE_TIMES = "phase_times.json"
 CHECKPOINTS = "checkpoints"
 LATEST = "latest.pt"  # in checkpoints/: everything needed to continue exactly
+PREVIOUS = "previous.pt"  # in checkpoints/: the one before it, until the run completes
 FINAL_ACTOR = "actor_final.pt"  # in a shipped run's checkpoints/: its final actor alone (no latest.pt)
 LOCK = ".lock"
 WANDB_RUN = "wandb.json"  # the W&B run's id, project and group, so that a resume continues the same W&B run

@@ -89,10 +89,10 @@ def ship(study: Path, dest: Path, actors: set[str], only: set[str] | None = None
         if status.get("name") in actors:
             import torch
 
-            state = torch.load(run / "checkpoints" / "latest.pt", map_location="cpu", weights_only=False)
-            (tmp / "checkpoints").mkdir()
+            state = torch.load(run / schema.CHECKPOINTS / schema.LATEST, map_location="cpu", weights_only=False)
+            (tmp / schema.CHECKPOINTS).mkdir()
             actor = {k: v.clone() for k, v in state["agent"]["actor"].items()}
-            torch.save({"actor": actor}, tmp / "checkpoints" / FINAL_ACTOR)
+            torch.save({"actor": actor}, tmp / schema.CHECKPOINTS / FINAL_ACTOR)
         shutil.rmtree(out, ignore_errors=True)
         tmp.rename(out)
         result.lines.append(f"{rel}: shipped (completed at step {status['global_step']}, "
