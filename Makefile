@@ -85,8 +85,12 @@ report-stage3: $(STAMP)
 ATTRIBUTION = warmup:train.warmup=policy update_every:train.update_every=episode \
               truncation_as_terminal:train.truncation_as_terminal=true
 
+# Three seeds a cell, each cell on one CPU kind: a machine without the run dirs trains seed 0 too, and shipping it
+# replaces a shipped seed-0 run made on another kind (the warm-up's, made on an Intel Xeon where the others ran on
+# an AMD EPYC) (a run of the same budget). A pair of 300k-step runs is 60-70 min on 2 cores.
+ATTRIBUTION_SEEDS ?= 0 1 2
 study-attribution: $(STAMP)
-	for seed in 0 1; do for s in $(ATTRIBUTION); do \
+	for seed in $(ATTRIBUTION_SEEDS); do for s in $(ATTRIBUTION); do \
 	    $(BIN)/td3lab-train +sweep=attribution study=attribution_$${s%%:*} $${s#*:} hydra.sweeper.params.seed=$$seed \
 	    || exit 1; done; done
 

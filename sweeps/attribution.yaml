@@ -17,4 +17,4 @@ hydra:
   sweeper:
     params:
       ablation: no_exploration_noise,small_tau
-      seed: range(2)
+      seed: range(3)
