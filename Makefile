@@ -85,14 +85,16 @@ report-stage3: $(STAMP)
 ATTRIBUTION = warmup:train.warmup=policy update_every:train.update_every=episode \
               truncation_as_terminal:train.truncation_as_terminal=true
 
-# Three seeds a cell, each cell on one CPU kind: a machine without the run dirs trains seed 0 too, and shipping it
-# replaces a shipped seed-0 run made on another kind (the warm-up's, made on an Intel Xeon where the others ran on
-# an AMD EPYC) (a run of the same budget). A pair of 300k-step runs is 60-70 min on 2 cores.
-ATTRIBUTION_SEEDS ?= 0 1 2
+# Three seeds a cell, as (switch:seed) in order of priority: the warm-up's seed 0 again (its shipped run was made
+# on an Intel Xeon, the other switches' seed 0 on an AMD EPYC: shipping the new run replaces it, a run of the same
+# budget), then seeds 1 and 2 of each switch. A cell whose runs come from two CPU kinds says so in the comparison's
+# caption. A pair of 300k-step runs is 60-70 min on 2 cores; completed runs are skipped: rerun to resume.
+ATTRIBUTION_RUNS ?= warmup:0 update_every:1 truncation_as_terminal:1 warmup:1 update_every:2 \
+                    truncation_as_terminal:2 warmup:2
 study-attribution: $(STAMP)
-	for seed in $(ATTRIBUTION_SEEDS); do for s in $(ATTRIBUTION); do \
-	    $(BIN)/td3lab-train +sweep=attribution study=attribution_$${s%%:*} $${s#*:} hydra.sweeper.params.seed=$$seed \
-	    || exit 1; done; done
+	for r in $(ATTRIBUTION_RUNS); do for s in $(ATTRIBUTION); do if [ "$${s%%:*}" = "$${r%%:*}" ]; then \
+	    $(BIN)/td3lab-train +sweep=attribution study=attribution_$${r%%:*} $${s#*:} \
+	        hydra.sweeper.params.seed=$${r##*:} || exit 1; fi; done; done
 
 ship-attribution: $(STAMP)
 	for s in $(ATTRIBUTION); do study=attribution_$${s%%:*}; \
