@@ -51,15 +51,23 @@ def make_trainer(cfg: Config, run_dir: Path):
     for tests that drive the loop or look inside it."""
     import torch
 
-    from td3lab import train
     from td3lab.envs import EpisodeEnv
+    from td3lab.loop import Trainer
+    from td3lab.preflight import config_yaml
     from td3lab.rundir import RunDir
 
     rd = RunDir(run_dir)
-    rd.create(train.config_yaml(cfg), {})
+    rd.create(config_yaml(cfg), {})
     torch.set_num_threads(cfg.threads)
     torch.set_flush_denormal(cfg.flush_denormal)
-    return train.Trainer(cfg, rd, EpisodeEnv(cfg.env.id), EpisodeEnv(cfg.env.id), torch.device("cpu"))
+    return Trainer(cfg, rd, EpisodeEnv(cfg.env.id), EpisodeEnv(cfg.env.id), torch.device("cpu"))
+
+
+def update_per_step(agent, batch):
+    """One TD3 update as the per-step schedule runs it: the policy moves on every policy_delay-th update of the run."""
+    from td3lab.schedule import PerStep
+
+    return agent.update(batch, PerStep(0, agent.cfg.policy_delay).policy_due(agent.updates + 1, 0))
 
 
 def run_cli(args: list[str], cwd: Path, timeout: float = 300, **kwargs) -> subprocess.CompletedProcess:

@@ -83,7 +83,6 @@ class ReferenceTD3:
         self.device = torch.device(device)
         self.gamma = float(cfg.gamma)
         self.tau = float(cfg.tau)
-        self.policy_delay = int(cfg.policy_delay)
 
         def as_t(x: np.ndarray) -> torch.Tensor:
             return torch.as_tensor(np.asarray(x, dtype=np.float32), device=self.device)
@@ -118,8 +117,8 @@ class ReferenceTD3:
         a = torch.as_tensor(action, dtype=torch.float32, device=self.device).unsqueeze(0)
         return float(self.critic.q1(o, a))
 
-    def update(self, batch, block_index: int | None = None) -> dict[str, torch.Tensor]:
-        """One critic step, and every ``policy_delay``-th call one actor step and the target updates.
+    def update(self, batch, policy_due: bool) -> dict[str, torch.Tensor]:
+        """One critic step, and where the schedule says the policy is due one actor step and the target updates.
 
         Returns detached scalar tensors (no host sync): ``critic_loss``, ``q_mean``,
         and ``actor_loss`` on the calls that updated the actor.
@@ -146,9 +145,7 @@ class ReferenceTD3:
         out = {"critic_loss": critic_loss.detach(), "q_mean": current_qs[0].detach().mean()}
 
         # Delayed policy updates: the actor and all target networks move once every d critic updates.
-        # In an episode's block (the seed study's loop) the delay counts from the block's start: i % d == 0.
-        due = self.updates if block_index is None else block_index
-        if due % self.policy_delay == 0:
+        if policy_due:
             actor_loss = -self.critic.q1(batch.obs, self.actor(batch.obs)).mean()
             self.actor_opt.zero_grad(set_to_none=True)
             actor_loss.backward()

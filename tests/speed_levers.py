@@ -17,6 +17,7 @@ import numpy as np
 import torch
 
 sys.path.insert(0, str(Path(__file__).parent))
+from helpers import update_per_step  # noqa: E402
 from reference_td3 import ReferenceTD3  # noqa: E402
 
 from td3lab.buffer import Batch  # noqa: E402
@@ -69,10 +70,10 @@ def main(seconds: float = 3.0) -> None:
     for _ in range(5):  # interleaved rounds: a drift of the machine hits every variant alike
         for name, agent in agents.items():
             for _ in range(5):
-                agent.update(batch)
+                update_per_step(agent, batch)
             n, t0 = 0, time.perf_counter()
             while time.perf_counter() - t0 < seconds / 5:
-                agent.update(batch)
+                update_per_step(agent, batch)
                 n += 1
             rates[name].append(n / (time.perf_counter() - t0))
     base = np.array(rates[next(iter(rates))])

@@ -13,6 +13,8 @@ from helpers import TINY, compose_cfg, fake_run, logs_of
 from td3lab import train
 from td3lab.config import ConfigError
 from td3lab.envs import EpisodeEnv
+from td3lab.preflight import check_same_run, config_yaml
+from td3lab.signals import Stopped
 
 # Pendulum's episodes are 200 steps: episode k ends at step 200 k.
 PENDULUM = ["env=pendulum", *TINY, "train.eval_every=600", "train.checkpoint_every=400"]
@@ -84,7 +86,7 @@ def test_a_stopped_run_resumes_to_its_episode_budget_exactly(tmp_path, monkeypat
         return real_step(self, action)
 
     monkeypatch.setattr(EpisodeEnv, "step", step_then_signal)
-    with pytest.raises(train.Stopped):
+    with pytest.raises(Stopped):
         train.run(compose_cfg(args), stopped)
     monkeypatch.setattr(EpisodeEnv, "step", real_step)
     status, _ = train.run(compose_cfg(args), stopped)
@@ -106,18 +108,18 @@ def test_a_smaller_episode_budget_or_adding_one_is_another_run(tmp_path):
 
 def test_check_same_run_orders_budgets_with_none_as_the_largest(tmp_path):
     def config(steps, episodes):
-        return train.config_yaml(compose_cfg([*PENDULUM, f"train.total_steps={steps}",
+        return config_yaml(compose_cfg([*PENDULUM, f"train.total_steps={steps}",
                                               f"train.total_episodes={episodes}"]))
 
     old = config(1000, 5)
-    assert train.check_same_run(old, config(1000, 6), tmp_path) is True
-    assert train.check_same_run(old, config(2000, 5), tmp_path) is True
-    assert train.check_same_run(old, config(1000, "null"), tmp_path) is True
-    assert train.check_same_run(old, old, tmp_path) is False
+    assert check_same_run(old, config(1000, 6), tmp_path) is True
+    assert check_same_run(old, config(2000, 5), tmp_path) is True
+    assert check_same_run(old, config(1000, "null"), tmp_path) is True
+    assert check_same_run(old, old, tmp_path) is False
     with pytest.raises(ConfigError, match="train.total_steps=999"):  # one grows, the other shrinks
-        train.check_same_run(old, config(999, 6), tmp_path)
+        check_same_run(old, config(999, 6), tmp_path)
     with pytest.raises(ConfigError, match="train.total_episodes=5"):  # no budget is larger than any
-        train.check_same_run(config(1000, "null"), old, tmp_path)
+        check_same_run(config(1000, "null"), old, tmp_path)
 
 
 def test_the_report_names_each_runs_budget_in_both_units(tmp_path):

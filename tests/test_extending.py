@@ -9,11 +9,12 @@ from dataclasses import dataclass, replace
 import numpy as np
 import pytest
 import torch
-from helpers import TINY, compose_cfg, logs_of
+from helpers import TINY, compose_cfg, logs_of, update_per_step
 
 from td3lab import train
 from td3lab.buffer import Batch
 from td3lab.config import AgentConfig, ConfigError
+from td3lab.loop import Trainer
 from td3lab.td3 import TD3
 from td3lab.td3_fast import FastTD3
 
@@ -41,7 +42,7 @@ def _batch() -> Batch:
 
 def _actor_after_updates(agent: TD3) -> torch.Tensor:
     for _ in range(4):
-        agent.update(_batch())
+        update_per_step(agent, _batch())
     return torch.cat([p.detach().flatten() for p in agent.actor.parameters()])
 
 
@@ -77,13 +78,13 @@ def test_a_run_with_the_switch_under_the_fast_update_is_refused_before_anything_
 def test_agent_impl_autograd_trains_with_the_readable_update(tmp_path, monkeypatch):
     """agent.impl=autograd builds td3.TD3 and trains; its numbers are the fast update's to float rounding."""
     built = []
-    real = train.Trainer.__init__
+    real = Trainer.__init__
 
     def spy(self, *args, **kwargs):
         real(self, *args, **kwargs)
         built.append(type(self.agent))
 
-    monkeypatch.setattr(train.Trainer, "__init__", spy)
+    monkeypatch.setattr(Trainer, "__init__", spy)
     base = ["env=pendulum", *TINY, "train.total_steps=600", "train.eval_every=600"]
     train.run(compose_cfg([*base, "agent.impl=autograd"]), tmp_path / "autograd")
     train.run(compose_cfg(base), tmp_path / "fast")

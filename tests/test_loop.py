@@ -88,10 +88,10 @@ def test_a_buffer_that_wraps_around_resumes_exactly(tmp_path, monkeypatch):
     train.run(compose_cfg(overrides), tmp_path / "ref")
     real_update = FastTD3.update
 
-    def crash_at_1500(self, batch):
+    def crash_at_1500(self, batch, policy_due):
         if self.updates == 1300:
             raise RuntimeError("simulated crash")
-        return real_update(self, batch)
+        return real_update(self, batch, policy_due)
 
     monkeypatch.setattr(FastTD3, "update", crash_at_1500)
     with pytest.raises(RuntimeError):
@@ -122,7 +122,7 @@ def test_each_ablation_builds_the_agent_it_names(tmp_path, ablation):
     critics, delay, smoothing, expl, tau = STRUCTURE[ablation]
     agent = trainer.agent
     assert agent.critic.n == critics and agent.critic_target.n == critics
-    assert agent.policy_delay == delay and agent.smoothing == smoothing and agent.tau == tau
+    assert trainer.schedule.policy_delay == delay and agent.smoothing == smoothing and agent.tau == tau
     assert np.allclose(trainer.expl_std, expl)  # BipedalWalker: half-range 1
     if smoothing:
         assert torch.allclose(agent.target_noise_std, torch.full((4,), 0.2))

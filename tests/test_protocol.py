@@ -14,6 +14,7 @@ from helpers import TINY, compose_cfg, logs_of, make_trainer
 from td3lab import train
 from td3lab.config import ConfigError, validate
 from td3lab.envs import EpisodeEnv, train_reset_seed
+from td3lab.loop import Trainer
 from td3lab.td3 import TD3
 from td3lab.td3_fast import FastTD3
 
@@ -22,14 +23,17 @@ EPISODE = 200  # Pendulum-v1's time limit: every episode is cut there
 SEED_LOOP = ["train.update_every=episode"]
 
 
-def _spy_updates(trainer: train.Trainer) -> list[tuple[int, int | None, bool]]:
-    """Every update the run makes: (global_step when it ran, its block index, whether it moved the actor)."""
-    calls: list[tuple[int, int | None, bool]] = []
+def _spy_updates(trainer: Trainer) -> list[tuple[int, int, bool]]:
+    """Every update the run makes: (global_step when it ran, its index among the updates run at that step, whether
+    it moved the actor); each checked to move the actor exactly when the schedule said the policy was due."""
+    calls: list[tuple[int, int, bool]] = []
     real = trainer.agent.update
 
-    def update(batch, block_index=None):
-        out = real(batch, block_index)
-        calls.append((trainer.loop.global_step, block_index, "actor_loss" in out))
+    def update(batch, policy_due):
+        out = real(batch, policy_due)
+        assert ("actor_loss" in out) == policy_due
+        index = sum(1 for s, _, _ in calls if s == trainer.loop.global_step)
+        calls.append((trainer.loop.global_step, index, "actor_loss" in out))
         return out
 
     trainer.agent.update = update
@@ -85,7 +89,7 @@ def test_an_episode_is_followed_by_exactly_its_updates_and_none_happen_during_it
     trainer.train()
     trainer.rd.close()
     assert [s for s, _, _ in per_step_calls] == list(range(301, 901))  # one at each step past the warm-up
-    assert all(i is None for _, i, _ in per_step_calls)
+    assert all(i == 0 for _, i, _ in per_step_calls)
 
 
 @pytest.mark.parametrize("impl", ["fast", "autograd"])
@@ -112,6 +116,7 @@ def test_actor_and_targets_move_on_the_updates_the_schedule_names(impl, delay, i
     updates % d == 0 counting from 1 (d=2: the 2nd, 4th, 6th)."""
     from td3lab.buffer import Batch
     from td3lab.config import AgentConfig
+    from td3lab.schedule import EpisodeBlock, PerStep
 
     g = torch.Generator().manual_seed(0)
     batch = Batch(torch.randn(16, 3, generator=g), torch.rand(16, 1, generator=g) * 4 - 2,
@@ -120,11 +125,12 @@ def test_actor_and_targets_move_on_the_updates_the_schedule_names(impl, delay, i
         torch.manual_seed(0)
         agent = impl(3, 1, np.array([-2.0]), np.array([2.0]),
                      AgentConfig(hidden_sizes=[8], policy_delay=delay), "cpu")
+        schedule = EpisodeBlock(0, delay, 10**6, False) if block else PerStep(0, delay)
         moved = {"actor": 0, "actor_target": 0, "critic_target": 0}
         for i in range(7):
             before = {k: torch.cat([p.detach().flatten().clone() for p in getattr(agent, k).parameters()])
                       for k in moved}
-            agent.update(batch, i if block else None)
+            agent.update(batch, schedule.policy_due(agent.updates + 1, i))
             for k in moved:
                 after = torch.cat([p.detach().flatten() for p in getattr(agent, k).parameters()])
                 moved[k] += int(not torch.equal(before[k], after))
@@ -190,10 +196,10 @@ def test_a_crash_resumes_exactly_under_the_seed_protocol(tmp_path, monkeypatch, 
     if where == "inside a block":
         real = FastTD3.update
 
-        def crash(self, batch, block_index=None):
+        def crash(self, batch, policy_due):
             if self.updates == 500:
                 raise RuntimeError("simulated crash")
-            return real(self, batch, block_index)
+            return real(self, batch, policy_due)
 
         monkeypatch.setattr(FastTD3, "update", crash)
         resumed_from = 600
@@ -244,7 +250,7 @@ def test_a_run_dir_made_before_the_switches_resumes_per_step_and_refuses_the_see
 
     import yaml
 
-    from td3lab.train import check_same_run, config_yaml
+    from td3lab.preflight import check_same_run, config_yaml
 
     now = compose_cfg([])
     stored = yaml.safe_load(config_yaml(now))

@@ -17,7 +17,10 @@ import pytest
 from helpers import TINY, TRAIN, compose_cfg, logs_of, run_cli, wait_until
 
 from td3lab import train
-from td3lab.rundir import RunDir
+from td3lab.config import ConfigError
+from td3lab.loop import Trainer
+from td3lab.rundir import NoLoadableCheckpoint, RunDir, io_error_message
+from td3lab.signals import Stopped
 
 ARGS = ["env=pendulum", *TINY, "train.total_steps=3000"]
 
@@ -122,7 +125,7 @@ def test_a_full_disk_is_one_line_and_the_run_resumes_when_space_returns(tmp_path
     with pytest.raises(OSError) as info:
         train.run(cfg, run_dir)
     message = _status(run_dir)["error"]
-    assert message == train.io_error_message(info.value, run_dir)
+    assert message == io_error_message(info.value, run_dir)
     assert "No space left on device" in message and "free space" in message and str(run_dir) in message
     monkeypatch.setattr(RunDir, "save_checkpoint", real_save)
     status, _ = train.run(cfg, run_dir)
@@ -207,7 +210,7 @@ def test_a_signal_checkpoints_then_hands_over_to_the_handler_that_was_there(tmp_
 
     monkeypatch.setattr(EpisodeEnv, "step", step_then_signal)
     try:
-        with pytest.raises(train.Stopped) as info:
+        with pytest.raises(Stopped) as info:
             train.run(compose_cfg([*ARGS, "train.total_steps=2000"]), tmp_path)
         assert calls == []  # not yet: the state is saved first
         status = _status(tmp_path)
@@ -229,7 +232,7 @@ def test_a_damaged_only_checkpoint_keeps_failing_it_never_restarts_silently(tmp_
     (run_dir / "status.json").write_text(json.dumps({**status, "state": "running"}))  # as if killed at the end
     (run_dir / "checkpoints" / "latest.pt").write_bytes(b"torn")
     for _ in range(2):  # the second launch finds only the set-aside file: it must fail again, not start over
-        with pytest.raises(train.NoLoadableCheckpoint, match="no checkpoint loads"):
+        with pytest.raises(NoLoadableCheckpoint, match="no checkpoint loads"):
             train.run(cfg, run_dir)
         after = _status(run_dir)
         assert after["state"] == "failed" and after["global_step"] == 1000  # the counters the run had
@@ -239,17 +242,17 @@ def test_a_damaged_only_checkpoint_keeps_failing_it_never_restarts_silently(tmp_
 def test_a_run_killed_between_its_final_checkpoint_and_its_status_completes(tmp_path, monkeypatch, reference):
     run_dir = tmp_path / "run"
     cfg = compose_cfg([*ARGS, "train.checkpoint_every=400"])
-    real = train.Trainer.write_status
+    real = Trainer.write_status
 
     def die_on_completed(self, state, force=False, error=None):
         if state == "completed":
             raise KeyboardInterrupt  # killed right after the final (buffer-less) checkpoint
         return real(self, state, force, error)
 
-    monkeypatch.setattr(train.Trainer, "write_status", die_on_completed)
+    monkeypatch.setattr(Trainer, "write_status", die_on_completed)
     with pytest.raises(KeyboardInterrupt):
         train.run(cfg, run_dir)
-    monkeypatch.setattr(train.Trainer, "write_status", real)
+    monkeypatch.setattr(Trainer, "write_status", real)
     assert RunDir(run_dir).load_checkpoint()["buffer"] is None
     status, already = train.run(cfg, run_dir)
     assert status["state"] == "completed" and not already and status["global_step"] == 3000
@@ -264,7 +267,7 @@ def test_an_extension_that_cannot_load_a_buffer_changes_nothing(tmp_path):
     RunDir(run_dir).save_checkpoint({**state, "buffer": None})  # as if resumed with keep_buffer=false at the end
     (run_dir / "checkpoints" / "previous.pt").unlink()
     files = {p.name: p.read_bytes() for p in run_dir.iterdir() if p.is_file() and p.name != ".lock"}
-    with pytest.raises(train.ConfigError, match="train.keep_buffer=true"):
+    with pytest.raises(ConfigError, match="train.keep_buffer=true"):
         train.run(compose_cfg([*ARGS, "train.total_steps=2000", "train.keep_buffer=true"]), run_dir)
     assert {p.name: p.read_bytes() for p in run_dir.iterdir() if p.is_file() and p.name != ".lock"} == files
     assert ckpt.exists()

@@ -74,7 +74,7 @@ def test_every_sweep_composes(sweep):
         assert (cfg4.train.update_every, cfg4.train.truncation_as_terminal, cfg4.train.warmup) == \
             ("episode", True, "policy")
     if sweep == "ablation_stage2":  # it extends Stage 1's own runs: their config but for the budget
-        from td3lab.train import check_same_run, config_yaml
+        from td3lab.preflight import check_same_run, config_yaml
 
         stage1 = compose_cfg(["+sweep=ablation_300k", "ablation=baseline", "seed=1"])
         stage2 = compose_cfg(["+sweep=ablation_stage2", "ablation=baseline", "seed=1"])

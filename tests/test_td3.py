@@ -11,6 +11,7 @@ from torch import nn
 
 from td3lab.buffer import Batch
 from td3lab.config import AgentConfig
+from td3lab.schedule import PerStep
 from td3lab.td3 import TD3, polyak_update, smoothed_target_action, td_target
 from td3lab.td3_fast import FastTD3
 
@@ -100,7 +101,7 @@ def test_update_critic_loss_uses_min_of_target_twins(impl, twin, expected):
         _set_critic_constant(agent.critic_target, k, value)
     for k, value in zip(range(agent.critic.n), (0.5, 1.0), strict=False):
         _set_critic_constant(agent.critic, k, value)
-    out = agent.update(BATCH)
+    out = agent.update(BATCH, policy_due=False)
     assert out["critic_loss"].item() == pytest.approx(expected, abs=1e-5)
     assert out["q_mean"].item() == pytest.approx(0.5)
 
@@ -120,7 +121,7 @@ def test_update_target_uses_clipped_smoothing_noise(impl):
     assert (noise > 0.5).any() and (noise < -0.5).any() and (noise.abs() < 0.1).any(), "seed exercises both clips"
     y = batch.reward + 0.9 * a_next
     torch.manual_seed(3)
-    out = agent.update(batch)
+    out = agent.update(batch, policy_due=False)
     assert out["critic_loss"].item() == pytest.approx(float((y ** 2).mean()), abs=1e-5)
     # Without the clips the loss would differ: the test can tell them apart.
     y_unclipped = batch.reward + 0.9 * (0.9 + noise)
@@ -141,9 +142,10 @@ def test_actor_and_all_targets_move_only_every_policy_delay_updates(impl, delay)
 
     for k in range(1, 7):
         before = {n: flat(getattr(agent, n)) for n in ("actor", "critic", "actor_target", "critic_target")}
-        out = agent.update(batch)
-        moved = {n: not torch.equal(before[n], flat(getattr(agent, n))) for n in before}
         delayed_step = k % delay == 0
+        assert PerStep(0, delay).policy_due(k, 0) == delayed_step
+        out = agent.update(batch, PerStep(0, delay).policy_due(agent.updates + 1, 0))
+        moved = {n: not torch.equal(before[n], flat(getattr(agent, n))) for n in before}
         assert moved == {"actor": delayed_step, "critic": True, "actor_target": delayed_step,
                          "critic_target": delayed_step}, f"update {k}"
         assert ("actor_loss" in out) == delayed_step
@@ -158,7 +160,7 @@ def test_targets_follow_polyak_after_a_delayed_step(impl, target, online):
                  cfg=AgentConfig(hidden_sizes=[8], policy_delay=1, tau=0.25))
     batch = Batch(torch.randn(4, 3), torch.zeros(4, 2), torch.ones(4, 1), torch.randn(4, 3), torch.ones(4, 1))
     old_target = [p.detach().clone() for p in getattr(agent, target).parameters()]
-    agent.update(batch)
+    agent.update(batch, policy_due=True)
     pairs = zip(old_target, getattr(agent, target).parameters(), getattr(agent, online).parameters(), strict=True)
     for t_old, t_new, on in pairs:
         assert torch.allclose(t_new, 0.25 * on + 0.75 * t_old, atol=1e-7)
@@ -196,7 +198,7 @@ def test_target_noise_clip_is_scaled_by_the_half_range(impl):
     assert (2 * eps).abs().max() > 1.0 and (2 * eps).abs().min() < 1.0, "the seed exercises the clip"
     y = 0.9 * (2 * eps).clamp(-1.0, 1.0)
     torch.manual_seed(5)
-    out = agent.update(batch)
+    out = agent.update(batch, policy_due=False)
     assert out["critic_loss"].item() == pytest.approx(float((y ** 2).mean()), abs=1e-6)
     # A clip left at 0.5 (unscaled) would give another loss.
     y_unscaled = 0.9 * (2 * eps).clamp(-0.5, 0.5)

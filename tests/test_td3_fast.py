@@ -7,7 +7,7 @@ import io
 import numpy as np
 import pytest
 import torch
-from helpers import agent_tensors
+from helpers import agent_tensors, update_per_step
 
 from td3lab.buffer import Batch
 from td3lab.config import AgentConfig
@@ -46,7 +46,7 @@ def test_state_dict_round_trip_continues_identically(src, dst):
     torch.manual_seed(0)
     a = src(OBS, ACT, LOW, HIGH, CFG)
     for b in batches[:5]:
-        a.update(b)
+        update_per_step(a, b)
     b_agent = dst(OBS, ACT, LOW, HIGH, CFG)  # other initial weights: the load must overwrite them all
     b_agent.load_state_dict(_through_bytes(a.state_dict()))
     before_a, before_b = _all_tensors(a), _all_tensors(b_agent)
@@ -56,9 +56,9 @@ def test_state_dict_round_trip_continues_identically(src, dst):
     assert b_agent.updates == a.updates == 5
     for i, b in enumerate(batches[5:]):
         torch.manual_seed(50 + i)
-        out_a = a.update(b)
+        out_a = update_per_step(a, b)
         torch.manual_seed(50 + i)
-        out_b = b_agent.update(b)
+        out_b = update_per_step(b_agent, b)
         for k in out_a:
             torch.testing.assert_close(out_b[k], out_a[k], rtol=1e-5, atol=1e-6)
     after_a, after_b = _all_tensors(a), _all_tensors(b_agent)
@@ -71,8 +71,8 @@ def test_fast_checkpoint_keeps_the_per_parameter_format():
     torch.manual_seed(0)
     fast, plain = FastTD3(OBS, ACT, LOW, HIGH, CFG), TD3(OBS, ACT, LOW, HIGH, CFG)
     for b in _batches(2):
-        fast.update(b)
-        plain.update(b)
+        update_per_step(fast, b)
+        update_per_step(plain, b)
     fs, ps = fast.state_dict(), plain.state_dict()
     for net in ("actor", "critic", "actor_target", "critic_target"):
         assert {k: v.shape for k, v in fs[net].items()} == {k: v.shape for k, v in ps[net].items()}
@@ -86,7 +86,7 @@ def test_actor_snapshot_loads_into_a_plain_actor():
     """Snapshots (td3lab enjoy) are an Actor state dict whatever layout trained it."""
     torch.manual_seed(0)
     fast = FastTD3(OBS, ACT, LOW, HIGH, CFG)
-    fast.update(_batches(1)[0])
+    update_per_step(fast, _batches(1)[0])
     plain = Actor(OBS, ACT, CFG.hidden_sizes, fast.center, fast.scale)
     plain.load_state_dict(_through_bytes(fast.actor.state_dict()))
     obs = torch.randn(4, OBS)

@@ -53,11 +53,12 @@ def test_update_matches_reference(impl, twin, smoothing, delay, schedule):
         batch = Batch(torch.randn(B, OBS, generator=g), torch.rand(B, ACT, generator=g) * 2 - 1,
                       torch.randn(B, 1, generator=g), torch.randn(B, OBS, generator=g),
                       (torch.rand(B, 1, generator=g) > 0.2).float())
-        block_index = BLOCKS[step] if schedule == "blocks" else None
+        # The schedule's answer, the same for both updates: by the block index, or by the run's update count.
+        due = (BLOCKS[step] if schedule == "blocks" else step + 1) % delay == 0
         torch.manual_seed(100 + step)
-        out_ref = ref.update(batch, block_index)
+        out_ref = ref.update(batch, due)
         torch.manual_seed(100 + step)
-        out_opt = opt.update(batch, block_index)
+        out_opt = opt.update(batch, due)
         assert out_opt.keys() == out_ref.keys(), step
         for key in out_ref:
             torch.testing.assert_close(out_opt[key], out_ref[key], rtol=1e-5, atol=1e-6, msg=f"{key} step {step}")

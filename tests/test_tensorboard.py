@@ -8,6 +8,7 @@ import pytest
 from helpers import TINY, compose_cfg, kill_when, run_cli
 
 from td3lab import train
+from td3lab.config import ConfigError, validate
 
 pytest.importorskip("tensorboard")
 from tensorboard.backend.event_processing.event_accumulator import EventAccumulator  # noqa: E402
@@ -50,8 +51,8 @@ def test_tensorboard_needs_its_extra_or_says_so(tmp_cwd, monkeypatch):
 
     real = importlib.util.find_spec
     monkeypatch.setattr(importlib.util, "find_spec", lambda name, *a: None if name == "tensorboard" else real(name, *a))
-    with pytest.raises(train.ConfigError, match=r"td3lab\[tensorboard\]"):
-        train.validate(compose_cfg(ARGS))
+    with pytest.raises(ConfigError, match=r"td3lab\[tensorboard\]"):
+        validate(compose_cfg(ARGS))
 
 
 def test_sigkill_and_resume_leave_one_point_a_step(tmp_cwd):

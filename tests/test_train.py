@@ -12,7 +12,11 @@ import torch
 from helpers import TINY, agent_tensors, compose_cfg, kill_when, logs_of, read_rows
 
 from td3lab import train
+from td3lab.config import ConfigError
+from td3lab.loop import Trainer
+from td3lab.preflight import config_yaml
 from td3lab.rundir import EPISODE_COLUMNS, EVAL_COLUMNS, LOSS_COLUMNS, RunDir
+from td3lab.td3_fast import FastTD3
 
 PENDULUM = ["env=pendulum", *TINY, "train.total_steps=2000", "train.checkpoint_every=400"]
 
@@ -89,10 +93,10 @@ def test_truncation_bootstraps_termination_does_not(tmp_path):
     cfg = compose_cfg(["ablation=baseline", *TINY, "agent.start_steps=1000", "train.total_steps=1500",
                        "train.eval_every=1500", "train.eval_episodes=1"])
     rd = RunDir(tmp_path)
-    rd.create(train.config_yaml(cfg), {})
+    rd.create(config_yaml(cfg), {})
     from td3lab.envs import EpisodeEnv
 
-    trainer = train.Trainer(cfg, rd, EpisodeEnv(cfg.env.id), EpisodeEnv(cfg.env.id), torch.device("cpu"))
+    trainer = Trainer(cfg, rd, EpisodeEnv(cfg.env.id), EpisodeEnv(cfg.env.id), torch.device("cpu"))
     trainer.train()
     rd.close()
     episodes = pd.read_csv(tmp_path / "episodes.csv")
@@ -105,8 +109,8 @@ def test_truncation_bootstraps_termination_does_not(tmp_path):
 
     pend = compose_cfg(PENDULUM)
     rd2 = RunDir(tmp_path / "p")
-    rd2.create(train.config_yaml(pend), {})
-    t2 = train.Trainer(pend, rd2, EpisodeEnv("Pendulum-v1"), EpisodeEnv("Pendulum-v1"), torch.device("cpu"))
+    rd2.create(config_yaml(pend), {})
+    t2 = Trainer(pend, rd2, EpisodeEnv("Pendulum-v1"), EpisodeEnv("Pendulum-v1"), torch.device("cpu"))
     t2.train()
     rd2.close()
     assert pd.read_csv(tmp_path / "p" / "episodes.csv")["length"].eq(200).all()
@@ -145,20 +149,20 @@ def test_resume_after_crash_in_process_equals_uninterrupted_bipedal_walker(tmp_p
     train.run(compose_cfg(overrides), reference)
 
     crashed = tmp_path / "crashed"
-    real_update = train.FastTD3.update
+    real_update = FastTD3.update
 
-    def update_then_crash(self, batch):
+    def update_then_crash(self, batch, policy_due):
         if self.updates == 1800:
             raise RuntimeError("simulated crash")
-        return real_update(self, batch)
+        return real_update(self, batch, policy_due)
 
-    monkeypatch.setattr(train.FastTD3, "update", update_then_crash)
+    monkeypatch.setattr(FastTD3, "update", update_then_crash)
     with pytest.raises(RuntimeError, match="simulated crash"):
         train.run(compose_cfg(overrides), crashed)
     assert json.loads((crashed / "status.json").read_text())["state"] == "failed"
     step = torch.load(crashed / "checkpoints" / "latest.pt", weights_only=False)["loop"]["global_step"]
     assert 500 <= step < 2000  # a checkpoint was taken before the crash at step 2000: the rerun resumes
-    monkeypatch.setattr(train.FastTD3, "update", real_update)
+    monkeypatch.setattr(FastTD3, "update", real_update)
     capfd.readouterr()
 
     status, _ = train.run(compose_cfg(overrides), crashed)
@@ -233,10 +237,10 @@ def test_an_extension_keeps_the_evaluation_at_the_first_budgets_end(tmp_path):
 def test_completed_run_without_its_buffer_cannot_be_extended(tmp_path):
     train.run(compose_cfg([*PENDULUM, "train.total_steps=600"]), tmp_path)
     before = {p.name: p.read_bytes() for p in tmp_path.iterdir() if p.is_file()}
-    with pytest.raises(train.ConfigError, match="train.keep_buffer=true"):
+    with pytest.raises(ConfigError, match="train.keep_buffer=true"):
         train.run(compose_cfg([*PENDULUM, "train.total_steps=1200"]), tmp_path)
     assert {p.name: p.read_bytes() for p in tmp_path.iterdir() if p.is_file()} == before
-    with pytest.raises(train.ConfigError, match="train.total_steps"):  # a smaller budget is another run
+    with pytest.raises(ConfigError, match="train.total_steps"):  # a smaller budget is another run
         train.run(compose_cfg([*PENDULUM, "train.total_steps=400"]), tmp_path)
 
 

@@ -12,6 +12,7 @@ import yaml
 from helpers import TINY, compose_cfg, kill_when, run_cli
 
 from td3lab import schema, train
+from td3lab.config import ConfigError, validate
 
 pytest.importorskip("wandb")
 from td3lab.wandb_mirror import history, mode, run_config  # noqa: E402
@@ -71,8 +72,8 @@ def test_wandb_needs_its_extra_or_says_so(monkeypatch):
 
     real = importlib.util.find_spec
     monkeypatch.setattr(importlib.util, "find_spec", lambda name, *a: None if name == "wandb" else real(name, *a))
-    with pytest.raises(train.ConfigError, match=r"train.wandb.*td3lab\[wandb\]"):
-        train.validate(compose_cfg(ARGS))
+    with pytest.raises(ConfigError, match=r"train.wandb.*td3lab\[wandb\]"):
+        validate(compose_cfg(ARGS))
 
 
 def test_off_by_default(tmp_path):

@@ -40,6 +40,7 @@ from td3lab import schema
 from td3lab.buffer import ReplayBuffer
 from td3lab.config import AgentConfig
 from td3lab.provenance import cpu_model, source_commit
+from td3lab.schedule import PerStep
 from td3lab.td3 import TD3
 from td3lab.td3_fast import FastTD3
 
@@ -114,19 +115,20 @@ def filled_buffer(rows: int, seed: int = 0) -> ReplayBuffer:
 def update_rates(cfg: AgentConfig, seconds: float, prefill: int) -> dict[str, float]:
     """Updates/s of the fast (training) and the readable update, each sampling from a filled buffer, interleaved."""
     buf = filled_buffer(prefill)
+    per_step = PerStep(0, cfg.policy_delay)
     agents = {}
     for name, cls in (("fast", FastTD3), ("readable", TD3)):
         torch.manual_seed(0)
         agents[name] = cls(OBS, ACT, -np.ones(ACT), np.ones(ACT), cfg)
         for _ in range(20):
-            agents[name].update(buf.sample(cfg.batch_size))
+            agents[name].update(buf.sample(cfg.batch_size), per_step.policy_due(agents[name].updates + 1, 0))
     rates: dict[str, list[float]] = {name: [] for name in agents}
     for _ in range(4):
         for name, agent in agents.items():
             n, t0 = 0, time.perf_counter()
             while time.perf_counter() - t0 < seconds / 8:
                 for _ in range(10):
-                    agent.update(buf.sample(cfg.batch_size))
+                    agent.update(buf.sample(cfg.batch_size), per_step.policy_due(agent.updates + 1, 0))
                 n += 10
             rates[name].append(n / (time.perf_counter() - t0))
     return {name: float(np.median(r)) for name, r in rates.items()}
@@ -151,9 +153,10 @@ def make_state(run_dir: Path, prefill: int, train_steps: int, threads: int, sche
 
     from td3lab.config import register_configs, validate
     from td3lab.envs import EpisodeEnv
+    from td3lab.loop import Trainer
     from td3lab.paths import CONF_DIR
+    from td3lab.preflight import config_yaml
     from td3lab.rundir import RunDir
-    from td3lab.train import Trainer, config_yaml
 
     register_configs()
     with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):

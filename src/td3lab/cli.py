@@ -58,6 +58,8 @@ def _with_status(record: dict, run_dir: Path, error: str) -> dict:
 def _train_one(cfg: DictConfig, run_dir: Path) -> tuple[int, dict]:
     """Train one run; return its exit code and the record a sweep's table shows."""
     from td3lab import train
+    from td3lab.loop import TrainingDiverged
+    from td3lab.signals import Stopped
 
     record = {"name": cfg.get("name"), "seed": cfg.get("seed"), "run_dir": str(run_dir), "state": schema.FAILED,
               "global_step": 0, "total_steps": cfg.train.total_steps,
@@ -68,7 +70,7 @@ def _train_one(cfg: DictConfig, run_dir: Path) -> tuple[int, dict]:
     except RunDirBusy as e:
         print(f"td3lab-train: {e}", file=sys.stderr)
         return 2, {**record, "state": "held elsewhere", "error": str(e)}
-    except train.Stopped as e:
+    except Stopped as e:
         print(f"td3lab-train: {run_dir}: {e}", file=sys.stderr, flush=True)
         e.hand_over()
         return 128 + e.signum, _with_status(record, run_dir, str(e))
@@ -86,7 +88,7 @@ def _train_one(cfg: DictConfig, run_dir: Path) -> tuple[int, dict]:
         print(f"td3lab-train: config error: {e}", file=sys.stderr)
         _remove_if_empty(run_dir)  # Hydra made it for this launch; leave nothing behind
         return 2, {**record, "error": f"config error: {e}"}
-    except train.TrainingDiverged as e:
+    except TrainingDiverged as e:
         print(f"td3lab-train: run failed in {run_dir}: {e}", file=sys.stderr)
         return 1, _with_status(record, run_dir, str(e))
     except KeyboardInterrupt:

@@ -2,8 +2,9 @@
 
 The three changes to DDPG are each behind the switch an ablation flips:
 clipped double Q (``twin_critics``), delayed policy and target updates
-(``policy_delay``), and target policy smoothing (``target_policy_noise``).
-No files, no logging, no env here.
+(``policy_delay``: the update schedule, schedule.py, says which updates move the
+policy), and target policy smoothing (``target_policy_noise``).
+No files, no logging, no env, no schedule here.
 """
 
 from __future__ import annotations
@@ -55,7 +56,6 @@ class TD3:
         self.cfg = cfg  # a switch added to AgentConfig is read here as self.cfg.<name>
         self.gamma = float(cfg.gamma)
         self.tau = float(cfg.tau)
-        self.policy_delay = int(cfg.policy_delay)
 
         def as_t(x: np.ndarray) -> torch.Tensor:
             return torch.as_tensor(np.asarray(x, dtype=np.float32), device=self.device)
@@ -89,28 +89,17 @@ class TD3:
         a = torch.as_tensor(action, dtype=torch.float32, device=self.device).unsqueeze(0)
         return float(self.critic.q1(o, a))
 
-    def policy_due(self, block_index: int | None) -> bool:
-        """Whether this update (``self.updates`` already counts it) also moves the actor and the targets.
-
-        Every d-th critic update, counted over the run (the 2nd, 4th, ... for d = 2, as sfujim's code counts),
-        or, for an update in an episode's block, by its index from the block's start (0, 2, 4, ...: the seed
-        study's ``i % d == 0``).
-        """
-        if block_index is None:
-            return self.updates % self.policy_delay == 0
-        return block_index % self.policy_delay == 0
-
     def actor_objective(self, obs: torch.Tensor) -> torch.Tensor:
         """What the actor maximises: Q1(s, pi(s)), the critic's weights held constant (no gradient computed for
         them). (B, 1)."""
         return self.critic.q1(obs, self.actor(obs), detach_weights=True)
 
-    def update(self, batch: Batch, block_index: int | None = None) -> dict[str, torch.Tensor]:
-        """One critic step, and every ``policy_delay``-th update one actor step and the target updates.
+    def update(self, batch: Batch, policy_due: bool) -> dict[str, torch.Tensor]:
+        """One critic step, and where ``policy_due`` one actor step and the target updates.
 
-        ``block_index``: this update's index in its episode's block (train.update_every=episode), None when
-        updates follow the env steps. Returns detached scalar tensors (no host sync): ``critic_loss``,
-        ``q_mean``, and ``actor_loss`` on the calls that updated the actor.
+        ``policy_due``: the update schedule's answer (schedule.py), every ``policy_delay``-th update by its
+        count. Returns detached scalar tensors (no host sync): ``critic_loss``, ``q_mean``, and ``actor_loss``
+        on the calls that updated the actor.
         """
         self.updates += 1
 
@@ -134,7 +123,7 @@ class TD3:
         out = {"critic_loss": critic_loss.detach(), "q_mean": current_qs[0].detach().mean()}
 
         # Delayed policy updates: the actor and all target networks move once every d critic updates.
-        if self.policy_due(block_index):
+        if policy_due:
             actor_loss = -self.actor_objective(batch.obs).mean()
             self.actor_opt.zero_grad(set_to_none=True)
             actor_loss.backward()

@@ -219,7 +219,7 @@ class FastTD3(TD3):
         return self._actor_forward("actor", o)[0][0].cpu().numpy()
 
     @torch.no_grad()
-    def update(self, batch: Batch, block_index: int | None = None) -> dict[str, torch.Tensor]:
+    def update(self, batch: Batch, policy_due: bool) -> dict[str, torch.Tensor]:
         self.updates += 1
         b = batch.obs.shape[0]
 
@@ -243,7 +243,7 @@ class FastTD3(TD3):
         out = {"critic_loss": critic_loss, "q_mean": current_qs[0].mean()}
 
         # Delayed policy updates: the actor and all target networks move once every d critic updates.
-        if self.policy_due(block_index):
+        if policy_due:
             # Maximise Q1(s, pi(s)): dL/dQ1 = -1/B, back through the critic to the action, then the actor.
             actor_inputs: list[torch.Tensor] = []
             action, t = self._actor_forward("actor", batch.obs, actor_inputs)

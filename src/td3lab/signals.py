@@ -1,0 +1,60 @@
+"""The stop signals: SIGTERM, SIGUSR1 and SIGUSR2 ask a run to checkpoint and stop at the end of its episode."""
+
+from __future__ import annotations
+
+import signal
+
+
+class Stopped(Exception):
+    """The run checkpointed and stopped on a signal (SIGTERM, SIGUSR1, SIGUSR2)."""
+
+    def __init__(self, signum: int, message: str, previous_handler) -> None:
+        super().__init__(message)
+        self.signum, self.previous_handler = signum, previous_handler
+
+    def hand_over(self) -> None:
+        """Call the handler that was installed before td3lab's (submitit's requeue), now that the state is saved."""
+        h = self.previous_handler
+        if callable(h) and h not in (signal.SIG_DFL, signal.SIG_IGN, signal.default_int_handler):
+            h(self.signum, None)
+
+
+class StopSignals:
+    """While entered, SIGTERM, SIGUSR1 and SIGUSR2 set ``signum``: the loop stops at the end of the current episode.
+
+    A second signal stops at once (from the last checkpoint). The handlers that were there (Slurm's
+    submitit installs its own) are kept, restored on exit, and called once the state is saved.
+    """
+
+    SIGNALS = (signal.SIGTERM, signal.SIGUSR1, signal.SIGUSR2)
+
+    def __init__(self) -> None:
+        self.signum: int | None = None
+        self.previous: dict[int, object] = {}
+
+    def __enter__(self) -> StopSignals:
+        try:
+            for sig in self.SIGNALS:
+                self.previous[sig] = signal.signal(sig, self._handle)
+        except ValueError:  # not the main thread: no handlers, the process stops as it would have
+            self.restore()
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.restore()
+
+    def _handle(self, signum: int, frame) -> None:
+        if self.signum is not None:
+            raise KeyboardInterrupt
+        self.signum = signum
+
+    def stopped(self, global_step: int) -> Stopped:
+        """The exception that ends the run, once its checkpoint is saved."""
+        message = (f"stopped by {signal.Signals(self.signum).name} at step {global_step} (checkpoint saved); "
+                   "run the same command to resume")
+        return Stopped(self.signum, message, self.previous.get(self.signum))
+
+    def restore(self) -> None:
+        for sig, handler in self.previous.items():
+            signal.signal(sig, handler)
+        self.previous = {}
