@@ -13,7 +13,9 @@ import pytest
 from helpers import TINY, TRAIN, compose_cfg
 
 from td3lab import train
-from td3lab.bench import episodes_steps_per_s, step_breakdown, update_flops
+from td3lab.bench.end_to_end import episodes_steps_per_s
+from td3lab.bench.phases import step_breakdown
+from td3lab.bench.roofline import update_flops
 from td3lab.config import AgentConfig
 
 

@@ -296,7 +296,7 @@ def ship_command(args) -> int:
 
 
 def bench_command(args) -> int:
-    from td3lab.bench import bench_command as run
+    from td3lab.bench.cli import bench_command as run
 
     return run(args)
 

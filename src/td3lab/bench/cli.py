@@ -1,0 +1,79 @@
+"""``td3lab bench`` as a whole: every measurement in order, the end-to-end ones alternated repeat by repeat, into
+one results dict (printed, and written with ``--json``)."""
+
+from __future__ import annotations
+
+import json
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from td3lab.bench.common import machine, sb3_available
+from td3lab.bench.end_to_end import env_costs, episodes_steps_per_s, make_state, td3lab_end_to_end
+from td3lab.bench.phases import median_breakdowns
+from td3lab.bench.references import sb3_end_to_end
+from td3lab.bench.report import format_env_costs, format_results, targets
+from td3lab.bench.roofline import matmul_gflops, update_flops, update_rates
+from td3lab.config import AgentConfig
+
+
+def run_bench(quick: bool, repeats: int, threads: int, prefill: int, run_dirs: list[Path] | None = None) -> dict:
+    torch.set_num_threads(threads)
+    cfg = AgentConfig()
+    train_steps = 600 if quick else 4000
+    seconds = 1.0 if quick else 8.0
+    r: dict = {"machine": machine(), "threads": threads, "train_steps_timed": train_steps, "quick": quick,
+               "prefill_rows": prefill, "date": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime())}
+    r["flops_per_update"] = update_flops(cfg)
+    r["matmul_gflops_by_kind"] = matmul_gflops(cfg, seconds)
+    r["matmul_gflops"] = max(r["matmul_gflops_by_kind"].values())
+    r["roofline_updates_per_s"] = r["matmul_gflops"] * 1e9 / r["flops_per_update"]
+    rates = update_rates(cfg, seconds, prefill)
+    r["update_per_s"], r["readable_update_per_s"] = rates["fast"], rates["readable"]
+    r["roofline_fraction"] = r["update_per_s"] / r["roofline_updates_per_s"]
+
+    singles, episode_singles, sb3, pairs = [], [], [], []
+    with tempfile.TemporaryDirectory(prefix="td3lab-bench-state-") as tmp:
+        state, episode_state = Path(tmp) / "state", Path(tmp) / "episode_state"
+        make_state(state, prefill, train_steps, threads)
+        make_state(episode_state, prefill, train_steps, threads, schedule="episode")
+        for _ in range(repeats):  # alternate, so a drift of the machine hits every contender alike
+            singles.append(td3lab_end_to_end(state, prefill, train_steps, 1, threads)[0])
+            episode_singles.append(td3lab_end_to_end(episode_state, prefill, train_steps, 1, threads, "episode")[0])
+            if sb3_available():
+                sb3.append(sb3_end_to_end(prefill, train_steps, threads))
+            pairs.append(td3lab_end_to_end(state, prefill, train_steps, 2, threads))
+    td3lab = [p["steps_per_s"] for p in singles]
+    pair_sums = [sum(p["steps_per_s"] for p in pair) for pair in pairs]
+    r["td3lab_steps_per_s"] = float(np.median(td3lab))
+    episode = [p["steps_per_s"] for p in episode_singles]
+    r["episode_schedule_steps_per_s"] = float(np.median(episode))
+    r["episode_vs_step"] = float(np.median([e / s for e, s in zip(episode, td3lab, strict=True)]))
+    r["sb3_steps_per_s"] = float(np.median(sb3)) if sb3 else None
+    r["ratio_vs_sb3"] = float(np.median([a / b for a, b in zip(td3lab, sb3, strict=True)])) if sb3 else None
+    r["two_run_steps_per_s"] = float(np.median(pair_sums))
+    r["two_run_scaling"] = float(np.median([p / s for p, s in zip(pair_sums, td3lab, strict=True)]))
+    r["samples"] = {"td3lab": td3lab, "episode_schedule": episode, "sb3": sb3, "two_run_aggregate": pair_sums,
+                    "td3lab_episodes_csv": [p["episodes_csv_steps_per_s"] for p in singles]}
+    r.update(median_breakdowns(singles, pairs))
+    r["real_runs"] = {str(d): episodes_steps_per_s(d, after_step=100_000) for d in run_dirs or []}
+    r["targets"] = targets(r)
+    return r
+
+
+def bench_command(args) -> int:
+    if args.envs:
+        results = env_costs(args.envs.split(","), args.env_steps, args.threads)
+        print(format_env_costs(results))
+        if args.json:
+            Path(args.json).write_text(json.dumps(results, indent=2) + "\n")
+        return 0
+    results = run_bench(quick=args.quick, repeats=args.repeats, threads=args.threads, prefill=args.prefill,
+                        run_dirs=args.run_dir)
+    print(format_results(results))
+    if args.json:
+        Path(args.json).write_text(json.dumps(results, indent=2) + "\n")
+    return 0

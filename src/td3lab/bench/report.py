@@ -1,0 +1,88 @@
+"""The bench's verdicts and its text: the targets (met, or what it would take), the table ``td3lab bench``
+prints, and the ``--envs`` table."""
+
+from __future__ import annotations
+
+TARGETS = {"ratio_vs_sb3": 2.0, "roofline_fraction": 0.75, "two_run_scaling": 1.8}
+
+
+def targets(r: dict) -> dict:
+    """Each target: met or not, and where not, what it would take in microseconds a step."""
+    out = {}
+    for key, goal in TARGETS.items():
+        value = r.get(key)
+        out[key] = {"target": goal, "value": value, "met": value is not None and value >= goal}
+    step_us = 1e6 / r["td3lab_steps_per_s"]
+    parts = r["step_breakdown_us"]
+    update_us = sum(v for k, v in parts.items() if k.startswith("update"))
+    if r.get("sb3_steps_per_s"):
+        need_us = 1e6 / (TARGETS["ratio_vs_sb3"] * r["sb3_steps_per_s"])
+        out["ratio_vs_sb3"]["step_us_needed"] = need_us
+        out["ratio_vs_sb3"]["step_us_now"] = step_us
+        out["ratio_vs_sb3"]["update_us_now"] = update_us
+        out["ratio_vs_sb3"]["update_us_at_roofline"] = 1e6 / r["roofline_updates_per_s"]
+        out["ratio_vs_sb3"]["rest_of_step_us_now"] = step_us - update_us
+    out["roofline_fraction"]["update_us_now"] = 1e6 / r["update_per_s"]
+    out["roofline_fraction"]["update_us_needed"] = 1e6 / (TARGETS["roofline_fraction"] * r["roofline_updates_per_s"])
+    return out
+
+
+def format_results(r: dict) -> str:
+    m = r["machine"]
+    na = "not installed (pip install -e '.[bench]')"
+    commit = (m.get("commit") or "no git checkout")[:10] + (" (dirty)" if m.get("dirty") else "")
+    rows = [
+        ("machine", f"{m['cpu']}, {m['cores']} cores, torch {m['torch']}, {r['threads']} thread(s) a process"),
+        ("date, commit", f"{r['date']}, {commit}"),
+        ("state measured", f"replay buffer of {r['prefill_rows']:,} rows, past the warm-up, "
+                           f"{r['train_steps_timed']} steps timed, evaluation off"),
+        ("FLOPs per update", f"{r['flops_per_update'] / 1e6:.0f} MFLOP"),
+        ("matmul rate on the update's shapes", ", ".join(f"{k} {v:.1f}" for k, v in r["matmul_gflops_by_kind"].items())
+         + f" GFLOP/s (best {r['matmul_gflops']:.1f})"),
+        ("roofline", f"{r['roofline_updates_per_s']:.0f} updates/s ({1e6 / r['roofline_updates_per_s']:.0f} us)"),
+        ("td3lab update alone (fast, trains)", f"{r['update_per_s']:.0f} updates/s ({r['roofline_fraction']:.0%} of "
+                                               f"roofline)"),
+        ("td3lab update alone (readable)", f"{r['readable_update_per_s']:.0f} updates/s "
+                                           f"(fast = {r['update_per_s'] / r['readable_update_per_s']:.2f}x)"),
+        ("td3lab end to end, BipedalWalker-v3", f"{r['td3lab_steps_per_s']:.1f} env steps/s ("
+         + ", ".join(f"{x:.1f}" for x in r["samples"]["td3lab"]) + ")"),
+        ("td3lab, train.update_every=episode", f"{r['episode_schedule_steps_per_s']:.1f} env steps/s ("
+         + ", ".join(f"{x:.1f}" for x in r["samples"]["episode_schedule"])
+         + f"); / per-step {r['episode_vs_step']:.2f}x (median of pairs)"),
+        ("SB3 TD3 end to end, same state", (f"{r['sb3_steps_per_s']:.1f} env steps/s ("
+                                            + ", ".join(f"{x:.1f}" for x in r["samples"]["sb3"]) + ")")
+         if r["sb3_steps_per_s"] else na),
+        ("td3lab / SB3 (median of pairs)", f"{r['ratio_vs_sb3']:.2f}x" if r["ratio_vs_sb3"] else "-"),
+        ("two td3lab runs at once", f"{r['two_run_steps_per_s']:.1f} env steps/s aggregate, "
+         f"{r['two_run_scaling']:.2f}x one run"),
+    ]
+    rows += [(f"real run {d}", f"{v:.1f} env steps/s between evaluations past 100k steps" if v else "too short")
+             for d, v in r.get("real_runs", {}).items()]
+    width = max(len(k) for k, _ in rows)
+    lines = [f"{k.ljust(width)}  {v}" for k, v in rows]
+    for title, key in (("one training step (one run), where the time goes:", "step_breakdown_us"),
+                       ("one training step (two runs at once):", "two_run_step_breakdown_us")):
+        parts = r[key]
+        total = sum(parts.values())
+        lines.append(f"{title} {total:.0f} us")
+        lines += [f"  {k.ljust(32)} {v:8.0f} us  {v / total:6.1%}" for k, v in parts.items()]
+    lines.append("targets:")
+    for key, t in r["targets"].items():
+        value = "-" if t["value"] is None else f"{t['value']:.2f}"
+        line = f"  {key.ljust(18)} {value} (target {t['target']}): {'met' if t['met'] else 'not met'}"
+        if key == "ratio_vs_sb3" and not t["met"] and "step_us_needed" in t:
+            line += (f"; needs {t['step_us_needed']:.0f} us a step, is {t['step_us_now']:.0f}: the update "
+                     f"{t['update_us_now']:.0f} us (its GEMMs alone at the measured rate "
+                     f"{t['update_us_at_roofline']:.0f}), the rest {t['rest_of_step_us_now']:.0f} us")
+        if key == "roofline_fraction" and not t["met"]:
+            line += f"; needs {t['update_us_needed']:.0f} us an update, is {t['update_us_now']:.0f}"
+        lines.append(line)
+    return "\n".join(lines)
+
+
+def format_env_costs(r: dict) -> str:
+    lines = [f"env steps/s of a baseline run past its warm-up ({r['train_steps']} steps, {r['threads']} thread, one "
+             f"run at a time; {r['cpu']}); ratio to {r['reference']}, measured first and last"]
+    for env, v in r["envs"].items():
+        lines.append(f"  {env:16s} {v['steps_per_s']:8.1f} steps/s   x{v['ratio_to_reference']:.2f}")
+    return "\n".join(lines)
