@@ -1,15 +1,17 @@
 """``td3lab bench``: training speed on this machine, every figure measured side by side in one run.
 
 Every td3lab and SB3 figure comes from the state a real run is in: a replay buffer already holding
-``--prefill`` transitions (300k by default, synthetic), past the warm-up, the evaluation off (it is
-reported apart, from real runs, with ``--run-dir``).
+``--prefill`` transitions (300k by default), past the warm-up, the evaluation off (it is reported apart,
+from real runs, with ``--run-dir``). td3lab's end-to-end runs resume a real run whose warm-up filled the
+buffer (uniformly random actions); the update alone and SB3 sample synthetic rows of the same size.
 
 1. FLOPs of one update from the configured sizes; this machine's matrix-multiply rate on the update's
    own GEMM shapes (the best of allocating and preallocated ``out=`` products); the roofline.
 2. The update alone, sampling batches from the filled buffer: the fast update that trains
    (td3_fast.FastTD3) and the readable one (td3.TD3), interleaved, as a fraction of the roofline.
-3. td3lab end to end: a real ``td3lab-train`` process resumed from a checkpoint of that state, its loop
-   timed phase by phase by the loop itself (``train.time_phases``): the phases add up to the step.
+3. td3lab end to end: a real ``td3lab-train`` process extending a completed run of ``--prefill`` steps (its
+   warm-up, buffer kept), its loop timed phase by phase by the loop itself (``train.time_phases``): the
+   phases add up to the step.
    The same with the seed study's schedule (train.update_every=episode: the episode's updates in one block
    at its end), alternated with per-step, and their ratio.
 4. Stable-Baselines3's TD3 end to end, its buffer filled alike, identical hyperparameters (the

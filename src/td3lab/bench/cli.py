@@ -12,7 +12,7 @@ import numpy as np
 import torch
 
 from td3lab.bench.common import machine, sb3_available
-from td3lab.bench.end_to_end import env_costs, episodes_steps_per_s, make_state, td3lab_end_to_end
+from td3lab.bench.end_to_end import env_costs, episodes_steps_per_s, make_states, td3lab_end_to_end
 from td3lab.bench.phases import median_breakdowns
 from td3lab.bench.references import sb3_end_to_end
 from td3lab.bench.report import format_env_costs, format_results, targets
@@ -38,8 +38,7 @@ def run_bench(quick: bool, repeats: int, threads: int, prefill: int, run_dirs: l
     singles, episode_singles, sb3, pairs = [], [], [], []
     with tempfile.TemporaryDirectory(prefix="td3lab-bench-state-") as tmp:
         state, episode_state = Path(tmp) / "state", Path(tmp) / "episode_state"
-        make_state(state, prefill, train_steps, threads)
-        make_state(episode_state, prefill, train_steps, threads, schedule="episode")
+        make_states({"step": state, "episode": episode_state}, prefill, train_steps, threads)
         for _ in range(repeats):  # alternate, so a drift of the machine hits every contender alike
             singles.append(td3lab_end_to_end(state, prefill, train_steps, 1, threads)[0])
             episode_singles.append(td3lab_end_to_end(episode_state, prefill, train_steps, 1, threads, "episode")[0])

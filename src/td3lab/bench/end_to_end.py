@@ -1,6 +1,6 @@
 """td3lab end to end: real ``td3lab-train`` processes resumed from a run's state (a filled buffer, past the
-warm-up), one or two at once, under either update schedule; a run's speed from its own episodes.csv; and the
-cost a step of real runs on several env configs (``--envs``)."""
+warm-up, made by a real run), one or two at once, under either update schedule; a run's speed from its own
+episodes.csv; and the cost a step of real runs on several env configs (``--envs``)."""
 
 from __future__ import annotations
 
@@ -11,51 +11,37 @@ import tempfile
 from pathlib import Path
 
 import numpy as np
-import torch
 
 from td3lab import schema
 from td3lab.bench.common import TRAIN, machine, run_all
-from td3lab.bench.roofline import filled_buffer
 
 # The update schedules timed side by side: td3lab's per-step loop, and the seed study's end-of-episode blocks.
 SCHEDULES = {"step": [], "episode": ["train.update_every=episode"]}
 
 
-def overrides(total: int, threads: int, schedule: str = "step") -> list[str]:
-    return [f"train.total_steps={total}", f"train.eval_every={10 * total}", "train.eval_episodes=1",
-            f"train.checkpoint_every={10 * total}", "train.time_phases=true", f"threads={threads}",
+def _shared(prefill: int, end: int, threads: int, schedule: str) -> list[str]:
+    """The keys a state and the runs timed from it share (a resume changes no other): the warm-up ends at the
+    state's step (``agent.start_steps=prefill - 1``), and no evaluation, checkpoint or policy snapshot falls before
+    ``end`` (the timed runs' last step)."""
+    return [f"agent.start_steps={prefill - 1}", f"train.eval_every={10 * end}", "train.eval_episodes=1",
+            f"train.checkpoint_every={10 * end}", f"train.snapshot_after_episode={10 * end}", f"threads={threads}",
             *SCHEDULES[schedule]]
 
 
-def make_state(run_dir: Path, prefill: int, train_steps: int, threads: int, schedule: str = "step") -> None:
-    """A run dir whose checkpoint is a BipedalWalker baseline at step ``prefill`` with a filled buffer."""
-    from hydra import compose, initialize_config_dir
-    from omegaconf import OmegaConf
+def overrides(prefill: int, train_steps: int, threads: int, schedule: str = "step") -> list[str]:
+    """A timed run: ``train_steps`` steps on from a state at step ``prefill``, the loop timed phase by phase."""
+    end = prefill + train_steps
+    return [f"train.total_steps={end}", "train.time_phases=true", *_shared(prefill, end, threads, schedule)]
 
-    from td3lab.config import register_configs, validate
-    from td3lab.envs import EpisodeEnv
-    from td3lab.paths import CONF_DIR
-    from td3lab.rundir import RunDir
-    from td3lab.train import Trainer, config_yaml
 
-    register_configs()
-    with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
-        cfg = OmegaConf.to_object(compose(config_name="config",
-                                          overrides=overrides(prefill + train_steps, threads, schedule)))
-    validate(cfg)
-    rd = RunDir(run_dir)
-    rd.create(config_yaml(cfg), {})
-    env, eval_env = EpisodeEnv(cfg.env.id), EpisodeEnv(cfg.env.id)
-    trainer = Trainer(cfg, rd, env, eval_env, torch.device("cpu"))
-    trainer.buffer.load_state_dict(filled_buffer(prefill).state_dict())
-    trainer.loop.global_step, trainer.loop.episode = prefill, prefill // 1600
-    trainer.agent.updates = max(prefill - cfg.agent.start_steps, 0)
-    trainer.loop.next_checkpoint = 10 * (prefill + train_steps)
-    rd.open_logs(None)
-    trainer.checkpoint()
-    rd.close()
-    env.close()
-    eval_env.close()
+def make_states(states: dict[str, Path], prefill: int, train_steps: int, threads: int) -> None:
+    """For each schedule in ``states``, a run dir in the state a BipedalWalker baseline run is in at step ``prefill``:
+    a real ``td3lab-train`` run of ``prefill`` steps, completed with its replay buffer (train.keep_buffer=true), so
+    that a timed run with a larger train.total_steps extends it. All its steps but the last are the warm-up
+    (uniformly random actions, no update): the cheapest way to fill the buffer with ``prefill`` real transitions.
+    The states are made at once, a process each."""
+    run_all([[TRAIN, f"hydra.run.dir={d}", f"train.total_steps={prefill}", "train.keep_buffer=true",
+              *_shared(prefill, prefill + train_steps, threads, schedule)] for schedule, d in states.items()])
 
 
 def td3lab_end_to_end(state: Path, prefill: int, train_steps: int, copies: int, threads: int,
@@ -66,7 +52,7 @@ def td3lab_end_to_end(state: Path, prefill: int, train_steps: int, copies: int, 
         dirs = [Path(tmp) / f"run{i}" for i in range(copies)]
         for d in dirs:
             shutil.copytree(state, d)
-        run_all([[TRAIN, f"hydra.run.dir={d}", *overrides(prefill + train_steps, threads, schedule)] for d in dirs])
+        run_all([[TRAIN, f"hydra.run.dir={d}", *overrides(prefill, train_steps, threads, schedule)] for d in dirs])
         out = []
         for d in dirs:
             phases = json.loads((d / schema.PHASE_TIMES).read_text())
