@@ -75,7 +75,7 @@ def polyak_update(target: nn.Module, online: nn.Module, tau: float) -> None:
 
 
 class ReferenceTD3:
-    polyak = staticmethod(polyak_update)  # an attribute, so tests/speed_levers.py can swap in one lever
+    polyak = staticmethod(polyak_update)  # an attribute, so benchmarks/speed_levers.py can swap in one lever
     """The agent: networks, optimizers and the update; acting is deterministic (noise is the caller's)."""
 
     def __init__(self, obs_dim: int, act_dim: int, low: np.ndarray, high: np.ndarray,

@@ -1,6 +1,6 @@
 """Each speed lever of td3lab's update, measured alone, side by side in one process (not a test).
 
-    .venv/bin/python tests/speed_levers.py [seconds]
+    .venv/bin/python benchmarks/speed_levers.py [seconds]
 
 Starts from the plain reference update (tests/reference_td3.py) and adds one lever at a time, in the
 order td3lab applies them; every variant runs on the same batch, interleaved over several rounds, and
@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
-sys.path.insert(0, str(Path(__file__).parent))
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))  # the plain oracle is the tests'
 from reference_td3 import ReferenceTD3  # noqa: E402
 
 from td3lab.buffer import Batch  # noqa: E402
