@@ -13,8 +13,11 @@ import pytest
 from helpers import TINY, TRAIN, compose_cfg
 
 from td3lab import train
+from td3lab.bench.cli import end_to_end_figures
 from td3lab.bench.end_to_end import episodes_steps_per_s
 from td3lab.bench.phases import step_breakdown
+from td3lab.bench.references import SB3_REFERENCES
+from td3lab.bench.report import TARGETS, format_results, targets
 from td3lab.bench.roofline import update_flops
 from td3lab.config import AgentConfig
 
@@ -26,7 +29,8 @@ def test_bench_quick_writes_every_field(tmp_path):
     assert result.returncode == 0, result.stderr
     data = json.loads(out.read_text())
     for key in ("roofline_updates_per_s", "update_per_s", "readable_update_per_s", "roofline_fraction",
-                "td3lab_steps_per_s", "sb3_steps_per_s", "ratio_vs_sb3", "two_run_steps_per_s", "two_run_scaling",
+                "td3lab_steps_per_s", "sb3_steps_per_s", "ratio_vs_sb3", "sb3_flushed_steps_per_s",
+                "ratio_vs_sb3_flushed", "two_run_steps_per_s", "two_run_scaling",
                 "matmul_gflops", "episode_schedule_steps_per_s", "episode_vs_step"):
         assert isinstance(data[key], float), key
     assert data["prefill_rows"] == 3000 and data["matmul_gflops"] == max(data["matmul_gflops_by_kind"].values())
@@ -35,11 +39,91 @@ def test_bench_quick_writes_every_field(tmp_path):
             "update: critic, actor, targets", "loss logging", "unaccounted"} <= set(parts)
     # The parts add up to the step the loop measured: the td3lab figure is that step's inverse.
     assert sum(parts.values()) == pytest.approx(1e6 / data["td3lab_steps_per_s"], rel=1e-6)
-    assert set(data["targets"]) == {"ratio_vs_sb3", "roofline_fraction", "two_run_scaling"}
+    assert set(data["targets"]) == {"ratio_vs_sb3", "ratio_vs_sb3_flushed", "roofline_fraction", "two_run_scaling"}
+    assert len(data["samples"]["sb3"]) == len(data["samples"]["sb3_flushed"]) == 1
+    assert data["sb3_references"] == {"sb3": {"flush_denormal": False}, "sb3_flushed": {"flush_denormal": True}}
     assert data["episode_vs_step"] == pytest.approx(
         data["samples"]["episode_schedule"][0] / data["samples"]["td3lab"][0])
     assert "train.update_every=episode" in result.stdout
+    assert "vs SB3 default" in result.stdout and "vs SB3 flushed" in result.stdout
     assert "td3lab / SB3" in result.stdout and "where the time goes" in result.stdout and "targets:" in result.stdout
+
+
+def _timed_run(steps_per_s: float) -> dict:
+    """A timed run's phases as td3lab_end_to_end returns them, at a chosen speed (a tenth of the step acting, a
+    tenth the env, the rest the updates; nothing unaccounted)."""
+    step_us = 1e6 / steps_per_s
+    return {"steps": 600, "wall_s": 600 / steps_per_s, "steps_per_s": steps_per_s,
+            "episodes_csv_steps_per_s": steps_per_s,
+            "us_per_step": {"acting": 0.1 * step_us, "env step": 0.1 * step_us, "update: critic only": 0.3 * step_us,
+                            "update: critic, actor, targets": 0.5 * step_us}}
+
+
+def _fake_results(sb3: dict[str, list[float]]) -> dict:
+    """A whole results dict from fake timings: three repeats of td3lab at 200, 160 and 250 steps/s."""
+    r = {"machine": {"cpu": "Fake CPU", "cores": 2, "torch": "0.0"}, "threads": 1, "train_steps_timed": 600,
+         "quick": True, "prefill_rows": 3000, "date": "2026-01-01 00:00 UTC", "flops_per_update": 3e8,
+         "matmul_gflops_by_kind": {"allocating": 100.0, "out=": 120.0}, "matmul_gflops": 120.0,
+         "roofline_updates_per_s": 400.0, "update_per_s": 200.0, "readable_update_per_s": 160.0,
+         "roofline_fraction": 0.5, "real_runs": {}}
+    singles = [_timed_run(v) for v in (200.0, 160.0, 250.0)]
+    episodes = [_timed_run(v) for v in (210.0, 160.0, 240.0)]
+    pairs = [[_timed_run(v), _timed_run(v)] for v in (190.0, 150.0, 230.0)]
+    r.update(end_to_end_figures(singles, episodes, sb3, pairs))
+    r["targets"] = targets(r)
+    return r
+
+
+def _row(text: str, label: str) -> str:
+    """The value of the text table's row ``label`` (the labels are padded to one column)."""
+    (line,) = [line for line in text.splitlines() if line.startswith(label + "  ")]
+    return line[len(label):].strip()
+
+
+def test_both_sb3_references_side_by_side_on_fake_timings():
+    """td3lab against SB3 at torch's defaults and with denormals flushed: each ratio the median of the repeats'
+    pairs, each with its target, both in the text."""
+    assert SB3_REFERENCES == {"sb3": False, "sb3_flushed": True}
+    assert TARGETS["ratio_vs_sb3"] == 2.0 and TARGETS["ratio_vs_sb3_flushed"] == 1.6
+    r = _fake_results({"sb3": [100.0, 100.0, 100.0], "sb3_flushed": [125.0, 128.0, 125.0]})
+    # Pairs: 200/100, 160/100, 250/100 -> median 2.0; 200/125, 160/128, 250/125 -> 1.6, 1.25, 2.0 -> median 1.6.
+    assert r["sb3_steps_per_s"] == 100.0 and r["sb3_flushed_steps_per_s"] == 125.0
+    assert r["ratio_vs_sb3"] == pytest.approx(2.0) and r["ratio_vs_sb3_flushed"] == pytest.approx(1.6)
+    assert r["samples"]["sb3"] == [100.0] * 3 and r["samples"]["sb3_flushed"] == [125.0, 128.0, 125.0]
+    assert list(r["targets"]) == ["ratio_vs_sb3", "ratio_vs_sb3_flushed", "roofline_fraction", "two_run_scaling"]
+    assert r["targets"]["ratio_vs_sb3"]["met"] and r["targets"]["ratio_vs_sb3_flushed"]["met"]
+    text = format_results(r)
+    assert _row(text, "td3lab / SB3 (median of pairs)") == "2.00x vs SB3 default, 1.60x vs SB3 flushed"
+    assert _row(text, "SB3 TD3 end to end, same state") == "100.0 env steps/s (100.0, 100.0, 100.0)"
+    assert _row(text, "SB3 TD3, denormals flushed") == "125.0 env steps/s (125.0, 128.0, 125.0)"
+    assert "  ratio_vs_sb3_flushed 1.60 (target 1.6): met" in text
+    assert "  ratio_vs_sb3         2.00 (target 2.0): met" in text
+
+
+def test_an_unmet_sb3_target_says_what_a_step_would_take():
+    r = _fake_results({"sb3": [100.0, 100.0, 100.0], "sb3_flushed": [160.0, 160.0, 160.0]})
+    # Ratios to the flushed reference: 1.25, 1.0, 1.5625 -> median 1.25, short of 1.6; a step would need
+    # 1e6 / (1.6 * 160) = 3906 us, and is 1e6 / 200 = 5000 us, of which the updates are 80%: 4000 us.
+    t = r["targets"]["ratio_vs_sb3_flushed"]
+    assert t["value"] == pytest.approx(1.25) and not t["met"]
+    assert t["step_us_needed"] == pytest.approx(3906.25) and t["step_us_now"] == pytest.approx(5000.0)
+    assert t["update_us_now"] == pytest.approx(4000.0) and t["rest_of_step_us_now"] == pytest.approx(1000.0)
+    assert t["update_us_at_roofline"] == pytest.approx(2500.0)
+    assert r["targets"]["ratio_vs_sb3"]["met"]
+    assert ("ratio_vs_sb3_flushed 1.25 (target 1.6): not met; needs 3906 us a step, is 5000: the update 4000 us "
+            "(its GEMMs alone at the measured rate 2500), the rest 1000 us") in format_results(r)
+
+
+def test_without_sb3_both_references_are_absent_and_their_targets_unmet():
+    r = _fake_results({"sb3": [], "sb3_flushed": []})
+    for key in ("sb3_steps_per_s", "sb3_flushed_steps_per_s", "ratio_vs_sb3", "ratio_vs_sb3_flushed"):
+        assert r[key] is None, key
+    assert not r["targets"]["ratio_vs_sb3"]["met"] and not r["targets"]["ratio_vs_sb3_flushed"]["met"]
+    text = format_results(r)
+    assert text.count("not installed (pip install -e '.[bench]')") == 2
+    assert _row(text, "td3lab / SB3 (median of pairs)") == "-"
+    assert "ratio_vs_sb3_flushed - (target 1.6): not met" in text
+    json.dumps(r)  # what --json writes
 
 
 def test_phase_times_cover_the_whole_loop(tmp_path):

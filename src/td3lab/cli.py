@@ -360,7 +360,8 @@ def build_parser():
     p.set_defaults(func=ship_command)
     p = sub.add_parser("bench", help="training speed on this machine: roofline, update, end to end vs SB3, two runs")
     p.add_argument("--quick", action="store_true", help="CI-sized: short timings, figures only indicative")
-    p.add_argument("--repeats", type=int, default=3, help="alternating td3lab/SB3/pair measurements (median)")
+    p.add_argument("--repeats", type=int, default=3,
+                   help="alternating td3lab/SB3 default/SB3 flushed/pair measurements (median)")
     p.add_argument("--threads", type=int, default=1, help="torch threads of every process measured")
     p.add_argument("--prefill", type=int, default=300_000,
                    help="rows already in the replay buffer of every run measured (a real run's state)")

@@ -15,9 +15,12 @@ buffer (uniformly random actions); the update alone and SB3 sample synthetic row
    The same with the seed study's schedule (train.update_every=episode: the episode's updates in one block
    at its end), alternated with per-step, and their ratio.
 4. Stable-Baselines3's TD3 end to end, its buffer filled alike, identical hyperparameters (the
-   ``bench`` extra); td3lab / SB3 pair by pair over alternating runs, and the median.
+   ``bench`` extra), twice a repeat: at torch's defaults, and with denormals flushed
+   (``torch.set_flush_denormal(True)``, as td3lab trains by default); td3lab / SB3 pair by pair over
+   alternating runs, and the median, against each.
 5. Two td3lab runs at once (one thread each): aggregate steps/s over one run alone.
-6. The targets (2.0x SB3, 75% of the roofline, 1.8x for two runs): met, or which phase holds the rest.
+6. The targets (2.0x SB3 default, 1.6x SB3 flushed, 75% of the roofline, 1.8x for two runs): met, or which
+   phase holds the rest.
 Every process uses the same number of torch threads (``--threads``, 1 by default).
 
 One module a measurement: ``roofline`` (1, 2), ``end_to_end`` (3, 5, and ``--envs``), ``phases`` (the step

@@ -1,5 +1,6 @@
-"""The reference td3lab is timed against: Stable-Baselines3's TD3 end to end, with td3lab's hyperparameters and
-its buffer filled alike, in a process of its own (this module is that process's entry point)."""
+"""The references td3lab is timed against: Stable-Baselines3's TD3 end to end, with td3lab's hyperparameters and
+its buffer filled alike, in a process of its own (this module is that process's entry point), at torch's defaults
+and with denormal floats flushed to zero (as td3lab trains by default, ``flush_denormal=true``)."""
 
 from __future__ import annotations
 
@@ -12,23 +13,29 @@ import torch
 from td3lab.bench.common import ACT, ENV_ID, OBS, run_all, sb3_available
 from td3lab.config import AgentConfig
 
-__all__ = ["sb3_available", "sb3_end_to_end"]
+__all__ = ["SB3_REFERENCES", "sb3_available", "sb3_end_to_end"]
+
+# The SB3 references, by the name their figures go under (sb3_steps_per_s, ratio_vs_sb3, ...): whether the process
+# flushes denormals (torch.set_flush_denormal). The same SB3 TD3 either way; td3lab flushes by default.
+SB3_REFERENCES = {"sb3": False, "sb3_flushed": True}
 
 
-def sb3_end_to_end(prefill: int, train_steps: int, threads: int) -> float:
-    """SB3's TD3 with td3lab's hyperparameters, its buffer filled alike, in its own process; env steps/s."""
+def sb3_end_to_end(prefill: int, train_steps: int, threads: int, flush_denormal: bool = False) -> float:
+    """SB3's TD3 with td3lab's hyperparameters, its buffer filled alike, in its own process, denormals flushed or
+    not; env steps/s."""
     out = run_all([[sys.executable, "-m", "td3lab.bench.references", "sb3", str(prefill), str(train_steps),
-                    str(threads)]])[0]
+                    str(threads), str(int(flush_denormal))]])[0]
     return float(out.strip().splitlines()[-1])
 
 
-def _sb3_worker(prefill: int, train_steps: int, threads: int) -> float:
+def _sb3_worker(prefill: int, train_steps: int, threads: int, flush_denormal: bool) -> float:
     import gymnasium as gym
     from stable_baselines3 import TD3 as SB3TD3
     from stable_baselines3.common.callbacks import BaseCallback
     from stable_baselines3.common.noise import NormalActionNoise
 
     torch.set_num_threads(threads)
+    torch.set_flush_denormal(flush_denormal)  # the process's setting, before SB3 builds anything
     cfg = AgentConfig()
 
     class Clock(BaseCallback):
@@ -56,5 +63,5 @@ def _sb3_worker(prefill: int, train_steps: int, threads: int) -> float:
     return (train_steps - 1) / (time.perf_counter() - clock.t0)
 
 
-if __name__ == "__main__" and len(sys.argv) == 5 and sys.argv[1] == "sb3":
-    print(_sb3_worker(int(sys.argv[2]), int(sys.argv[3]), int(sys.argv[4])))
+if __name__ == "__main__" and len(sys.argv) == 6 and sys.argv[1] == "sb3":
+    print(_sb3_worker(int(sys.argv[2]), int(sys.argv[3]), int(sys.argv[4]), bool(int(sys.argv[5]))))

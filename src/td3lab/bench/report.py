@@ -3,7 +3,10 @@ prints, and the ``--envs`` table."""
 
 from __future__ import annotations
 
-TARGETS = {"ratio_vs_sb3": 2.0, "roofline_fraction": 0.75, "two_run_scaling": 1.8}
+TARGETS = {"ratio_vs_sb3": 2.0, "ratio_vs_sb3_flushed": 1.6, "roofline_fraction": 0.75, "two_run_scaling": 1.8}
+# Each SB3 reference (references.SB3_REFERENCES): its row's label, and its name beside td3lab's ratio to it.
+SB3_LABELS = {"sb3": ("SB3 TD3 end to end, same state", "SB3 default"),
+              "sb3_flushed": ("SB3 TD3, denormals flushed", "SB3 flushed")}
 
 
 def targets(r: dict) -> dict:
@@ -15,13 +18,14 @@ def targets(r: dict) -> dict:
     step_us = 1e6 / r["td3lab_steps_per_s"]
     parts = r["step_breakdown_us"]
     update_us = sum(v for k, v in parts.items() if k.startswith("update"))
-    if r.get("sb3_steps_per_s"):
-        need_us = 1e6 / (TARGETS["ratio_vs_sb3"] * r["sb3_steps_per_s"])
-        out["ratio_vs_sb3"]["step_us_needed"] = need_us
-        out["ratio_vs_sb3"]["step_us_now"] = step_us
-        out["ratio_vs_sb3"]["update_us_now"] = update_us
-        out["ratio_vs_sb3"]["update_us_at_roofline"] = 1e6 / r["roofline_updates_per_s"]
-        out["ratio_vs_sb3"]["rest_of_step_us_now"] = step_us - update_us
+    for name in SB3_LABELS:
+        key = f"ratio_vs_{name}"
+        if key in out and r.get(f"{name}_steps_per_s"):
+            out[key]["step_us_needed"] = 1e6 / (TARGETS[key] * r[f"{name}_steps_per_s"])
+            out[key]["step_us_now"] = step_us
+            out[key]["update_us_now"] = update_us
+            out[key]["update_us_at_roofline"] = 1e6 / r["roofline_updates_per_s"]
+            out[key]["rest_of_step_us_now"] = step_us - update_us
     out["roofline_fraction"]["update_us_now"] = 1e6 / r["update_per_s"]
     out["roofline_fraction"]["update_us_needed"] = 1e6 / (TARGETS["roofline_fraction"] * r["roofline_updates_per_s"])
     return out
@@ -49,10 +53,12 @@ def format_results(r: dict) -> str:
         ("td3lab, train.update_every=episode", f"{r['episode_schedule_steps_per_s']:.1f} env steps/s ("
          + ", ".join(f"{x:.1f}" for x in r["samples"]["episode_schedule"])
          + f"); / per-step {r['episode_vs_step']:.2f}x (median of pairs)"),
-        ("SB3 TD3 end to end, same state", (f"{r['sb3_steps_per_s']:.1f} env steps/s ("
-                                            + ", ".join(f"{x:.1f}" for x in r["samples"]["sb3"]) + ")")
-         if r["sb3_steps_per_s"] else na),
-        ("td3lab / SB3 (median of pairs)", f"{r['ratio_vs_sb3']:.2f}x" if r["ratio_vs_sb3"] else "-"),
+        *((label, (f"{r[f'{name}_steps_per_s']:.1f} env steps/s ("
+                   + ", ".join(f"{x:.1f}" for x in r["samples"][name]) + ")") if r.get(f"{name}_steps_per_s") else na)
+          for name, (label, _) in SB3_LABELS.items()),
+        ("td3lab / SB3 (median of pairs)", ", ".join(f"{r[f'ratio_vs_{name}']:.2f}x vs {short}"
+                                                     for name, (_, short) in SB3_LABELS.items()
+                                                     if r.get(f"ratio_vs_{name}")) or "-"),
         ("two td3lab runs at once", f"{r['two_run_steps_per_s']:.1f} env steps/s aggregate, "
          f"{r['two_run_scaling']:.2f}x one run"),
     ]
@@ -67,10 +73,11 @@ def format_results(r: dict) -> str:
         lines.append(f"{title} {total:.0f} us")
         lines += [f"  {k.ljust(32)} {v:8.0f} us  {v / total:6.1%}" for k, v in parts.items()]
     lines.append("targets:")
+    key_width = max(len(key) for key in r["targets"])
     for key, t in r["targets"].items():
         value = "-" if t["value"] is None else f"{t['value']:.2f}"
-        line = f"  {key.ljust(18)} {value} (target {t['target']}): {'met' if t['met'] else 'not met'}"
-        if key == "ratio_vs_sb3" and not t["met"] and "step_us_needed" in t:
+        line = f"  {key.ljust(key_width)} {value} (target {t['target']}): {'met' if t['met'] else 'not met'}"
+        if key.startswith("ratio_vs_") and not t["met"] and "step_us_needed" in t:
             line += (f"; needs {t['step_us_needed']:.0f} us a step, is {t['step_us_now']:.0f}: the update "
                      f"{t['update_us_now']:.0f} us (its GEMMs alone at the measured rate "
                      f"{t['update_us_at_roofline']:.0f}), the rest {t['rest_of_step_us_now']:.0f} us")
