@@ -3,8 +3,8 @@
 from __future__ import annotations
 
 import pytest
-
 from helpers import compose_cfg
+
 from td3lab.schedule import EpisodeBlock, PerStep, schedule_for
 
 

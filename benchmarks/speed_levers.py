@@ -1,6 +1,6 @@
 """Each speed lever of td3lab's update, measured alone, side by side in one process (not a test).
 
-    .venv/bin/python tests/speed_levers.py [seconds]
+    .venv/bin/python benchmarks/speed_levers.py [seconds]
 
 Starts from the plain reference update (tests/reference_td3.py) and adds one lever at a time, in the
 order td3lab applies them; every variant runs on the same batch, interleaved over several rounds, and
@@ -16,16 +16,17 @@ from pathlib import Path
 import numpy as np
 import torch
 
-sys.path.insert(0, str(Path(__file__).parent))
-from helpers import update_per_step  # noqa: E402
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))  # the plain oracle is the tests'
 from reference_td3 import ReferenceTD3  # noqa: E402
 
 from td3lab.buffer import Batch  # noqa: E402
 from td3lab.config import AgentConfig  # noqa: E402
+from td3lab.schedule import PerStep  # noqa: E402
 from td3lab.td3 import TD3, make_adam, polyak_update  # noqa: E402
 from td3lab.td3_fast import FastTD3  # noqa: E402
 
 OBS, ACT = 24, 4
+PER_STEP = PerStep(0, AgentConfig().policy_delay)  # the updates as td3lab's per-step loop runs them
 
 
 def reference(fused: bool = False, foreach_polyak: bool = False, no_critic_grads: bool = False) -> ReferenceTD3:
@@ -70,10 +71,10 @@ def main(seconds: float = 3.0) -> None:
     for _ in range(5):  # interleaved rounds: a drift of the machine hits every variant alike
         for name, agent in agents.items():
             for _ in range(5):
-                update_per_step(agent, batch)
+                agent.update(batch, PER_STEP.policy_due(agent.updates + 1, 0))
             n, t0 = 0, time.perf_counter()
             while time.perf_counter() - t0 < seconds / 5:
-                update_per_step(agent, batch)
+                agent.update(batch, PER_STEP.policy_due(agent.updates + 1, 0))
                 n += 1
             rates[name].append(n / (time.perf_counter() - t0))
     base = np.array(rates[next(iter(rates))])
