@@ -23,7 +23,8 @@ from td3lab.budget import budget_reached
 from td3lab.buffer import ReplayBuffer
 from td3lab.clock import clock_for
 from td3lab.config import Config, ConfigError
-from td3lab.envs import action_bounds, dims, eval_reset_seed, train_reset_seed
+from td3lab.envs import action_bounds, dims, train_reset_seed
+from td3lab.evaluation import Evaluator
 from td3lab.progress import Progress
 from td3lab.provenance import provenance
 from td3lab.rundir import NoLoadableCheckpoint, RunDir, io_error_message
@@ -90,6 +91,7 @@ class Trainer:
         # only touched as rows are written.
         self.buffer = ReplayBuffer(obs_dim, act_dim, a.buffer_size, device)
         self.schedule = schedule_for(cfg)
+        self.evaluator = Evaluator(eval_env, cfg.train.eval_episodes, cfg.seed, a.gamma)
 
         self.loop = LoopState(next_checkpoint=cfg.train.checkpoint_every,
                               recent_returns=deque(maxlen=cfg.env.solve_window))
@@ -180,6 +182,7 @@ class Trainer:
             raise
         finally:
             progress.close()
+            self.evaluator.close()
 
     def run_episodes(self, stop: StopSignals, progress: Progress, clock) -> None:
         """Act, step, store and update until the budget, episode after episode; a stop signal ends the run at an
@@ -343,42 +346,15 @@ class Trainer:
             pass
 
     def evaluate(self) -> None:
-        """Deterministic episodes on the eval env, each reset from the run's fixed eval seed sequence."""
-        cfg = self.cfg
-        returns, lengths, q_estimates, mc_returns, tails = [], [], [], [], []
-        for i in range(cfg.train.eval_episodes):
-            obs, _ = self.eval_env.reset(seed=eval_reset_seed(cfg.seed, i))
-            action = self.agent.act(obs)
-            q_estimates.append(self.agent.q_value(obs, action))
-            total, discounted, discount, length, done, terminated = 0.0, 0.0, 1.0, 0, False, False
-            while not done:
-                obs, reward, terminated, truncated, _ = self.eval_env.step(action)
-                total += float(reward)
-                discounted += discount * float(reward)
-                discount *= cfg.agent.gamma
-                length += 1
-                done = terminated or truncated
-                if not done:
-                    action = self.agent.act(obs)
-            returns.append(total)
-            lengths.append(length)
-            mc_returns.append(discounted)
-            # Cut by the time limit, the return misses what the critic bootstraps through: its own estimate of it.
-            tails.append(0.0 if terminated else discount * self.agent.q_value(obs, self.agent.act(obs)))
-        r = np.asarray(returns)
-        mean = float(r.mean())
-        self.rd.log("evals", {
-            "global_step": self.loop.global_step, "episode": self.loop.episode, "eval_mean": mean,
-            "eval_std": float(r.std()), "eval_min": float(r.min()), "eval_max": float(r.max()),
-            "eval_length_mean": float(np.mean(lengths)), "q_estimate": float(np.mean(q_estimates)),
-            "mc_return": float(np.mean(mc_returns)), "wall_s": self.wall_s(),
-            "mc_return_tail": float(np.mean(tails)),
-        })
-        self.loop.last_eval, self.loop.last_eval_step = mean, self.loop.global_step
-        self.loop.best_eval = mean if self.loop.best_eval is None else max(self.loop.best_eval, mean)
-        threshold = cfg.env.solve_threshold
-        if threshold is not None and self.loop.solved_eval_step is None and mean >= threshold:
-            self.loop.solved_eval_step = self.loop.global_step
+        """The evaluation episodes (evaluation.py), their row, the best score, and the snapshot where it solves."""
+        s, threshold = self.loop, self.cfg.env.solve_threshold
+        result = self.evaluator(self.agent)
+        self.rd.log("evals", {"global_step": s.global_step, "episode": s.episode, **result.columns(),
+                              "wall_s": self.wall_s()})
+        s.last_eval, s.last_eval_step = result.mean, s.global_step
+        s.best_eval = result.mean if s.best_eval is None else max(s.best_eval, result.mean)
+        if threshold is not None and s.solved_eval_step is None and result.mean >= threshold:
+            s.solved_eval_step = s.global_step
             self.rd.save_snapshot("solved_eval", self.agent.actor.state_dict())
 
     # -- losses --------------------------------------------------------------------------

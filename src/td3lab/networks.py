@@ -28,7 +28,11 @@ class Actor(nn.Module):
         self.register_buffer("scale", torch.as_tensor(scale, dtype=torch.float32))
 
     def forward(self, obs: torch.Tensor) -> torch.Tensor:
-        return self.center + self.scale * torch.tanh(self.net(obs))
+        return self.head(self.net(obs))
+
+    def head(self, u: torch.Tensor) -> torch.Tensor:
+        """The action from the last layer's output ``u``: center + scale * tanh(u)."""
+        return self.center + self.scale * torch.tanh(u)
 
 
 class Critic(nn.Module):

@@ -83,6 +83,23 @@ class TD3:
         return self.actor(o)[0].cpu().numpy()
 
     @torch.no_grad()
+    def act_each(self, obs: np.ndarray) -> np.ndarray:
+        """pi(s) for each row of ``obs`` (K, obs_dim) in one batched product a layer, where each row is a product of
+        its own ((K, 1, n) by (K, n, m)) and the output head runs row by row, as ``act`` runs it: each action is
+        meant to equal ``act(row)`` to the bit (the evaluation checks it on its first observations)."""
+        h = torch.as_tensor(obs, dtype=torch.float32, device=self.device).unsqueeze(1)
+        for layer in self.actor.net:
+            if isinstance(layer, nn.Linear):
+                h = torch.baddbmm(layer.bias, h, layer.weight.t().expand(h.shape[0], -1, -1))
+            else:
+                h = layer(h)
+        return np.stack([self._head(h[k]).cpu().numpy()[0] for k in range(h.shape[0])])
+
+    def _head(self, u: torch.Tensor) -> torch.Tensor:
+        """The action from the actor's last layer output, computed as ``act`` computes it."""
+        return self.actor.head(u)
+
+    @torch.no_grad()
     def q_value(self, obs: np.ndarray, action: np.ndarray) -> float:
         """Q1(s, a) for one observation and action (the value estimate the bias columns use)."""
         o = torch.as_tensor(obs, dtype=torch.float32, device=self.device).unsqueeze(0)

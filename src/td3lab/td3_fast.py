@@ -218,6 +218,9 @@ class FastTD3(TD3):
         o = torch.as_tensor(obs, dtype=torch.float32, device=self.device).unsqueeze(0)
         return self._actor_forward("actor", o)[0][0].cpu().numpy()
 
+    def _head(self, u: torch.Tensor) -> torch.Tensor:
+        return torch.addcmul(self.center, self.scale, u.tanh())
+
     @torch.no_grad()
     def update(self, batch: Batch, policy_due: bool) -> dict[str, torch.Tensor]:
         self.updates += 1

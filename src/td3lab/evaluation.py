@@ -1,0 +1,114 @@
+"""The evaluation: deterministic episodes of the current policy, each reset from the run's fixed eval seeds.
+
+The episodes are stepped together, one env each: a step acts for every episode still running with one batched
+actor forward (``TD3.act_each``), where each row is a product of its own and so gives the action ``act`` gives.
+The evaluator checks that on its first observations and, where this machine's kernels make the two differ, acts
+row by row instead: the returns are those of one episode after the other, to the last bit
+(tests/test_evaluation.py).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from td3lab.envs import EpisodeEnv, eval_reset_seed
+
+
+@dataclass(frozen=True)
+class Evaluation:
+    """Each episode's return, length, the critic's estimate at its start, its discounted return and (where the time
+    limit cut it) the critic's estimate of what the cut left out."""
+
+    returns: list[float]
+    lengths: list[int]
+    q_estimates: list[float]
+    mc_returns: list[float]
+    tails: list[float]
+
+    @property
+    def mean(self) -> float:
+        return float(np.mean(self.returns))
+
+    def columns(self) -> dict[str, float]:
+        """The evals.csv columns these episodes give (schema.EVALS), but for the step, episode and wall time."""
+        r = np.asarray(self.returns)
+        return {"eval_mean": float(r.mean()), "eval_std": float(r.std()), "eval_min": float(r.min()),
+                "eval_max": float(r.max()), "eval_length_mean": float(np.mean(self.lengths)),
+                "q_estimate": float(np.mean(self.q_estimates)), "mc_return": float(np.mean(self.mc_returns)),
+                "mc_return_tail": float(np.mean(self.tails))}
+
+
+class Evaluator:
+    """``episodes`` evaluation episodes of a run (seed ``seed``), on ``env`` and as many more envs as it needs."""
+
+    def __init__(self, env: EpisodeEnv, episodes: int, seed: int, gamma: float, batched: bool = True) -> None:
+        self.envs = [env, *(EpisodeEnv(env.env_id) for _ in range(episodes - 1))] if batched else [env]
+        self.episodes, self.seed, self.gamma = episodes, seed, gamma
+        self.batched: bool | None = None if batched else False  # None: not yet checked on this machine
+
+    def close(self) -> None:
+        for env in self.envs[1:]:  # the first is the caller's
+            env.close()
+
+    def _actions(self, agent, obs: list[np.ndarray]) -> np.ndarray:
+        if self.batched is None:
+            # The batched forward runs other kernels than the single-row one: use it only where they agree.
+            one_by_one = np.stack([agent.act(o) for o in obs])
+            self.batched = bool(np.array_equal(agent.act_each(np.stack(obs)), one_by_one))
+            return one_by_one
+        if self.batched:
+            return agent.act_each(np.stack(obs))
+        return np.stack([agent.act(o) for o in obs])
+
+    def __call__(self, agent) -> Evaluation:
+        if len(self.envs) == 1:
+            return self._one_after_another(agent)
+        n, gamma = self.episodes, self.gamma
+        obs = [self.envs[i].reset(seed=eval_reset_seed(self.seed, i))[0] for i in range(n)]
+        actions = self._actions(agent, obs)
+        q_estimates = [agent.q_value(obs[i], actions[i]) for i in range(n)]
+        total, discounted, discount = [0.0] * n, [0.0] * n, [1.0] * n
+        lengths, terminated = [0] * n, [False] * n
+        running = list(range(n))
+        while running:
+            still = []
+            for j, i in enumerate(running):
+                obs[i], reward, terminated[i], truncated, _ = self.envs[i].step(actions[j])
+                total[i] += float(reward)
+                discounted[i] += discount[i] * float(reward)
+                discount[i] *= gamma
+                lengths[i] += 1
+                if not (terminated[i] or truncated):
+                    still.append(i)
+            running = still
+            if running:
+                actions = self._actions(agent, [obs[i] for i in running])
+        # Cut by the time limit, the return misses what the critic bootstraps through: its own estimate of it.
+        tails = [0.0 if terminated[i] else discount[i] * agent.q_value(obs[i], agent.act(obs[i])) for i in range(n)]
+        return Evaluation(total, lengths, q_estimates, discounted, tails)
+
+    def _one_after_another(self, agent) -> Evaluation:
+        """The episodes one after the other on one env, one actor forward a step: the definition the batched
+        evaluation is held to."""
+        env, returns, lengths, q_estimates, mc_returns, tails = self.envs[0], [], [], [], [], []
+        for i in range(self.episodes):
+            obs, _ = env.reset(seed=eval_reset_seed(self.seed, i))
+            action = agent.act(obs)
+            q_estimates.append(agent.q_value(obs, action))
+            total, discounted, discount, length, done, terminated = 0.0, 0.0, 1.0, 0, False, False
+            while not done:
+                obs, reward, terminated, truncated, _ = env.step(action)
+                total += float(reward)
+                discounted += discount * float(reward)
+                discount *= self.gamma
+                length += 1
+                done = terminated or truncated
+                if not done:
+                    action = agent.act(obs)
+            returns.append(total)
+            lengths.append(length)
+            mc_returns.append(discounted)
+            tails.append(0.0 if terminated else discount * agent.q_value(obs, agent.act(obs)))
+        return Evaluation(returns, lengths, q_estimates, mc_returns, tails)
