@@ -9,8 +9,9 @@ import pytest
 from helpers import fake_run
 
 from td3lab.analysis import load_runs
-from td3lab.analysis.report import caption, cpu_kinds, markdown_table
+from td3lab.analysis.report import caption, cpu_kinds
 from td3lab.analysis.stats import summarize
+from td3lab.analysis.tables import markdown_table
 
 
 def _study(tmp_path, n_base: int, n_other: int, cpus=None):

@@ -181,7 +181,8 @@ def report_command(args) -> int:
 
     matplotlib.use("Agg")  # files only; the analysis itself leaves matplotlib's state alone
     from td3lab.analysis.load import AnalysisError
-    from td3lab.analysis.report import markdown_table, write_report
+    from td3lab.analysis.report import write_report
+    from td3lab.analysis.tables import markdown_table
 
     try:
         summary, out, notes = write_report(args.path, args.out, include_running=args.include_running,
