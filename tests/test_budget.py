@@ -122,7 +122,7 @@ def test_check_same_run_orders_budgets_with_none_as_the_largest(tmp_path):
 
 def test_the_report_names_each_runs_budget_in_both_units(tmp_path):
     from td3lab.analysis import load_runs
-    from td3lab.analysis.report import what_ran
+    from td3lab.analysis.captions import what_ran
     from td3lab.analysis.stats import per_run
 
     for seed in (0, 1):

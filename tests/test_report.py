@@ -9,7 +9,7 @@ import pytest
 from helpers import fake_run
 
 from td3lab.analysis import load_runs
-from td3lab.analysis.report import caption, cpu_kinds
+from td3lab.analysis.captions import caption, cpu_kinds
 from td3lab.analysis.stats import summarize
 from td3lab.analysis.tables import markdown_table
 
@@ -116,8 +116,8 @@ def test_the_control_of_a_never_is_the_baseline_of_the_same_budget(tmp_path):
     baseline, which rose above 0 by the horizon, not against the other or none."""
     from helpers import REPO
 
+    from td3lab.analysis.captions import claim_lines
     from td3lab.analysis.claims import read_claims
-    from td3lab.analysis.report import claim_lines
 
     env = "BipedalWalker-v3"
     for seed in range(3):
