@@ -33,8 +33,9 @@ from td3lab.analysis import (
     summarize,
     two_sample_ci,
 )
+from td3lab.analysis.figures import figures
 from td3lab.analysis.plots import footer
-from td3lab.analysis.report import build, figures, write_report
+from td3lab.analysis.report import build, write_report
 from td3lab.analysis.stats import iqm_difference, steps_to_eval_solve
 
 SEED_CLAIMS = REPO / "sweeps" / "claims" / "seed_study.yaml"
@@ -181,7 +182,7 @@ def test_a_key_sweep_keeps_its_dose_response_beside_a_longer_baseline(tmp_path):
     for tau, score in ((0.005, 60.0), (0.002, 40.0), (0.001, 20.0)):
         fake_run(root, "baseline", 0, evals=[(1200, score)], tau=tau, sub=f"agent.tau={tau}")
     fake_run(root, "baseline", 1, evals=[(2400, 90.0)], total=2400, sub="long")
-    from td3lab.analysis.report import swept_keys
+    from td3lab.analysis.figures import swept_keys
 
     assert swept_keys(load_runs(root)) == [("baseline", "agent.tau", 1200)]
     _, _, _, out = _report(root, tmp_path)
@@ -382,7 +383,6 @@ def test_report_writes_every_file_with_the_right_rows(study, tmp_path):
 def test_each_figure_uses_one_colour_a_configuration(study):
     from matplotlib.colors import to_hex
 
-    from td3lab.analysis.report import build, figures
 
     figs = figures(*build(study, n_boot=200))
     colours = {}
@@ -529,7 +529,6 @@ def test_report_names_the_commits_cpu_and_versions_its_runs_came_from(tmp_path):
     # (Pendulum: the per-seed table leaves out the seed study's first eval >= 0 and dips.)
     assert "| baseline | 1 | completed | 61.0 (1, 1,200-1,200) | 4.0 | bbbbbbb, ccccccc+dirty |" in md
     assert "| small_tau | 0 | completed | 10.0 (1, 1,200-1,200) | 4.0 | - |" in md
-    from td3lab.analysis.report import build, figures
 
     figs = figures(*build(root, n_boot=100))
     footers = {stem: " ".join(fig._supxlabel.get_text().split()) for stem, fig in figs.items()}  # wrapped at 8 pt

@@ -15,9 +15,9 @@ import pandas as pd
 from td3lab.analysis import plots
 from td3lab.analysis.captions import made_by
 from td3lab.analysis.claims import StudyClaims, evaluate, find_claims, read_claims, rules, walk_returns
+from td3lab.analysis.figures import SEED_FIGURES, SEED_LEGEND, included_runs, seed_group
 from td3lab.analysis.load import SEP, AnalysisError, load_runs
 from td3lab.analysis.measures import Evidence, central
-from td3lab.analysis.report import SEED_FIGURES, SEED_LEGEND, included_runs, seed_group
 from td3lab.analysis.stats import CONFIDENCE, N_BOOT, summarize
 
 LOOP_COLORS = ["#1f77b4", "#d62728", "#2ca02c", "#9467bd", "#ff7f0e", "#8c564b", "#e377c2", "#17becf"]
