@@ -60,15 +60,15 @@ def test_committed_report_equals_what_the_committed_csvs_give(summary_csv, tmp_p
 
 @pytest.mark.parametrize("summary_csv", COMMITTED, ids=[p.parts[-3] for p in COMMITTED])
 def test_the_results_page_shows_the_committed_table(summary_csv):
-    from td3lab.analysis.report import readme_block
+    from td3lab.analysis.blocks import readme_block
 
     study = summary_csv.parent.parent.name
     assert readme_block(study, (summary_csv.parent / "summary.md").read_text()) in RESULTS_PAGE.read_text()
 
 
 def test_update_readme_replaces_only_the_block(tmp_path):
+    from td3lab.analysis.blocks import update_readme
     from td3lab.analysis.load import AnalysisError
-    from td3lab.analysis.report import update_readme
 
     readme = tmp_path / "README.md"
     readme.write_text("intro\n<!-- results:s:start (td3lab report --readme) -->\nold\n<!-- results:s:end -->\nafter\n")
@@ -154,8 +154,8 @@ SHIPPED_LOOPS = [name for name in LOOPS if (REPO / "results" / name / "loops.md"
 def test_committed_loop_comparison_is_what_the_committed_csvs_give(name, tmp_path, monkeypatch):
     from pathlib import Path
 
+    from td3lab.analysis.blocks import readme_block
     from td3lab.analysis.loops import write_loops
-    from td3lab.analysis.report import readme_block
 
     monkeypatch.chdir(REPO)  # the captions name the studies by their paths in the repository
     _, md = write_loops({label: Path(p) for label, p in LOOPS[name].items()}, tmp_path / name)

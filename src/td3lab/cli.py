@@ -196,7 +196,7 @@ def report_command(args) -> int:
     for note in notes:
         print(f"note: {note}")
     if args.readme:
-        from td3lab.analysis.report import update_readme
+        from td3lab.analysis.blocks import update_readme
 
         try:
             changed = update_readme(args.readme, args.path.name, (out / "summary.md").read_text())
@@ -212,9 +212,9 @@ def compare_command(args) -> int:
     import matplotlib
 
     matplotlib.use("Agg")
+    from td3lab.analysis.blocks import update_readme
     from td3lab.analysis.load import AnalysisError
     from td3lab.analysis.loops import write_loops
-    from td3lab.analysis.report import update_readme
 
     paths = {}
     for item in args.loops:

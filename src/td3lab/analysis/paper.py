@@ -19,9 +19,9 @@ import numpy as np
 import pandas as pd
 
 from td3lab.analysis import plots
+from td3lab.analysis.blocks import update_readme
 from td3lab.analysis.captions import made_by
 from td3lab.analysis.load import AnalysisError, Runs, load_runs
-from td3lab.analysis.report import update_readme
 from td3lab.analysis.stats import CONFIDENCE, N_BOOT, bootstrap_ci, summarize
 
 STEPS = (100_000, 200_000, 300_000)

@@ -14,7 +14,7 @@ from td3lab.analysis.claims import StudyClaims, find_claims, read_claims, rules,
 from td3lab.analysis.curves import curves as make_curves
 from td3lab.analysis.curves import performance_profile
 from td3lab.analysis.figures import counted_runs, cut_at_compared_step, env_window, figures, save_figures
-from td3lab.analysis.load import SEP, AnalysisError, Runs, load_runs
+from td3lab.analysis.load import AnalysisError, Runs, load_runs
 from td3lab.analysis.stats import N_BOOT, summarize
 from td3lab.analysis.tables import columns_section, markdown_table, per_seed_table
 
@@ -92,27 +92,4 @@ def write_report(path: str | Path, out: str | Path | None = None, n_boot: int = 
     return summary, out, notes
 
 
-def readme_block(study: str, summary_md: str) -> str:
-    """The block of a README that shows a study's table: between its two markers, the report's summary.md."""
-    body = summary_md.split("\n### Columns", 1)[0].strip()
-    if body.startswith("# "):  # the report's own title; the README has its own headings
-        body = body.split("\n", 1)[1].strip() if "\n" in body else ""
-    body = "\n".join("#" + line if line.startswith("#") else line for line in body.splitlines())  # one level down
-    return f"<!-- results:{study}:start (td3lab report --readme) -->\n{body}\n<!-- results:{study}:end -->"
-
-
-def update_readme(readme: Path, study: str, summary_md: str) -> bool:
-    """Replace the study's block in ``readme`` (it must have the two markers); whether anything changed."""
-    text = readme.read_text(encoding="utf-8")
-    start, end = f"<!-- results:{study}:start", f"<!-- results:{study}:end -->"
-    if start not in text or end not in text:
-        raise AnalysisError(f"{readme} has no '{start} ...' / '{end}' markers for the table")
-    head, rest = text.split(start, 1)
-    tail = rest.split(end, 1)[1]
-    new = head + readme_block(study, summary_md) + tail
-    if new != text:
-        readme.write_text(new, encoding="utf-8")
-    return new != text
-
-
-__all__ = ["SEP", "build", "figures", "markdown_table", "readme_block", "update_readme", "write_report"]
+__all__ = ["build", "study_claims", "write_report"]
