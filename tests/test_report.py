@@ -102,7 +102,7 @@ class Block(importlib.abc.MetaPathFinder):
             raise ModuleNotFoundError(name)
 sys.meta_path.insert(0, Block())
 from td3lab.analysis.report import write_report
-summary, out, _ = write_report({str(REPO / 'results' / 'ablation_1m')!r}, {str(tmp_path / 'r')!r}, n_boot=50)
+summary = write_report({str(REPO / 'results' / 'ablation_1m')!r}, {str(tmp_path / 'r')!r}, n_boot=50).summary
 print(int(summary['n'].sum()), sorted(m for m in sys.modules if m.split('.')[0] in ('torch', 'gymnasium', 'hydra')))
 """
     result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)

@@ -182,18 +182,17 @@ def report_command(args) -> int:
     matplotlib.use("Agg")  # files only; the analysis itself leaves matplotlib's state alone
     from td3lab.analysis.load import AnalysisError
     from td3lab.analysis.report import write_report
-    from td3lab.analysis.tables import markdown_table
 
     try:
-        summary, out, notes = write_report(args.path, args.out, include_running=args.include_running,
-                                           last_n=args.final_evals, last_frac=args.final_fraction,
-                                           claims=args.claims)
+        report = write_report(args.path, args.out, include_running=args.include_running, last_n=args.final_evals,
+                              last_frac=args.final_fraction, claims=args.claims)
     except AnalysisError as e:
         print(f"td3lab report: {e}", file=sys.stderr)
         return 2
-    for env_id, s in summary.groupby("env_id", sort=False):
-        print(f"{env_id}\n{markdown_table(s, env_id in summary.attrs.get('claims_envs', ()))}", end="")
-    for note in notes:
+    out = report.out
+    for env_id, table in report.tables.items():
+        print(f"{env_id}\n{table}", end="")
+    for note in report.notes:
         print(f"note: {note}")
     if args.readme:
         from td3lab.analysis.blocks import update_readme
