@@ -1,5 +1,6 @@
-"""The report's tables and captions (td3lab.analysis.report) on studies written by hand: small n said plainly (no
-IQM column that repeats the mean), the CPU kinds a study's runs come from, and where they are named."""
+"""The report's tables and captions (td3lab.analysis.tables, td3lab.analysis.captions) on studies written by hand:
+small n said plainly (no IQM column that repeats the mean), the CPU kinds a study's runs come from, and where they
+are named."""
 
 from __future__ import annotations
 

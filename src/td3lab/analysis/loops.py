@@ -152,7 +152,7 @@ def caption(loops: dict[str, dict], study: StudyClaims, names: list[str], n_boot
 
 def loop_figures(loops: dict[str, dict], names: list[str], env_id: str, window: int = 100) -> dict[str, plt.Figure]:
     """The study's two figures with the loops side by side: one row a configuration, one column a loop, that loop's
-    baseline mean drawn in every panel (report.SEED_FIGURES, plots.seed_panels)."""
+    baseline mean drawn in every panel (figures.SEED_FIGURES, plots.seed_panels)."""
     figs = {}
     palette = dict(zip(loops, LOOP_COLORS, strict=False))
     for stem, curve, what, xlabel, sharex in SEED_FIGURES:
