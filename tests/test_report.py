@@ -1,5 +1,6 @@
-"""The report's tables and captions (td3lab.analysis.report) on studies written by hand: small n said plainly (no
-IQM column that repeats the mean), the CPU kinds a study's runs come from, and where they are named."""
+"""The report's tables and captions (td3lab.analysis.tables, td3lab.analysis.captions) on studies written by hand:
+small n said plainly (no IQM column that repeats the mean), the CPU kinds a study's runs come from, and where they
+are named."""
 
 from __future__ import annotations
 
@@ -9,8 +10,9 @@ import pytest
 from helpers import fake_run
 
 from td3lab.analysis import load_runs
-from td3lab.analysis.report import caption, cpu_kinds, markdown_table
+from td3lab.analysis.captions import caption, cpu_kinds
 from td3lab.analysis.stats import summarize
+from td3lab.analysis.tables import markdown_table
 
 
 def _study(tmp_path, n_base: int, n_other: int, cpus=None):
@@ -101,7 +103,7 @@ class Block(importlib.abc.MetaPathFinder):
             raise ModuleNotFoundError(name)
 sys.meta_path.insert(0, Block())
 from td3lab.analysis.report import write_report
-summary, out, _ = write_report({str(REPO / 'results' / 'ablation_1m')!r}, {str(tmp_path / 'r')!r}, n_boot=50)
+summary = write_report({str(REPO / 'results' / 'ablation_1m')!r}, {str(tmp_path / 'r')!r}, n_boot=50).summary
 print(int(summary['n'].sum()), sorted(m for m in sys.modules if m.split('.')[0] in ('torch', 'gymnasium', 'hydra')))
 """
     result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
@@ -115,8 +117,8 @@ def test_the_control_of_a_never_is_the_baseline_of_the_same_budget(tmp_path):
     baseline, which rose above 0 by the horizon, not against the other or none."""
     from helpers import REPO
 
+    from td3lab.analysis.captions import claim_lines
     from td3lab.analysis.claims import read_claims
-    from td3lab.analysis.report import claim_lines
 
     env = "BipedalWalker-v3"
     for seed in range(3):

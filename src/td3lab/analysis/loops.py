@@ -13,10 +13,11 @@ import matplotlib.pyplot as plt
 import pandas as pd
 
 from td3lab.analysis import plots
+from td3lab.analysis.captions import made_by
 from td3lab.analysis.claims import StudyClaims, evaluate, find_claims, read_claims, rules, walk_returns
+from td3lab.analysis.figures import SEED_FIGURES, SEED_LEGEND, included_runs, seed_group
 from td3lab.analysis.load import SEP, AnalysisError, load_runs
 from td3lab.analysis.measures import Evidence, central
-from td3lab.analysis.report import SEED_FIGURES, SEED_LEGEND, included_runs, made_by, seed_group
 from td3lab.analysis.stats import CONFIDENCE, N_BOOT, summarize
 
 LOOP_COLORS = ["#1f77b4", "#d62728", "#2ca02c", "#9467bd", "#ff7f0e", "#8c564b", "#e377c2", "#17becf"]
@@ -151,7 +152,7 @@ def caption(loops: dict[str, dict], study: StudyClaims, names: list[str], n_boot
 
 def loop_figures(loops: dict[str, dict], names: list[str], env_id: str, window: int = 100) -> dict[str, plt.Figure]:
     """The study's two figures with the loops side by side: one row a configuration, one column a loop, that loop's
-    baseline mean drawn in every panel (report.SEED_FIGURES, plots.seed_panels)."""
+    baseline mean drawn in every panel (figures.SEED_FIGURES, plots.seed_panels)."""
     figs = {}
     palette = dict(zip(loops, LOOP_COLORS, strict=False))
     for stem, curve, what, xlabel, sharex in SEED_FIGURES:
