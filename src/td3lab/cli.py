@@ -58,7 +58,7 @@ def _with_status(record: dict, run_dir: Path, error: str) -> dict:
 def _train_one(cfg: DictConfig, run_dir: Path) -> tuple[int, dict]:
     """Train one run; return its exit code and the record a sweep's table shows."""
     from td3lab import train
-    from td3lab.loop import TrainingDiverged
+    from td3lab.losses import TrainingDiverged
     from td3lab.signals import Stopped
 
     record = {"name": cfg.get("name"), "seed": cfg.get("seed"), "run_dir": str(run_dir), "state": schema.FAILED,

@@ -25,6 +25,7 @@ from td3lab.clock import clock_for
 from td3lab.config import Config, ConfigError
 from td3lab.envs import action_bounds, dims, train_reset_seed
 from td3lab.evaluation import Evaluator
+from td3lab.losses import LossWindow
 from td3lab.progress import Progress
 from td3lab.provenance import provenance
 from td3lab.rundir import NoLoadableCheckpoint, RunDir, io_error_message
@@ -37,10 +38,6 @@ CHECKPOINT_VERSION = 1
 STATUS_EVERY_S = 10.0
 # agent.impl: the update that trains. Both give the same numbers (to float rounding; tests/test_td3_reference.py).
 AGENTS = {"fast": FastTD3, "autograd": TD3}
-
-
-class TrainingDiverged(RuntimeError):
-    """A loss became non-finite."""
 
 
 @dataclass
@@ -95,7 +92,7 @@ class Trainer:
 
         self.loop = LoopState(next_checkpoint=cfg.train.checkpoint_every,
                               recent_returns=deque(maxlen=cfg.env.solve_window))
-        self._reset_loss_window()
+        self.losses = LossWindow(device)
         self._last_status = 0.0
         self._start_session()
 
@@ -119,8 +116,7 @@ class Trainer:
             "loop": {
                 **self.loop.checkpoint(),
                 "wall_s": self.wall_s(),
-                "loss_window": {k: v.clone() for k, v in self.loss_sums.items()},
-                "loss_counts": dict(self.loss_counts),
+                **self.losses.state_dict(),
             },
             "csv_offsets": self.rd.sync_logs(),
         }
@@ -151,8 +147,7 @@ class Trainer:
         self.rng.bit_generator.state = state["rng"]["numpy"]
         loop = state["loop"]
         self.loop.restore(loop)
-        self.loss_sums = {k: v.to(self.device) for k, v in loop["loss_window"].items()}
-        self.loss_counts = dict(loop["loss_counts"])
+        self.losses.load_state_dict(loop)
 
     def checkpoint(self) -> None:
         self.rd.save_checkpoint(self.state_dict(with_buffer=True))
@@ -358,26 +353,16 @@ class Trainer:
             self.rd.save_snapshot("solved_eval", self.agent.actor.state_dict())
 
     # -- losses --------------------------------------------------------------------------
-    def _reset_loss_window(self) -> None:
-        zero = torch.zeros((), device=self.device)
-        self.loss_sums = {"critic_loss": zero.clone(), "actor_loss": zero.clone(), "q_mean": zero.clone()}
-        self.loss_counts = {"critic_loss": 0, "actor_loss": 0, "q_mean": 0}
-
     def record_losses(self, out: dict[str, torch.Tensor]) -> None:
         """Sum the update's losses on the device; one host sync and one row every log_losses_every updates."""
-        for key, value in out.items():
-            self.loss_sums[key] += value
-            self.loss_counts[key] += 1
-        if self.agent.updates % self.cfg.train.log_losses_every:
+        self.losses.add(out)
+        n, every = self.agent.updates, self.cfg.train.log_losses_every
+        if n % every:
             return
-        means = {k: (float(self.loss_sums[k]) / n if n else None) for k, n in self.loss_counts.items()}
-        self.rd.log("losses", {"global_step": self.loop.global_step, "updates": self.agent.updates, **means})
-        for key, value in means.items():
-            if value is not None and not np.isfinite(value):
-                raise TrainingDiverged(
-                    f"{key} became {value} at global_step {self.loop.global_step} (the mean over updates "
-                    f"{self.agent.updates - self.cfg.train.log_losses_every + 1}..{self.agent.updates})")
-        self._reset_loss_window()
+        means = self.losses.means()
+        self.rd.log("losses", {"global_step": self.loop.global_step, "updates": n, **means})  # the row, then the check
+        self.losses.check_finite(means, self.loop.global_step, n - every + 1, n)
+        self.losses.reset()
 
     # -- status ----------------------------------------------------------------------------
     def moving_average(self) -> float | None:
