@@ -15,7 +15,8 @@ from td3lab import train
 from td3lab.config import ConfigError
 from td3lab.loop import Trainer
 from td3lab.preflight import config_yaml
-from td3lab.rundir import EPISODE_COLUMNS, EVAL_COLUMNS, LOSS_COLUMNS, RunDir
+from td3lab.rundir import RunDir
+from td3lab.schema import EPISODE_COLUMNS, EVAL_COLUMNS, LOSS_COLUMNS
 from td3lab.td3_fast import FastTD3
 
 PENDULUM = ["env=pendulum", *TINY, "train.total_steps=2000", "train.checkpoint_every=400"]

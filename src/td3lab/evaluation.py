@@ -52,12 +52,22 @@ class Evaluator:
         for env in self.envs[1:]:  # the first is the caller's
             env.close()
 
+    @staticmethod
+    def agrees(agent, obs: list[np.ndarray], probes: int = 64) -> bool:
+        """Whether the batched forward gives the single-row forward's actions to the bit, on ``obs`` and on
+        ``probes`` more rows drawn from a generator of its own (no run's RNG is touched).
+
+        Which kernels torch runs depends on the shapes, not the values, but two kernels that sum in another order
+        can agree by chance on a few rows of a small network: many rows of several scales rule that out."""
+        rng = np.random.default_rng(0)
+        rows = np.concatenate([np.stack(obs), rng.standard_normal((probes, obs[0].shape[0]))
+                               * rng.choice([0.1, 1.0, 10.0], size=(probes, 1))]).astype(np.float32)
+        return bool(np.array_equal(agent.act_each(rows), np.stack([agent.act(r) for r in rows])))
+
     def _actions(self, agent, obs: list[np.ndarray]) -> np.ndarray:
         if self.batched is None:
             # The batched forward runs other kernels than the single-row one: use it only where they agree.
-            one_by_one = np.stack([agent.act(o) for o in obs])
-            self.batched = bool(np.array_equal(agent.act_each(np.stack(obs)), one_by_one))
-            return one_by_one
+            self.batched = self.agrees(agent, obs)
         if self.batched:
             return agent.act_each(np.stack(obs))
         return np.stack([agent.act(o) for o in obs])

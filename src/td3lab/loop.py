@@ -310,8 +310,7 @@ class Trainer:
     def write_phase_times(self, clock) -> None:
         if self.cfg.train.time_phases:
             phases = clock.summary(self.loop.global_step - self.session_step0)
-            self.rd.write_json(Path(schema.PHASE_TIMES).stem, {**phases, "tensorboard_s": self.rd.tb_seconds,
-                                                                 **self.rd.wandb_seconds})
+            self.rd.write_json(Path(schema.PHASE_TIMES).stem, {**phases, **self.rd.mirror_seconds})
 
     def finish(self, progress: Progress) -> dict:
         """The last evaluation (unless the last step had one), the final checkpoint and the completed status."""

@@ -17,7 +17,6 @@ checkpoint records their byte lengths, and a resume cuts them back to those.
 
 from __future__ import annotations
 
-import csv
 import errno
 import fcntl
 import io
@@ -27,67 +26,23 @@ import os
 import shutil
 import socket
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from pathlib import Path
-from typing import IO, Any
+from typing import Any
 
+from td3lab.atomic import atomic_write, name_path
 from td3lab.schema import (
     CHECKPOINTS,
     CONFIG,
     CSV_FILES,
-    EPISODE_COLUMNS,
-    EVAL_COLUMNS,
     LATEST,
     LOCK,
-    LOSS_COLUMNS,
-    MIRROR_SCALARS,
     PREVIOUS,
     PROVENANCE,
     STATUS,
-    TB_PREFIX,
     WANDB_RUN,
     mirror_tags,
 )
-
-__all__ = ["EPISODE_COLUMNS", "EVAL_COLUMNS", "LOSS_COLUMNS", "RunDir", "atomic_write"]
-
-
-def _name_path(e: OSError, path: Path) -> OSError:
-    """Errors from write() and fsync() carry no file name: add the one being written."""
-    if e.filename is None:
-        e.filename = str(path)
-    return e
-
-
-def _fsync_dir(path: Path) -> None:
-    fd = os.open(path, os.O_RDONLY)
-    try:
-        os.fsync(fd)
-    finally:
-        os.close(fd)
-
-
-def atomic_write(path: Path, write: Callable[[IO[bytes]], None], keep_old_as: Path | None = None) -> None:
-    """Write ``path`` so that a crash at any point leaves either the old file or the new one.
-
-    With ``keep_old_as``, the old file is first renamed there (a crash between the two renames leaves it
-    there and no ``path``: a reader falls back to it).
-    """
-    tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
-    try:
-        with open(tmp, "wb") as f:
-            write(f)
-            f.flush()
-            os.fsync(f.fileno())
-        if keep_old_as is not None and path.exists():
-            os.replace(path, keep_old_as)
-        os.replace(tmp, path)
-    except OSError as e:
-        raise _name_path(e, path) from None
-    finally:
-        if tmp.exists():
-            tmp.unlink()
-    _fsync_dir(path.parent)
 
 
 def _cell(value: Any) -> str:
@@ -124,7 +79,7 @@ class CsvLog:
             self._f.write(",".join(_cell(row.get(c)) for c in self.columns) + "\n")
             self._f.flush()
         except OSError as e:
-            raise _name_path(e, self.path) from None
+            raise name_path(e, self.path) from None
 
     def sync(self) -> int:
         """fsync and return the file's length in bytes."""
@@ -169,6 +124,13 @@ def io_error_message(e: OSError, run_dir: Path) -> str:
 
 
 class RunDir:
+    """One run directory, the only contract between training and analysis: every file a run writes is written here
+    (atomically, or as CSV rows cut back to the checkpoint on a resume) and read back here.
+
+    Its jobs, in the order of its sections: the lock (one owner at a time), the config and the status, the CSV logs
+    and their mirrors (TensorBoard, W&B), the checkpoints (latest and previous, rotated), and the policy snapshots.
+    """
+
     def __init__(self, path: str | Path) -> None:
         self.path = Path(path)
         self.config_path = self.path / CONFIG
@@ -180,9 +142,7 @@ class RunDir:
         self.lock_path = self.path / LOCK
         self.logs: dict[str, CsvLog] = {}
         self._lock_fd: int | None = None
-        self._tb = None
-        self.tb_seconds = 0.0  # wall time spent in TensorBoard calls (its cost, measured)
-        self._wandb = None
+        self.mirrors: list = []  # TensorBoardMirror, WandbMirror: each takes every row RunDir.log writes
 
     # -- one owner ---------------------------------------------------------------------
     def acquire(self) -> None:
@@ -299,55 +259,29 @@ class RunDir:
 
     def log(self, name: str, row: dict[str, Any]) -> None:
         self.logs[name].append(row)
-        if self._tb is not None:
-            self._tb_row(name, row)
-        if self._wandb is not None:
-            self._wandb.log(mirror_tags(name, row), int(row["global_step"]))
+        for mirror in self.mirrors:
+            mirror.scalars(mirror_tags(name, row), int(row["global_step"]))
 
     # -- TensorBoard and W&B: mirrors of the CSV rows (schema.mirror_tags), never read back by td3lab ---------
 
     def open_tensorboard(self, purge_after: int | None, label: str) -> None:
-        """Event files in the run dir; on a resume, every event past ``purge_after`` (the checkpoint's step,
-        whose own rows were logged before it was taken) is purged, so the curves equal an uninterrupted run's."""
-        from torch.utils.tensorboard import SummaryWriter
+        from td3lab.tensorboard_mirror import TensorBoardMirror
 
-        t0 = time.perf_counter()
-        self._tb = SummaryWriter(log_dir=str(self.path), purge_step=None if purge_after is None else purge_after + 1,
-                                 flush_secs=30)
-        if purge_after is None:
-            self._tb.add_text("run", label, 0)
-        self.tb_seconds += time.perf_counter() - t0
+        self.mirrors.append(TensorBoardMirror(self.path, purge_after, label))
 
     def clear_tensorboard(self) -> None:
-        """A fresh start: events of an earlier launch that never checkpointed are derived data, removed."""
-        for p in self.path.glob(f"{TB_PREFIX}*"):
-            p.unlink()
+        from td3lab import tensorboard_mirror
 
-    def _tb_row(self, name: str, row: dict[str, Any]) -> None:
-        t0 = time.perf_counter()
-        step = int(row["global_step"])
-        for tag, value in mirror_tags(name, row).items():
-            self._tb.add_scalar(tag, value, step)
-        self.tb_seconds += time.perf_counter() - t0
+        tensorboard_mirror.clear(self.path)
 
     def open_wandb(self, config: dict[str, Any], study: str, name: str, seed: int) -> None:
-        """A W&B run mirroring the rows from here on (td3lab.wandb_mirror: the same W&B run on a resume). On a
-        resume, the CSV rows (cut at the checkpoint) that no earlier launch's W&B files hold are logged first: a
-        killed launch can take W&B's unwritten records with it, and the CSVs are the record."""
+        """A W&B run mirroring the rows from here on (td3lab.wandb_mirror: the same W&B run on a resume), the rows
+        an earlier launch's W&B files miss logged first."""
         from td3lab.wandb_mirror import WandbMirror
 
-        self._wandb = WandbMirror(self.path, config, study, name, seed)
-        rows: dict[int, dict[str, float]] = {}
-        for log in MIRROR_SCALARS:
-            path = self.path / f"{log}.csv"
-            if not path.exists():
-                continue
-            with open(path, newline="") as f:
-                for row in csv.DictReader(f):
-                    values = {k: (float(v) if v not in ("", None) else None) for k, v in row.items()}
-                    rows.setdefault(int(values["global_step"]), {}).update(mirror_tags(log, values))
-        for step in sorted(rows):
-            self._wandb.log(rows[step], step)
+        mirror = WandbMirror(self.path, config, study, name, seed)
+        mirror.backfill(self.path)
+        self.mirrors.append(mirror)
 
     def clear_wandb(self) -> None:
         """A fresh start: an earlier launch's W&B files (and its run id) never checkpointed, removed."""
@@ -357,22 +291,21 @@ class RunDir:
         (self.path / WANDB_RUN).unlink(missing_ok=True)
 
     @property
-    def wandb_seconds(self) -> dict[str, float]:
-        """Wall time in W&B calls: logging (its cost a step) and starting the W&B run (once a launch)."""
-        w = self._wandb
-        return {"wandb_s": w.seconds, "wandb_start_s": w.start_seconds} if w is not None else {"wandb_s": 0.0}
+    def mirror_seconds(self) -> dict[str, float]:
+        """Wall time in each mirror's calls (phase_times.json): tensorboard_s, wandb_s (and wandb_start_s)."""
+        out = {"tensorboard_s": 0.0, "wandb_s": 0.0}
+        for mirror in self.mirrors:
+            out.update(mirror.timing())
+        return out
 
     def log_speed(self, step: int, steps_per_s: float | None) -> None:
-        if self._tb is not None and steps_per_s is not None:
-            t0 = time.perf_counter()
-            self._tb.add_scalar("time/steps_per_s", steps_per_s, step)
-            self.tb_seconds += time.perf_counter() - t0
-        if self._wandb is not None and steps_per_s is not None:
-            self._wandb.log({"time/steps_per_s": steps_per_s}, step)
+        if steps_per_s is not None:
+            for mirror in self.mirrors:
+                mirror.scalars({"time/steps_per_s": steps_per_s}, step)
 
     def sync_logs(self) -> dict[str, int]:
-        if self._tb is not None:
-            self._tb.flush()  # the events a checkpoint covers are on disk with it
+        for mirror in self.mirrors:
+            mirror.flush()  # the events a checkpoint covers are on disk with it
         return {name: log.sync() for name, log in self.logs.items()}
 
     def close(self) -> None:
@@ -382,18 +315,12 @@ class RunDir:
             except OSError:
                 pass  # the rows that could not be flushed are past the checkpoint: a resume cuts them anyway
         self.logs.clear()
-        if self._tb is not None:
+        for mirror in self.mirrors:
             try:
-                self._tb.close()
-            except OSError:
-                pass  # events are derived data; the CSVs and the checkpoint are what a resume needs
-            self._tb = None
-        if self._wandb is not None:
-            try:
-                self._wandb.close()
+                mirror.close()
             except Exception:  # noqa: BLE001 - a mirror's failure to finish never fails the run it mirrors
                 pass
-            self._wandb = None
+        self.mirrors = []
 
     # -- checkpoints -----------------------------------------------------------------
     # torch is imported where checkpoints are written, so `td3lab status` and `td3lab report` start fast.

@@ -19,8 +19,8 @@ from hydra.experimental.callback import Callback
 from omegaconf import DictConfig, OmegaConf
 
 from td3lab import schema
+from td3lab.atomic import atomic_write
 from td3lab.progress import steps_left
-from td3lab.rundir import atomic_write
 from td3lab.schema import COMPLETED, PROCESS_GONE, RUNNING, SILENT, status_age_s, stop_reason
 from td3lab.text import num as _num
 

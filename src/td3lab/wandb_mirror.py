@@ -12,6 +12,7 @@ resolved config, never read back by training or analysis.
 
 from __future__ import annotations
 
+import csv
 import json
 import os
 import struct
@@ -100,7 +101,8 @@ def run_config(run_dir: str | Path, run_id: str) -> dict[str, Any]:
 
 
 class WandbMirror:
-    """One launch's W&B run: the rows of RunDir.log, by schema.MIRROR_SCALARS, at step = the row's global step."""
+    """One launch's W&B run: the rows of RunDir.log, by schema.MIRROR_SCALARS, at step = the row's global step (a
+    mirror like tensorboard_mirror.TensorBoardMirror)."""
 
     def __init__(self, run_dir: Path, config: dict[str, Any], study: str, name: str, seed: int) -> None:
         import wandb
@@ -122,12 +124,34 @@ class WandbMirror:
                               settings=wandb.Settings(silent=True, console="off"))
         self.start_seconds = time.perf_counter() - t0
 
-    def log(self, tags: dict[str, float], step: int) -> None:
+    def backfill(self, run_dir: Path) -> None:
+        """On a resume, the CSV rows (cut at the checkpoint) that no earlier launch's W&B files hold, logged first:
+        a killed launch can take W&B's unwritten records with it, and the CSVs are the record."""
+        rows: dict[int, dict[str, float]] = {}
+        for log in schema.MIRROR_SCALARS:
+            path = run_dir / f"{log}.csv"
+            if not path.exists():
+                continue
+            with open(path, newline="") as f:
+                for row in csv.DictReader(f):
+                    values = {k: (float(v) if v not in ("", None) else None) for k, v in row.items()}
+                    rows.setdefault(int(values["global_step"]), {}).update(schema.mirror_tags(log, values))
+        for step in sorted(rows):
+            self.scalars(rows[step], step)
+
+    def scalars(self, tags: dict[str, float], step: int) -> None:
         if step <= self.logged_to:
             return
         t0 = time.perf_counter()
         self.run.log(tags, step=step)
         self.seconds += time.perf_counter() - t0
 
+    def flush(self) -> None:
+        pass  # W&B writes its records itself; the CSVs are what a checkpoint covers
+
     def close(self) -> None:
         self.run.finish()
+
+    def timing(self) -> dict[str, float]:
+        """Wall time in W&B calls: logging (its cost a step) and starting the W&B run (once a launch)."""
+        return {"wandb_s": self.seconds, "wandb_start_s": self.start_seconds}
