@@ -6,16 +6,17 @@ Speed is reported, never asserted.
 from __future__ import annotations
 
 import json
+import re
 import subprocess
 from pathlib import Path
 
 import pytest
-from helpers import TINY, TRAIN, compose_cfg
+from helpers import REPO, TINY, TRAIN, compose_cfg
 
 from td3lab import train
 from td3lab.bench.cli import end_to_end_figures
 from td3lab.bench.end_to_end import episodes_steps_per_s
-from td3lab.bench.phases import step_breakdown
+from td3lab.bench.phases import GROUPS, PHASE_GROUPS, UnknownPhase, group_phases, step_breakdown
 from td3lab.bench.references import SB3_REFERENCES
 from td3lab.bench.report import TARGETS, format_results, targets
 from td3lab.bench.roofline import update_flops
@@ -175,3 +176,38 @@ def test_bench_envs_times_each_env_beside_the_reference_measured_first_and_last(
     assert len(walker["measurements"]) == 1 and walker["steps_per_s"] > 0
     assert walker["ratio_to_reference"] == pytest.approx(walker["steps_per_s"] / ref["steps_per_s"])
     assert "x1.00" in result.stdout and "bipedal_walker" in result.stdout
+
+
+# Every phase name the loop times (loop.py's clock.lap calls), as the study mode's grouping must know them.
+LOOP_PHASES = ("acting", "env step", "buffer add", "batch sampling", "update: critic, actor, targets",
+               "update: critic only", "loss logging", "evaluation", "episode end and reset", "checkpoint")
+
+
+def _phases(us: dict[str, float], wall_us_per_step: float, steps: int = 1000) -> dict:
+    """A phase_times.json as the loop writes it, from microseconds a step."""
+    return {"steps": steps, "wall_s": wall_us_per_step * steps / 1e6,
+            "seconds": {k: v * steps / 1e6 for k, v in us.items()}, "us_per_step": dict(us)}
+
+
+def test_every_phase_the_loop_times_is_in_a_group():
+    assert set(PHASE_GROUPS) == set(LOOP_PHASES)
+    clock_laps = set(re.findall(r'clock\.lap\("([^"]+)"\)', (REPO / "src/td3lab/loop.py").read_text()))
+    clock_laps |= set(re.findall(r'"(update: [^"]+)"', (REPO / "src/td3lab/loop.py").read_text()))
+    assert clock_laps == set(LOOP_PHASES)
+
+
+def test_phase_groups_on_a_hand_made_phase_dict():
+    us = {"acting": 300.0, "env step": 250.0, "buffer add": 12.0, "batch sampling": 100.0,
+          "update: critic, actor, targets": 3000.0, "update: critic only": 1800.0, "loss logging": 20.0,
+          "evaluation": 900.0, "episode end and reset": 70.0, "checkpoint": 40.0}
+    groups = group_phases(_phases(us, wall_us_per_step=6500.0), gemm_us_per_step=2600.0)
+    assert list(groups) == list(GROUPS)
+    assert groups == pytest.approx({"env": 250.0, "acting": 300.0, "update: GEMM (estimate)": 2600.0,
+                                    "update: rest": 4800.0 - 2600.0, "evaluation": 900.0, "buffer": 112.0,
+                                    "logging": 90.0, "checkpoints": 40.0, "unaccounted": 6500.0 - 6492.0})
+    assert sum(groups.values()) == pytest.approx(6500.0)
+
+
+def test_a_phase_in_no_group_fails_with_its_name():
+    with pytest.raises(UnknownPhase, match="'tensorboard mirror'"):
+        group_phases(_phases({"acting": 10.0, "tensorboard mirror": 5.0}, wall_us_per_step=15.0), 0.0)
