@@ -11,6 +11,7 @@ import subprocess
 from pathlib import Path
 
 import pytest
+import yaml
 from helpers import REPO, TINY, TRAIN, compose_cfg
 
 from td3lab import train
@@ -18,9 +19,11 @@ from td3lab.bench.cli import end_to_end_figures
 from td3lab.bench.end_to_end import episodes_steps_per_s
 from td3lab.bench.phases import GROUPS, PHASE_GROUPS, UnknownPhase, group_phases, step_breakdown
 from td3lab.bench.references import SB3_REFERENCES
-from td3lab.bench.report import TARGETS, format_results, targets
+from td3lab.bench.report import TARGETS, format_results, format_study, targets
 from td3lab.bench.roofline import update_flops
-from td3lab.config import AgentConfig
+from td3lab.bench.study import PROTOCOLS, STUDY_CHECKPOINT_EVERY, StudySizeError, StudySizes
+from td3lab.cli import build_parser
+from td3lab.config import AgentConfig, TrainConfig
 
 
 def test_bench_quick_writes_every_field(tmp_path):
@@ -211,3 +214,91 @@ def test_phase_groups_on_a_hand_made_phase_dict():
 def test_a_phase_in_no_group_fails_with_its_name():
     with pytest.raises(UnknownPhase, match="'tensorboard mirror'"):
         group_phases(_phases({"acting": 10.0, "tensorboard mirror": 5.0}, wall_us_per_step=15.0), 0.0)
+
+
+def test_the_study_modes_defaults_are_the_studies_values():
+    args = build_parser().parse_args(["bench", "--study"])
+    assert args.study and args.protocol is None and PROTOCOLS == ("per_step", "seed_study")  # both, in turn
+    assert (args.prefill, args.study_steps, args.eval_every, args.eval_episodes, args.checkpoint_every) == (
+        300_000, 25_000, TrainConfig.eval_every, TrainConfig.eval_episodes, 25_000)
+    assert args.train_cmd is None  # the td3lab-train beside this Python
+    for sweep in ("ablation_300k", "ablation_seed_budget", "ablation_stage2"):
+        study = yaml.safe_load((REPO / "sweeps" / f"{sweep}.yaml").read_text())
+        assert study["train"]["checkpoint_every"] == STUDY_CHECKPOINT_EVERY, sweep
+        assert "eval_every" not in study["train"] and "eval_episodes" not in study["train"], sweep
+    assert AgentConfig().buffer_size == 1_000_000
+    StudySizes().check()
+    args = build_parser().parse_args(["bench", "--study", "--protocol", "seed_study", "--train-cmd", "/x/td3lab-train"])
+    assert args.protocol == ["seed_study"] and args.train_cmd == "/x/td3lab-train"
+
+
+@pytest.mark.parametrize("sizes", [StudySizes(steps=24_000), StudySizes(steps=20_000), StudySizes(prefill=1)])
+def test_a_window_out_of_the_studies_proportions_is_refused(sizes):
+    """Not a whole number of evaluation periods (24k of 5k), no checkpoint boundary spanned (20k of 25k)."""
+    with pytest.raises(StudySizeError):
+        sizes.check()
+
+
+def _fake_study_run(seed: int, steps_per_s: float) -> dict:
+    return {"seed": seed, "steps_per_s": steps_per_s, "evaluations": 5, "eval_length_mean": 1200.0,
+            "code": {"commit": "0123456789abcdef", "dirty": False}}
+
+
+def test_the_study_table_on_fake_numbers():
+    split = {"env": 250.0, "acting": 300.0, "update: GEMM (estimate)": 2500.0, "update: rest": 2000.0,
+             "evaluation": 1500.0, "buffer": 100.0, "logging": 100.0, "checkpoints": 250.0, "unaccounted": 0.0}
+    step_us = sum(split.values())  # 7000 us
+    protocol = {"runs": [_fake_study_run(0, 140.0), _fake_study_run(1, 146.0)], "steps_per_s": [140.0, 146.0],
+                "steps_per_s_mean": 143.0, "split_us": split, "step_us": step_us,
+                "split_pct": {g: 100 * v / step_us for g, v in split.items()},
+                "config": {"env.id": "BipedalWalker-v3", "agent.buffer_size": 1_000_000}}
+    r = {"machine": {"cpu": "Fake CPU", "cores": 2, "torch": "0.0", "commit": "fedcba9876543210", "dirty": True},
+         "date": "2026-01-01 00:00 UTC", "threads": 1, "train_cmd": "/venv/bin/td3lab-train", "seeds": [0, 1],
+         "sizes": {"prefill": 300_000, "steps": 25_000, "eval_every": 5000, "eval_episodes": 10,
+                   "checkpoint_every": 25_000},
+         "matmul_gflops": 120.0, "flops_per_update": 3e8, "gemm_us_per_step": 2500.0,
+         "protocols": {"per_step": protocol, "seed_study": protocol}}
+    text = format_study(r)
+    assert "Fake CPU, 2 cores" in text and "the bench's fedcba9876 (dirty); the runs' 0123456789" in text
+    assert "buffer of 1,000,000 rows holding 300,000" in text and "every 5,000 steps, a checkpoint every 25,000" in text
+    assert "is their ratio, 2500 us a step" in text and "estimate" in text
+    rows = {line.split("  ")[1]: line for line in text.splitlines() if line.startswith("  ") and line[2] != " "}
+    assert rows["update: GEMM (estimate)"].count("2500 us  35.7%") == 2  # a column a protocol
+    assert "1500 us  21.4%" in rows["evaluation"] and "7000 us 100.0%" in rows["step (the loop's wall)"]
+    assert rows["steps/s a run"].count("140.0, 146.0 (mean 143.0)") == 2
+    assert "5, 1200-step episodes" in rows["evaluations a run"]
+    header = [line for line in text.splitlines() if line.strip().startswith("per_step")]
+    assert header and header[0].split() == ["per_step", "seed_study"]
+
+
+def test_bench_study_tiny_real_run(tmp_path):
+    """The study mode end to end at tiny sizes, both loops: two real BipedalWalker runs at once from a 300-step
+    state, 200 steps timed with an evaluation every 100 and a checkpoint boundary every 100."""
+    out = tmp_path / "study.json"
+    result = subprocess.run([str(Path(TRAIN).with_name("td3lab")), "bench", "--study", "--quick", "--prefill", "300",
+                             "--study-steps", "200", "--eval-every", "100", "--eval-episodes", "1",
+                             "--checkpoint-every", "100", "--json", str(out)],
+                            capture_output=True, text=True, timeout=600, cwd=tmp_path)
+    assert result.returncode == 0, result.stderr
+    data = json.loads(out.read_text())
+    assert data["mode"] == "study" and data["protocols_timed"] == list(PROTOCOLS) == list(data["protocols"])
+    assert data["sizes"] == {"prefill": 300, "steps": 200, "eval_every": 100, "eval_episodes": 1,
+                             "checkpoint_every": 100}
+    assert data["gemm_us_per_step"] == pytest.approx(data["flops_per_update"] / data["matmul_gflops"] / 1e3)
+    assert "estimate" in data["gemm_note"] and set(data["phase_groups"]) == set(LOOP_PHASES)
+    assert {"cpu", "cores", "commit"} <= set(data["machine"])
+    for protocol, p in data["protocols"].items():
+        assert list(p["split_us"]) == list(GROUPS) and len(p["runs"]) == 2
+        assert p["steps_per_s_mean"] == pytest.approx(sum(p["steps_per_s"]) / 2)
+        assert sum(p["split_pct"].values()) == pytest.approx(100.0)
+        for run in p["runs"]:
+            assert run["steps"] == 200 and run["evaluations"] == 2  # at steps 400 and 500, inside the window
+            # The groups add up to the loop's wall a step; steps/s is its inverse.
+            assert sum(run["split_us"].values()) == pytest.approx(run["wall_s"] / 200 * 1e6, rel=1e-6)
+            assert run["steps_per_s"] == pytest.approx(1e6 / sum(run["split_us"].values()), rel=1e-6)
+            assert abs(run["split_us"]["unaccounted"]) < 1e-3 * sum(run["split_us"].values())
+            assert run["config"]["env.id"] == "BipedalWalker-v3" and run["config"]["agent.buffer_size"] == 1_000_000
+            assert run["config"]["train.eval_every"] == 100 and run["config"]["train.checkpoint_every"] == 100
+            assert run["config"]["train.update_every"] == ("episode" if protocol == "seed_study" else "step")
+            assert run["config"]["threads"] == 1 and run["code"]["commit"] == data["machine"]["commit"]
+    assert "step (the loop's wall)" in result.stdout and "steps/s a run" in result.stdout

@@ -307,6 +307,8 @@ def build_parser():
     """``td3lab``'s argument parser: every subcommand and its options."""
     import argparse
 
+    from td3lab.bench.study import add_study_arguments
+
     parser = argparse.ArgumentParser(prog="td3lab", description=main.__doc__)
     sub = parser.add_subparsers(dest="command", required=True)
     p = sub.add_parser("status", help="a table of every run under a directory, with steps/s and ETA")
@@ -372,6 +374,7 @@ def build_parser():
     p.add_argument("--envs", help="instead: the cost a step of real runs on these env configs, comma-separated, "
                                   "the first the reference (e.g. bipedal_walker,half_cheetah,hopper,walker2d,ant)")
     p.add_argument("--env-steps", type=int, default=5000, help="with --envs: steps a run past its warm-up")
+    add_study_arguments(p)
     p.add_argument("--json", type=Path, help="also write the results here")
     p.set_defaults(func=bench_command)
     return parser

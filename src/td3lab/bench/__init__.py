@@ -22,9 +22,11 @@ buffer (uniformly random actions); the update alone and SB3 sample synthetic row
 6. The targets (2.0x SB3 default, 1.6x SB3 flushed, 75% of the roofline, 1.8x for two runs): met, or which
    phase holds the rest.
 Every process uses the same number of torch threads (``--threads``, 1 by default).
+``--study`` measures instead the mode a study trains in (``study``): two real runs at once, each in a study's config
+(a 1M-row buffer, evaluations and checkpoints in the timed window), under each loop; the step split into groups.
 
 One module a measurement: ``roofline`` (1, 2), ``end_to_end`` (3, 5, and ``--envs``), ``phases`` (the step
-split into the loop's phases), ``references`` (4), ``report`` (6 and the text), ``cli`` (the whole run,
-``bench_command``); ``common`` holds what they share. Nothing is imported here, so that the SB3 worker
-(``python -m td3lab.bench.references``) starts without the rest.
+split into the loop's phases, and their groups), ``references`` (4), ``report`` (6 and the text), ``study``
+(``--study``), ``cli`` (the whole run, ``bench_command``); ``common`` holds what they share. Nothing is imported
+here, so that the SB3 worker (``python -m td3lab.bench.references``) starts without the rest.
 """

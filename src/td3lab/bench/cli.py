@@ -1,10 +1,11 @@
 """``td3lab bench`` as a whole: every measurement in order, the end-to-end ones alternated repeat by repeat (td3lab,
 its episode schedule, SB3 at torch's defaults, SB3 with denormals flushed, two td3lab runs at once), into one
-results dict (printed, and written with ``--json``)."""
+results dict (printed, and written with ``--json``); or, with ``--envs`` or ``--study``, that measurement alone."""
 
 from __future__ import annotations
 
 import json
+import sys
 import tempfile
 import time
 from pathlib import Path
@@ -16,7 +17,7 @@ from td3lab.bench.common import machine, sb3_available
 from td3lab.bench.end_to_end import env_costs, episodes_steps_per_s, make_states, td3lab_end_to_end
 from td3lab.bench.phases import median_breakdowns
 from td3lab.bench.references import SB3_REFERENCES, sb3_end_to_end
-from td3lab.bench.report import format_env_costs, format_results, targets
+from td3lab.bench.report import format_env_costs, format_results, format_study, targets
 from td3lab.bench.roofline import matmul_gflops, update_flops, update_rates
 from td3lab.config import AgentConfig
 
@@ -79,6 +80,18 @@ def end_to_end_figures(singles: list[dict], episode_singles: list[dict], sb3: di
 
 
 def bench_command(args) -> int:
+    if args.study:
+        from td3lab.bench.study import StudySizeError, study_from_args
+
+        try:
+            results = study_from_args(args)
+        except StudySizeError as e:
+            print(f"td3lab bench --study: {e}", file=sys.stderr)
+            return 2
+        print(format_study(results))
+        if args.json:
+            Path(args.json).write_text(json.dumps(results, indent=2) + "\n")
+        return 0
     if args.envs:
         results = env_costs(args.envs.split(","), args.env_steps, args.threads)
         print(format_env_costs(results))

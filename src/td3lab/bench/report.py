@@ -1,7 +1,9 @@
 """The bench's verdicts and its text: the targets (met, or what it would take), the table ``td3lab bench``
-prints, and the ``--envs`` table."""
+prints, the ``--envs`` table and the ``--study`` table."""
 
 from __future__ import annotations
+
+from td3lab.bench.phases import GROUPS
 
 TARGETS = {"ratio_vs_sb3": 2.0, "ratio_vs_sb3_flushed": 1.6, "roofline_fraction": 0.75, "two_run_scaling": 1.8}
 # Each SB3 reference (references.SB3_REFERENCES): its row's label, and its name beside td3lab's ratio to it.
@@ -92,4 +94,48 @@ def format_env_costs(r: dict) -> str:
              f"run at a time; {r['cpu']}); ratio to {r['reference']}, measured first and last"]
     for env, v in r["envs"].items():
         lines.append(f"  {env:16s} {v['steps_per_s']:8.1f} steps/s   x{v['ratio_to_reference']:.2f}")
+    return "\n".join(lines)
+
+
+
+def _code(c: dict) -> str:
+    """A commit as the text shows it: 10 characters, dirty or not, or what stands for it."""
+    return (c.get("commit") or c.get("source") or "no git checkout")[:10] + (" (dirty)" if c.get("dirty") else "")
+
+
+def _evaluations(p: dict) -> str:
+    """A protocol's evaluations a run in the window, and their episodes' mean length (their cost scales with it)."""
+    counts = "/".join(str(c) for c in sorted({run["evaluations"] for run in p["runs"]}))
+    lengths = [run["eval_length_mean"] for run in p["runs"] if run["eval_length_mean"] is not None]
+    return f"{counts}, {sum(lengths) / len(lengths):.0f}-step episodes" if lengths else counts
+
+
+def format_study(r: dict) -> str:
+    """``td3lab bench --study``'s text: the machine and what ran, then a column a protocol: the step split into
+    groups (the mean of its runs, us and percent of the step), each run's steps/s and the window's evaluations."""
+    m, s, protocols = r["machine"], r["sizes"], r["protocols"]
+    codes = sorted({_code(run["code"]) for p in protocols.values() for run in p["runs"]})
+    cfg = next(iter(protocols.values()))["config"]
+    lines = [
+        f"machine       {m['cpu']}, {m['cores']} cores, torch {m['torch']}",
+        f"date, commit  {r['date']}, the bench's {_code(m)}; the runs' {', '.join(codes)} ({r['train_cmd']})",
+        f"study mode    {len(r['seeds'])} td3lab-train runs at once (seeds {', '.join(map(str, r['seeds']))}), "
+        f"{r['threads']} thread(s) each, {cfg['env.id']}, buffer of {cfg['agent.buffer_size']:,} rows holding "
+        f"{s['prefill']:,} at the start",
+        f"window        {s['steps']:,} steps a run: an evaluation of {s['eval_episodes']} episode(s) every "
+        f"{s['eval_every']:,} steps, a checkpoint every {s['checkpoint_every']:,}",
+        f"GEMM rate     {r['matmul_gflops']:.1f} GFLOP/s on the update's shapes, {r['flops_per_update'] / 1e6:.0f} "
+        f"MFLOP an update: 'update: GEMM (estimate)' is their ratio, {r['gemm_us_per_step']:.0f} us a step",
+        "a step, where the time goes (the mean of the runs):",
+    ]
+    rows = [(g, [f"{p['split_us'][g]:.0f} us {p['split_pct'][g]:5.1f}%" for p in protocols.values()])
+            for g in GROUPS]
+    rows += [("step (the loop's wall)", [f"{p['step_us']:.0f} us {100:5.1f}%" for p in protocols.values()]),
+             ("steps/s a run", [", ".join(f"{v:.1f}" for v in p["steps_per_s"]) + f" (mean {p['steps_per_s_mean']:.1f})"
+                                for p in protocols.values()]),
+             ("evaluations a run", [_evaluations(p) for p in protocols.values()])]
+    width = max(len(label) for label, _ in rows)
+    col = max(len(c) for _, cells in rows for c in [*cells, *protocols]) + 3
+    lines.append("  " + " " * width + "".join(name.rjust(col) for name in protocols))
+    lines += ["  " + label.ljust(width) + "".join(c.rjust(col) for c in cells) for label, cells in rows]
     return "\n".join(lines)
