@@ -12,7 +12,7 @@ TORCH_PIP_ARGS ?=
 .PHONY: setup quickstart test test-quick lint clean study ship report study-stage2 ship-stage2 report-stage2 \
         study-stage3 ship-stage3 report-stage3 study-td3paper \
         study-attribution ship-attribution report-attribution study-stage4 ship-stage4 report-stage4 \
-        study-paper-tasks ship-paper-tasks report-paper-tasks
+        study-paper-tasks ship-paper-tasks report-paper-tasks bench-study
 
 setup: $(STAMP)
 
@@ -138,6 +138,16 @@ ship-paper-tasks: $(STAMP)
 
 report-paper-tasks: $(STAMP)
 	$(BIN)/td3lab paper results/td3_paper_tasks --out results/td3_paper_tasks/report --readme docs/results.md
+
+# The speed of a study's runs in the mode studies run them (docs/speed.md, "The study mode"): two real runs at once,
+# each in a study's config, under both loops; into results/bench/<date>_study_<cpu>.json beside the bench's other
+# measurements. Stop the studies first: it times the machine. BENCH_STUDY_ARGS adds options, e.g. another
+# checkout's trainer to compare with: BENCH_STUDY_ARGS="--train-cmd ../main/.venv/bin/td3lab-train".
+BENCH_STUDY_ARGS ?=
+bench-study: $(STAMP)
+	mkdir -p results/bench
+	$(BIN)/td3lab bench --study $(BENCH_STUDY_ARGS) --json results/bench/$$(date -u +%Y-%m-%d)_study_$$($(BIN)/python \
+	    -c "from td3lab.bench.common import cpu_slug; print(cpu_slug())").json
 
 lint: $(STAMP)
 	$(BIN)/ruff check .

@@ -16,6 +16,7 @@ from helpers import REPO, TINY, TRAIN, compose_cfg
 
 from td3lab import train
 from td3lab.bench.cli import end_to_end_figures
+from td3lab.bench.common import cpu_slug
 from td3lab.bench.end_to_end import episodes_steps_per_s
 from td3lab.bench.phases import GROUPS, PHASE_GROUPS, UnknownPhase, group_phases, step_breakdown
 from td3lab.bench.references import SB3_REFERENCES
@@ -302,3 +303,9 @@ def test_bench_study_tiny_real_run(tmp_path):
             assert run["config"]["train.update_every"] == ("episode" if protocol == "seed_study" else "step")
             assert run["config"]["threads"] == 1 and run["code"]["commit"] == data["machine"]["commit"]
     assert "step (the loop's wall)" in result.stdout and "steps/s a run" in result.stdout
+
+
+def test_the_cpu_in_results_bench_file_names():
+    assert cpu_slug("Intel(R) Xeon(R) Processor", 2) == "intel-xeon-2core"  # as results/bench/ names it
+    assert cpu_slug("AMD EPYC 7B13 64-Core Processor", 2) == "amd-epyc-7b13-64-core-2core"
+    assert cpu_slug("Intel(R) Core(TM) i7-8700 CPU @ 3.20GHz", 12) == "intel-core-i7-8700-12core"

@@ -1,11 +1,12 @@
 """What every measurement of the bench shares: the env it measures and its sizes, the training entry point,
-running processes side by side, and the machine's description."""
+running processes side by side, and the machine's description (and its name in results/bench/)."""
 
 from __future__ import annotations
 
 import importlib.util
 import os
 import platform
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -43,3 +44,10 @@ def machine() -> dict:
 
         versions["stable_baselines3"] = stable_baselines3.__version__
     return {"cpu": cpu_model(), "cores": os.cpu_count(), **versions, **source_commit()}
+
+
+def cpu_slug(cpu: str | None = None, cores: int | None = None) -> str:
+    """This machine in results/bench/'s file names: its CPU model's words less the marks (``(R)``, ``(TM)``,
+    ``CPU``, ``Processor``, the clock after ``@``), lower case, then its cores: ``intel-xeon-2core``."""
+    words = re.sub(r"\((r|tm)\)|\b(cpu|processor)\b|@.*$", " ", (cpu or cpu_model()).lower())
+    return "-".join([*re.findall(r"[a-z0-9]+", words), f"{cores or os.cpu_count()}core"])
