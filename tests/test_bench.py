@@ -273,22 +273,25 @@ def test_the_study_table_on_fake_numbers():
 
 
 def test_bench_study_tiny_real_run(tmp_path):
-    """The study mode end to end at tiny sizes, both loops: two real BipedalWalker runs at once from a 300-step
-    state, 200 steps timed with an evaluation every 100 and a checkpoint boundary every 100."""
+    """The study mode end to end at tiny sizes: two real BipedalWalker runs at once from a 300-step state, 200 steps
+    timed with an evaluation every 100 and a checkpoint boundary every 100. One loop, the seed study's (its state
+    and its blocks are the ones the bench's runs do not have), to keep it near a minute on a loaded machine; the
+    default of both loops is the parser's (test_the_study_modes_defaults_are_the_studies_values)."""
     out = tmp_path / "study.json"
-    result = subprocess.run([str(Path(TRAIN).with_name("td3lab")), "bench", "--study", "--quick", "--prefill", "300",
-                             "--study-steps", "200", "--eval-every", "100", "--eval-episodes", "1",
-                             "--checkpoint-every", "100", "--json", str(out)],
+    result = subprocess.run([str(Path(TRAIN).with_name("td3lab")), "bench", "--study", "--quick",
+                             "--protocol", "seed_study", "--prefill", "300", "--study-steps", "200",
+                             "--eval-every", "100", "--eval-episodes", "1", "--checkpoint-every", "100",
+                             "--json", str(out)],
                             capture_output=True, text=True, timeout=600, cwd=tmp_path)
     assert result.returncode == 0, result.stderr
     data = json.loads(out.read_text())
-    assert data["mode"] == "study" and data["protocols_timed"] == list(PROTOCOLS) == list(data["protocols"])
+    assert data["mode"] == "study" and data["protocols_timed"] == ["seed_study"] == list(data["protocols"])
     assert data["sizes"] == {"prefill": 300, "steps": 200, "eval_every": 100, "eval_episodes": 1,
                              "checkpoint_every": 100}
     assert data["gemm_us_per_step"] == pytest.approx(data["flops_per_update"] / data["matmul_gflops"] / 1e3)
     assert "estimate" in data["gemm_note"] and set(data["phase_groups"]) == set(LOOP_PHASES)
     assert {"cpu", "cores", "commit"} <= set(data["machine"])
-    for protocol, p in data["protocols"].items():
+    for p in data["protocols"].values():
         assert list(p["split_us"]) == list(GROUPS) and len(p["runs"]) == 2
         assert p["steps_per_s_mean"] == pytest.approx(sum(p["steps_per_s"]) / 2)
         assert sum(p["split_pct"].values()) == pytest.approx(100.0)
@@ -300,7 +303,7 @@ def test_bench_study_tiny_real_run(tmp_path):
             assert abs(run["split_us"]["unaccounted"]) < 1e-3 * sum(run["split_us"].values())
             assert run["config"]["env.id"] == "BipedalWalker-v3" and run["config"]["agent.buffer_size"] == 1_000_000
             assert run["config"]["train.eval_every"] == 100 and run["config"]["train.checkpoint_every"] == 100
-            assert run["config"]["train.update_every"] == ("episode" if protocol == "seed_study" else "step")
+            assert run["config"]["train.update_every"] == "episode" and run["config"]["train.warmup"] == "policy"
             assert run["config"]["threads"] == 1 and run["code"]["commit"] == data["machine"]["commit"]
     assert "step (the loop's wall)" in result.stdout and "steps/s a run" in result.stdout
 
