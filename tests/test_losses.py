@@ -6,8 +6,8 @@ import csv
 
 import pytest
 import torch
-
 from helpers import TINY, compose_cfg
+
 from td3lab import train
 from td3lab.losses import LossWindow, TrainingDiverged
 from td3lab.td3_fast import FastTD3
