@@ -16,8 +16,8 @@ from pathlib import Path
 from hydra import compose, initialize_config_dir
 from omegaconf import OmegaConf
 
-from td3lab.cli import CONF_DIR
 from td3lab.config import Config, register_configs
+from td3lab.paths import CONF_DIR
 
 REPO = Path(__file__).resolve().parents[1]
 ABLATIONS = sorted(p.stem for p in (CONF_DIR / "ablation").glob("*.yaml"))

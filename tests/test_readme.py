@@ -20,8 +20,8 @@ from pathlib import Path
 import pytest
 from helpers import REPO, TRAIN, compose_cfg
 
-from td3lab.cli import build_parser
 from td3lab.config import validate
+from td3lab.tools import build_parser
 
 README = (REPO / "README.md").read_text()
 DOCS = {p: p.read_text() for p in sorted((REPO / "docs").glob("*.md"))}
@@ -77,7 +77,7 @@ def _first_values(overrides: list[str]) -> list[str]:
 
 
 def _with_sweeps(overrides: list[str]) -> list[str]:
-    from td3lab.cli import SWEEPS_DIR
+    from td3lab.paths import SWEEPS_DIR
     from td3lab.sweep import register_sweeps
 
     register_sweeps(SWEEPS_DIR)

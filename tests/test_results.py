@@ -123,7 +123,7 @@ def _fake_status(root, steps, name="baseline"):
 
 
 def test_ship_command_exits_1_naming_a_conflict_and_keeps_the_shipped_run(tmp_path, capsys):
-    from td3lab.cli import main
+    from td3lab.tools import main
 
     _fake_status(tmp_path / "runs" / "s", 400)
     kept = _fake_status(tmp_path / "results" / "s", 200) / "status.json"

@@ -13,8 +13,8 @@ from pathlib import Path
 import pytest
 from helpers import TINY, TRAIN, attribution_switches, compose_cfg, fake_run, kill_when, logs_of, run_cli
 
-from td3lab.cli import SWEEPS_DIR
 from td3lab.config import ConfigError
+from td3lab.paths import SWEEPS_DIR
 from td3lab.rundir import RunDir
 
 SWEEPS = sorted(p.stem for p in SWEEPS_DIR.glob("*.yaml"))
@@ -45,8 +45,8 @@ def _interval(run_dir: Path) -> tuple[float, float]:
 def test_every_sweep_composes(sweep):
     from hydra import compose, initialize_config_dir
 
-    from td3lab.cli import CONF_DIR
     from td3lab.config import register_configs
+    from td3lab.paths import CONF_DIR
     from td3lab.sweep import register_sweeps
 
     register_configs()
@@ -296,7 +296,7 @@ def test_the_run_dirs_path_leaves_out_exactly_the_schemas_non_identity_keys():
     import yaml
 
     from td3lab import schema
-    from td3lab.cli import CONF_DIR
+    from td3lab.paths import CONF_DIR
     from td3lab.sweep import DIR_KEYS
 
     hydra = yaml.safe_load((CONF_DIR / "config.yaml").read_text())["hydra"]
@@ -310,8 +310,8 @@ def test_each_attribution_run_is_stage_1s_run_with_one_switch_of_the_seed_loop_o
 
     from hydra import compose, initialize_config_dir
 
-    from td3lab.cli import CONF_DIR
     from td3lab.config import register_configs
+    from td3lab.paths import CONF_DIR
     from td3lab.sweep import register_sweeps
 
     switches = attribution_switches()

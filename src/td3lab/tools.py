@@ -1,0 +1,225 @@
+"""``td3lab``: the tools around the run directories (status, report, compare, paper, enjoy, ship, bench; cli.py is
+``td3lab-train``): parse, call one function, turn known errors into one line and an exit code (0 done, 2 bad input
+or nothing to work on, 1 ship's refusals: a conflict, no run of that name).
+"""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+
+def status_command(args) -> int:
+    from td3lab.sweep import find_statuses, format_table
+
+    rows = find_statuses(args.path)
+    if not rows:
+        print(f"td3lab status: no runs (no status.json) under {args.path}", file=sys.stderr)
+        return 2
+    print(format_table(rows, live=True))
+    return 0
+
+
+def report_command(args) -> int:
+    import matplotlib
+
+    matplotlib.use("Agg")  # files only; the analysis itself leaves matplotlib's state alone
+    from td3lab.analysis.load import AnalysisError
+    from td3lab.analysis.report import write_report
+
+    try:
+        report = write_report(args.path, args.out, include_running=args.include_running, last_n=args.final_evals,
+                              last_frac=args.final_fraction, claims=args.claims)
+    except AnalysisError as e:
+        print(f"td3lab report: {e}", file=sys.stderr)
+        return 2
+    out = report.out
+    for env_id, table in report.tables.items():
+        print(f"{env_id}\n{table}", end="")
+    for note in report.notes:
+        print(f"note: {note}")
+    if args.readme:
+        from td3lab.analysis.blocks import update_readme
+
+        try:
+            changed = update_readme(args.readme, args.path.name, (out / "summary.md").read_text())
+        except AnalysisError as e:
+            print(f"td3lab report: {e}", file=sys.stderr)
+            return 2
+        print(f"{args.readme}: the {args.path.name} table {'updated' if changed else 'already current'}")
+    print(f"report written to {out}/ (figures as .png/.pdf, summary.csv, summary_runs.csv, curves.csv, summary.md)")
+    return 0
+
+
+def compare_command(args) -> int:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    from td3lab.analysis.blocks import update_readme
+    from td3lab.analysis.load import AnalysisError
+    from td3lab.analysis.loops import write_loops
+
+    paths = {}
+    for item in args.loops:
+        label, sep, path = item.partition("=")
+        if not sep or not label or not path:
+            print(f"td3lab compare: {item!r} is not LABEL=PATH (e.g. per_step=results/ablation)", file=sys.stderr)
+            return 2
+        paths[label] = Path(path)
+    try:
+        out, md = write_loops(paths, args.out, args.claims)
+        if args.readme:
+            changed = update_readme(args.readme, args.out.name, md)
+            print(f"{args.readme}: the {args.out.name} block {'updated' if changed else 'already current'}")
+        if args.headline:
+            changed = update_readme(args.headline, "headline", (out / "headline.md").read_text())
+            print(f"{args.headline}: the headline block {'updated' if changed else 'already current'}")
+    except AnalysisError as e:
+        print(f"td3lab compare: {e}", file=sys.stderr)
+        return 2
+    print(md, end="")
+    print(f"written to {out}/ (loops.md, loops_eval.png/.pdf)")
+    return 0
+
+
+def paper_command(args) -> int:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    from td3lab.analysis.load import AnalysisError
+    from td3lab.analysis.paper import write_comparison
+
+    try:
+        out, md = write_comparison(args.path, args.reference, args.out, args.readme)
+    except AnalysisError as e:
+        print(f"td3lab paper: {e}", file=sys.stderr)
+        return 2
+    print(md, end="")
+    print(f"written to {out}/ (paper.md, paper.csv, paper_curves.png/.pdf)")
+    return 0
+
+
+def enjoy_command(args) -> int:
+    from td3lab.enjoy import EnjoyError, checkpoint_path, enjoy
+
+    taken = checkpoint_path(args.run_dir, args.checkpoint)
+    if taken.stem != Path(args.checkpoint).stem and taken.is_file():
+        print(f"td3lab enjoy: no latest.pt in {args.run_dir / 'checkpoints'} (a shipped run keeps none): "
+              f"playing {taken.name}")
+    try:
+        results = enjoy(args.run_dir, args.checkpoint, args.episodes, args.out, args.max_steps)
+    except EnjoyError as e:
+        print(f"td3lab enjoy: {e}", file=sys.stderr)
+        return 2
+    for i, (ret, length) in enumerate(results):
+        print(f"episode {i}: return {ret:.1f}, length {length}")
+    print(f"wrote {args.out}")
+    return 0
+
+
+def ship_command(args) -> int:
+    from td3lab.ship import ship
+
+    if not args.study.is_dir():
+        print(f"td3lab ship: {args.study} is not a directory", file=sys.stderr)
+        return 2
+    dest = args.to or Path("results") / args.study.name
+    result = ship(args.study, dest, set(args.actor or ["baseline"]), set(args.only) if args.only else None)
+    if args.only and not result.lines and not result.conflicts:
+        print(f"td3lab ship: no run named {', '.join(args.only)} under {args.study}", file=sys.stderr)
+        return 1
+    for line in result.lines:
+        print(line)
+    for line in result.conflicts:
+        print(f"td3lab ship: not shipped: {line}", file=sys.stderr)
+    if result.conflicts:
+        print("td3lab ship: a shipped run is never replaced by one of another budget; ship those runs elsewhere "
+              "(--to results/<study>_<budget> --only <name>)", file=sys.stderr)
+        return 1
+    return 0
+
+
+def bench_command(args) -> int:
+    from td3lab.bench.cli import bench_command as run
+
+    return run(args)
+
+
+def build_parser():
+    """``td3lab``'s argument parser: every subcommand and its options."""
+    import argparse
+
+    parser = argparse.ArgumentParser(prog="td3lab", description=main.__doc__)
+    sub = parser.add_subparsers(dest="command", required=True)
+    p = sub.add_parser("status", help="a table of every run under a directory, with steps/s and ETA")
+    p.add_argument("path", type=Path, help="a run dir, a study (runs/<study>) or several studies")
+    p.set_defaults(func=status_command)
+    p = sub.add_parser("report", help="the study's figures, summary.csv and summary.md from its run dirs")
+    p.add_argument("path", type=Path, help="a study (runs/<study>), a run dir or several studies")
+    p.add_argument("--out", type=Path, help="output folder (default reports/<study>)")
+    p.add_argument("--include-running", action="store_true",
+                   help="also unfinished runs, every run cut at the largest step all of them reached")
+    p.add_argument("--final-evals", type=int, default=10, help="evaluations a final score averages (at most)")
+    p.add_argument("--final-fraction", type=float, default=0.2,
+                   help="the final score never reaches back past this fraction of a run's last steps")
+    p.add_argument("--readme", type=Path, help="also put the table into this markdown file (a README or a docs "
+                                               "page), between its results:<study> markers")
+    p.add_argument("--claims", type=Path, action="append",
+                   help="a claims file, repeatable (default: those in sweeps/claims that list the runs' study)")
+    p.set_defaults(func=report_command)
+    p = sub.add_parser("compare", help="the seed study's claims and the evaluation curves under two training loops "
+                                       "(or any studies of the same configurations), side by side")
+    p.add_argument("loops", nargs="+", metavar="LABEL=PATH", help="a label and a study's runs, e.g. "
+                                                                 "per_step=results/ablation")
+    p.add_argument("--out", type=Path, required=True, help="output folder; its name names the README block")
+    p.add_argument("--readme", type=Path, help="also put the table into this markdown file (a README or a docs "
+                                               "page), between its results:<out's name> markers")
+    p.add_argument("--headline", type=Path, help="also put the comparison in brief (headline.md: final score and "
+                                                 "verdict a claim and loop) into this file, between its "
+                                                 "results:headline markers")
+    p.add_argument("--claims", type=Path, help="the claims file (default: the one in sweeps/claims that lists the "
+                                               "first study's runs)")
+    p.set_defaults(func=compare_command)
+    p = sub.add_parser("paper", help="td3lab's runs of the TD3 paper's MuJoCo tasks beside the paper's own learning "
+                                     "curves: a table at 100k, 200k and 300k steps with a verdict, and a figure")
+    p.add_argument("path", type=Path, help="a study of td3lab runs (e.g. results/td3_paper_tasks)")
+    p.add_argument("--reference", type=Path, default=Path("results/td3_paper_reference/learning_curves.csv"),
+                   help="the paper's curves: env, seed, step, eval_return (default: the copy in the repository)")
+    p.add_argument("--out", type=Path, required=True, help="output folder")
+    p.add_argument("--readme", type=Path, help="also put the table into this markdown file, between its "
+                                               "results:td3_paper_curves markers")
+    p.set_defaults(func=paper_command)
+    p = sub.add_parser("enjoy", help="render a run's policy into an animated GIF (or MP4)")
+    p.add_argument("run_dir", type=Path)
+    p.add_argument("--checkpoint", default="latest", help="a file stem in checkpoints/: latest, actor_ep400, ...")
+    p.add_argument("--episodes", type=int, default=3)
+    p.add_argument("--max-steps", type=int, default=None, help="cut each episode after this many steps")
+    p.add_argument("--out", type=Path, default=Path("walker.gif"))
+    p.set_defaults(func=enjoy_command)
+    p = sub.add_parser("ship", help="copy a study's completed runs into results/ (CSVs, config, provenance)")
+    p.add_argument("study", type=Path, help="a study's runs, e.g. runs/ablation")
+    p.add_argument("--to", type=Path, help="destination (default results/<study name>)")
+    p.add_argument("--actor", action="append", help="configurations whose final actor ships too (default: baseline)")
+    p.add_argument("--only", action="append", help="ship only the runs of this name (repeatable)")
+    p.set_defaults(func=ship_command)
+    p = sub.add_parser("bench", help="training speed on this machine: roofline, update, end to end vs SB3, two runs")
+    p.add_argument("--quick", action="store_true", help="CI-sized: short timings, figures only indicative")
+    p.add_argument("--repeats", type=int, default=3,
+                   help="alternating td3lab/SB3 default/SB3 flushed/pair measurements (median)")
+    p.add_argument("--threads", type=int, default=1, help="torch threads of every process measured")
+    p.add_argument("--prefill", type=int, default=300_000,
+                   help="rows already in the replay buffer of every run measured (a real run's state)")
+    p.add_argument("--run-dir", type=Path, action="append",
+                   help="a real run to compare: its steps/s between evaluations past 100k steps (repeatable)")
+    p.add_argument("--envs", help="instead: the cost a step of real runs on these env configs, comma-separated, "
+                                  "the first the reference (e.g. bipedal_walker,half_cheetah,hopper,walker2d,ant)")
+    p.add_argument("--env-steps", type=int, default=5000, help="with --envs: steps a run past its warm-up")
+    p.add_argument("--json", type=Path, help="also write the results here")
+    p.set_defaults(func=bench_command)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> None:
+    """``td3lab``: tools around the run directories (``td3lab-train`` trains)."""
+    args = build_parser().parse_args(argv)
+    raise SystemExit(args.func(args))
