@@ -29,7 +29,8 @@ QUICK_MODULES = {"test_td3", "test_td3_fast", "test_td3_reference", "test_buffer
                  "test_progress", "test_extending", "test_budget", "test_readme", "test_envs",
                  "test_rundir", "test_ablations", "test_claims", "test_schedule",
                  "test_evaluation", "test_losses"}
-FULL_ONLY_MODULES = {"test_analysis", "test_report", "test_paper", "test_bench", "test_config", "test_learning",
+FULL_ONLY_MODULES = {"test_analysis", "test_load", "test_stats", "test_curves", "test_figures", "test_report",
+                     "test_paper", "test_bench", "test_config", "test_learning",
                      "test_packaging",
                      "test_reliability", "test_results", "test_sweep", "test_tensorboard", "test_train", "test_tune",
                      "test_tiers", "test_loops", "test_mujoco", "test_wandb"}
@@ -150,6 +151,18 @@ def fake_run(root: Path, name: str, seed: int, *, evals: list[tuple[int, float]]
                                                "total_steps": total, "last_eval": evals[-1][1] if evals else None,
                                                "updated_at": datetime.now(UTC).isoformat()}))
     return d
+
+
+def report_of(root: Path, tmp_path: Path, **kw):
+    """write_report of ``root`` into tmp_path/report; its summary.csv, summary_runs.csv, curves.csv and the folder."""
+    import pandas as pd
+
+    from td3lab.analysis.report import write_report
+
+    out = tmp_path / "report"
+    write_report(root, out, n_boot=500, **kw)
+    return (pd.read_csv(out / "summary.csv"), pd.read_csv(out / "summary_runs.csv"), pd.read_csv(out / "curves.csv"),
+            out)
 
 
 def attribution_switches() -> dict[str, str]:

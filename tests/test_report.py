@@ -1,18 +1,28 @@
 """The report's tables and captions (td3lab.analysis.tables, td3lab.analysis.captions) on studies written by hand:
 small n said plainly (no IQM column that repeats the mean), the CPU kinds a study's runs come from, and where they
-are named."""
+are named; what the report (td3lab.analysis.report) writes of two envs, of another env than the claims', of the
+runs' provenance and of the claims a study answers; td3lab report's final-score window and its error on nothing."""
 
 from __future__ import annotations
 
 import json
+import subprocess
+from pathlib import Path
 
+import pandas as pd
 import pytest
-from helpers import fake_run
+from helpers import REPO, TRAIN, fake_run, report_of
 
 from td3lab.analysis import load_runs
 from td3lab.analysis.captions import caption, cpu_kinds
+from td3lab.analysis.figures import figures
+from td3lab.analysis.report import build
 from td3lab.analysis.stats import summarize
 from td3lab.analysis.tables import markdown_table
+
+SEED_CLAIMS = REPO / "sweeps" / "claims" / "seed_study.yaml"
+
+TD3LAB = str(Path(TRAIN).with_name("td3lab"))
 
 
 def _study(tmp_path, n_base: int, n_other: int, cpus=None):
@@ -132,3 +142,125 @@ def test_the_control_of_a_never_is_the_baseline_of_the_same_budget(tmp_path):
     line = claim_lines(summary, table, runs.evals, seed, episodes=runs.episodes)["small_tau"]
     assert "control baseline: 3 of 3 evaluated >= 0 by episode 850" in line  # the long one: 0 of 3
     assert "**evaluations: confirmed," in line
+
+
+def test_two_envs_are_never_pooled(tmp_path):
+    root = tmp_path / "s"
+    fake_run(root, "baseline", 0, evals=[(1200, 62.5)])
+    fake_run(root, "baseline", 1, evals=[(1200, 61.7)])
+    fake_run(root / "w", "baseline", 0, evals=[(1200, -100.0)], env="BipedalWalker-v3")
+    summary, runs, curves, out = report_of(root, tmp_path)
+    s = summary.set_index("env_id")
+    assert s.loc["Pendulum-v1", "n"] == 2 and s.loc["Pendulum-v1", "iqm"] == pytest.approx(62.1)
+    assert s.loc["BipedalWalker-v3", "n"] == 1 and s.loc["BipedalWalker-v3", "iqm"] == -100.0
+    assert set(summary["configuration"]) == {"baseline"}  # the same label, in two sections
+    md = (out / "summary.md").read_text()
+    assert "## Pendulum-v1" in md and "## BipedalWalker-v3" in md
+    assert (out / "eval_returns_Pendulum-v1.png").exists() and (out / "eval_returns_BipedalWalker-v3.png").exists()
+    assert set(curves["env_id"]) == {"Pendulum-v1", "BipedalWalker-v3"}
+
+
+def test_another_envs_table_leaves_out_the_seed_studys_measures_and_claims(tmp_path):
+    """On Pendulum every return is below 0: 'eval >= 0', dips of 100 and the BipedalWalker claims say nothing."""
+    root = tmp_path / "s"
+    for seed in (0, 1):
+        fake_run(root, "baseline", seed, evals=[(400, -900.0), (1200, -150.0 - seed)])
+    _, _, _, out = report_of(root, tmp_path)
+    body = (out / "summary.md").read_text().split("### Columns")[0]
+    assert "| baseline | 2 |" in body and "eval >= solved" in body
+    assert "eval >= 0" not in body and "dips" not in body and "The study's claims" not in body
+
+
+def test_report_names_the_commits_cpu_and_versions_its_runs_came_from(tmp_path):
+    root = tmp_path / "s"
+
+    def launch(commit, dirty=False, cpu="Some CPU"):
+        return {"commit": commit, "dirty": dirty, "cpu": cpu, "cores": 2, "torch": "2.13.0+cpu",
+                "gymnasium": "1.4.0"}
+
+    for seed, launches, wall in [(0, [launch("a" * 40), launch("b" * 40)], 600.0),
+                                 (1, [launch("b" * 40), launch("c" * 40, dirty=True)], 1800.0)]:
+        d = fake_run(root, "baseline", seed, evals=[(1200, 60.0 + seed)])
+        (d / "provenance.json").write_text(json.dumps({"launches": launches}))
+        status = json.loads((d / "status.json").read_text())
+        (d / "status.json").write_text(json.dumps({**status, "wall_s": wall}))
+    fake_run(root, "small_tau", 0, evals=[(1200, 10.0)])  # made before provenance was recorded
+    broken = fake_run(root, "small_tau", 1, evals=[(1200, 12.0)])
+    (broken / "provenance.json").write_text(json.dumps({"launches": None}))  # unreadable: as if none
+    _, runs, _, out = report_of(root, tmp_path)
+    commits = runs.set_index(["configuration", "seed"])["commits"]
+    assert commits[("baseline", 0)] == "aaaaaaa, bbbbbbb"
+    assert commits[("baseline", 1)] == "bbbbbbb, ccccccc+dirty"
+    assert pd.isna(commits[("small_tau", 0)]) and pd.isna(commits[("small_tau", 1)])
+    md = (out / "summary.md").read_text()
+    assert ("Made by td3lab commits aaaaaaa, bbbbbbb, ccccccc+dirty on Some CPU (2 cores), torch 2.13.0+cpu, "
+            "gymnasium 1.4.0; wall time a run 10-30 min (median 20); 2 of 4 runs record no provenance") in md
+    # (Pendulum: the per-seed table leaves out the seed study's first eval >= 0 and dips.)
+    assert "| baseline | 1 | completed | 61.0 (1, 1,200-1,200) | 4.0 | bbbbbbb, ccccccc+dirty |" in md
+    assert "| small_tau | 0 | completed | 10.0 (1, 1,200-1,200) | 4.0 | - |" in md
+
+    figs = figures(*build(root, n_boot=100))
+    footers = {stem: " ".join(fig._supxlabel.get_text().split()) for stem, fig in figs.items()}  # wrapped at 8 pt
+    import matplotlib.pyplot as plt
+
+    for fig in figs.values():
+        plt.close(fig)
+    assert set(footers.values()) == {"runs made by td3lab aaaaaaa, bbbbbbb, ccccccc+dirty on Some CPU (2 cores), "
+                                     "torch 2.13.0+cpu; 2 of 4 runs without provenance"}
+    assert {"eval_returns", "training_returns", "final_scores"} <= set(footers)
+
+
+def test_the_claims_answered_are_those_of_the_configurations_run_or_swept(tmp_path):
+    """A study of the baseline alone (Stage 2) answers the baseline's claim, computed, and none of the ablations';
+    an ablation its sweep lists but that has no completed run yet is named as such."""
+    root = tmp_path / "s"
+    walker = "BipedalWalker-v3"  # the claims are the seed study's, on its env
+    fake_run(root, "baseline", 0, evals=[(600, -20.0), (1200, 62.5)], env=walker)
+    fake_run(root, "baseline", 1, evals=[(600, 10.0), (1200, 301.0)], env=walker)
+    (root / "multirun.yaml").write_text("hydra:\n  sweeper:\n    params:\n      ablation: baseline\n")
+    out = report_of(root, tmp_path, claims=SEED_CLAIMS)[3]
+    md = (out / "summary.md").read_text()
+    section = md.split("### The study's claims")[1].split("### Columns")[0]
+    claims = [ln for ln in section.splitlines() if ln.startswith("- ")]
+    # Seed 0's final evaluation is 62.5 >= the solve threshold of 50, seed 1's 301 (each its only episode, so its
+    # min too): both reached it, at the evaluations' episode 1; the training returns (-99..-94) never average 50 over
+    # the 2-episode window, in 6 episodes of 850. Every episode is cut by the time limit below 0: all stand.
+    assert claims == ["- **baseline** (the study: 301.9 average test score by episode ~850, every test episode "
+                      "above 300): **average test score: confirmed, every test episode: confirmed, training "
+                      "average: inconclusive at this budget** (2 of 2 evaluated >= 50 by episode 850; episodes run "
+                      "6; 2 of 2 had every evaluation episode >= 50 by episode 850; 0 of 2 reached a 2-episode "
+                      "training average of 50 by episode 850; mean 181.8 [62.5, 301.0]; n=2); 2 of 2 evaluated >= 50; "
+                      "dips 0.0 a run; 0 of 2 seeds walk to the end in their last 20% of episodes. seed 0: first "
+                      "eval >= 0 at 1.2k, final 62.5, 0 dips, walks 0%, falls 0%, stands 100%, times out 0%; seed 1: "
+                      "first eval >= 0 at 0.6k, final 301.0, 0 dips, walks 0%, falls 0%, stands 100%, times out 0%."]
+    (root / "multirun.yaml").write_text("hydra:\n  sweeper:\n    params:\n      ablation: baseline,small_tau\n")
+    md = (report_of(root, tmp_path, claims=SEED_CLAIMS)[3] / "summary.md").read_text()
+    assert "- **small_tau** (the study: never rises above 0): no completed run yet.\n" in md
+    assert "- **no_target_noise**" not in md  # neither run nor swept: only named as not run
+    assert ("\nNot run here: no_target_noise, no_exploration_noise, policy_delay_1, policy_delay_3 (claims of "
+            "seed_study.yaml).\n") in md
+    # With a run, an ablation's line sets it beside the baseline (P(> baseline), the baseline's dips); the
+    # baseline's own line does not compare it with itself.
+    fake_run(root, "small_tau", 0, evals=[(600, 5.0), (1200, 120.0)], env=walker, tau=0.0005)
+    md = (report_of(root, tmp_path, claims=SEED_CLAIMS)[3] / "summary.md").read_text()
+    small = next(ln for ln in md.splitlines() if ln.startswith("- **small_tau**"))
+    assert "; P(> baseline) 0.50; dips 0.0 a run (baseline 0.0); " in small
+    base = next(ln for ln in md.splitlines() if ln.startswith("- **baseline**"))
+    assert "P(> baseline)" not in base and "; dips 0.0 a run; " in base
+
+
+def test_the_final_score_window_is_configurable(tmp_path):
+    root = tmp_path / "s"
+    fake_run(root, "baseline", 0, evals=[(s, float(s)) for s in range(100, 1201, 100)])  # 12 evaluations
+    out = tmp_path / "r"
+    result = subprocess.run([TD3LAB, "report", str(root), "--out", str(out), "--final-evals", "3",
+                             "--final-fraction", "0.5"], capture_output=True, text=True)
+    assert result.returncode == 0, result.stderr
+    r = pd.read_csv(out / "summary_runs.csv").iloc[0]
+    assert r["final_evals"] == 3 and r["final_score"] == 1100.0  # 1000, 1100, 1200
+    assert "last <=3 evaluations within its last 50% of steps" in (out / "summary.md").read_text()
+
+
+def test_report_on_nothing(tmp_path):
+    empty = subprocess.run([TD3LAB, "report", str(tmp_path / "missing")], capture_output=True, text=True)
+    assert empty.returncode == 2 and "does not exist" in empty.stderr and "Traceback" not in empty.stderr

@@ -1,0 +1,136 @@
+"""td3lab.analysis.stats: the statistics on hand-computed numbers (IQM, bootstrap intervals, P(improvement), final
+scores, dips), and the summary of small studies written by hand (failed and interrupted runs, sample efficiency,
+budgets) checked number by number in summary.csv and summary_runs.csv."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from helpers import REPO, fake_run, report_of
+
+from td3lab.analysis import (
+    bootstrap_ci,
+    dips,
+    episodes_to_solve,
+    final_score,
+    iqm,
+    mean_over_training,
+    moving_average,
+    probability_of_improvement,
+    two_sample_ci,
+)
+from td3lab.analysis.stats import iqm_difference, steps_to_eval_solve
+
+SEED_CLAIMS = REPO / "sweeps" / "claims" / "seed_study.yaml"
+
+
+def test_iqm_is_the_25_percent_trimmed_mean():
+    assert iqm([1, 2, 3, 4]) == 2.5  # int(0.25 * 4) = 1 cut each end: mean(2, 3)
+    assert iqm([0, 10, 10, 10, 10, 100, 1000, 5]) == 10.0  # sorted 0 5 [10 10 10 10] 100 1000
+
+
+def test_percentile_bootstrap_interval_1d_and_2d():
+    lo, hi = bootstrap_ci([5.0, 5.0, 5.0], np.mean)
+    assert lo == hi == 5.0
+    lo, hi = bootstrap_ci([0.0, 10.0], np.mean, n_boot=4000)
+    assert lo == 0.0 and hi == 10.0  # a 2-run resample is one run, the other, or their mean
+    m = np.array([[0.0, 1.0, 5.0], [2.0, 3.0, np.nan]])
+    lo, hi = bootstrap_ci(m, np.nanmean, n_boot=4000)
+    assert lo.tolist() == [0.0, 1.0, 5.0] and hi.tolist() == [2.0, 3.0, 5.0]
+
+
+def test_probability_of_improvement_and_two_sample_intervals():
+    assert probability_of_improvement([3.0, 1.0], [1.0, 0.0]) == 0.875  # (1 + 1 + 0.5 + 1) / 4
+    assert two_sample_ci([5.0, 6.0], [1.0, 2.0], probability_of_improvement) == (1.0, 1.0)
+    assert two_sample_ci([5.0, 5.0], [1.0, 1.0], iqm_difference) == (4.0, 4.0)
+    lo, hi = two_sample_ci([0.0, 10.0], [0.0, 0.0], iqm_difference, n_boot=4000)
+    assert lo == 0.0 and hi == 10.0
+
+
+def test_moving_average_is_over_full_windows_only():
+    ma = moving_average([1.0, 2.0, 3.0], window=2)
+    assert np.isnan(ma[0]) and ma[1:].tolist() == [1.5, 2.5]
+    assert np.isnan(moving_average(np.ones(75), 100)).all()  # 75 episodes: no full window
+    assert episodes_to_solve([0, 10, 10, 0, 10], threshold=10, window=2) == 3
+    assert episodes_to_solve([10], threshold=10, window=2) is None
+    assert steps_to_eval_solve([5000, 10000, 15000], [100, 301, 250], 300) == 10000
+
+
+def test_final_score_never_reaches_back_past_the_last_20_percent():
+    steps = np.arange(5000, 20001, 5000)  # 4 evaluations of a 20k-step run
+    assert final_score([10, 20, 30, 40], steps, 20000) == 40.0  # only 20k is >= 16k
+    steps = np.arange(1000, 100001, 1000)  # 100 evaluations: the last 10 are all in the last 20%
+    assert final_score(np.arange(100.0), steps, 100000) == pytest.approx(np.mean(np.arange(90.0, 100.0)))
+    assert final_score([1.0, 3.0]) == 2.0  # without steps: the last 10
+
+
+def test_dips_and_the_normalised_area():
+    # After the first evaluation above 0 (10): best so far 10, 200, 200, 200, 250, 250; more than 100 below it:
+    # 50 (< 100), 90 (< 100), 120 (< 150).
+    assert dips([-50, 10, 200, 50, 90, 250, 120], margin=100) == 3
+    assert dips([-50, -20], margin=100) == 0
+    assert mean_over_training([0, 10, 20], [0, 10, 0]) == 5.0  # area 100 over 20 steps
+
+
+def test_a_final_score_without_steps_is_the_mean_of_the_last_evaluations():
+    """Twelve evaluations 1..12: the last 10 average 7.5 (the first 10 would be 5.5); with 3 of them, 11."""
+    from td3lab.analysis.stats import final_score
+
+    x = list(range(1, 13))
+    assert final_score(x) == 7.5
+    assert final_score(x, last_n=3) == 11.0
+    assert final_score(x, global_steps=[1000 * i for i in x]) == 11.0  # only the last 20% of 12k steps: 10k-12k
+
+
+def test_failed_and_interrupted_runs_stay_out_of_the_statistics(tmp_path):
+    root = tmp_path / "s"
+    fake_run(root, "baseline", 0, evals=[(600, 50.0), (1200, 100.0)])
+    fake_run(root, "small_tau", 0, evals=[(600, 50.0), (1200, 75.0)])
+    fake_run(root, "small_tau", 1, evals=[(600, -450.0)], state="failed", error="TrainingDiverged: nan")
+    fake_run(root, "small_tau", 2, evals=[(600, 0.0)], state="interrupted")
+    summary, runs, _, out = report_of(root, tmp_path)
+    s = summary.set_index("configuration")
+    assert s.loc["small_tau", "n"] == 1 and s.loc["small_tau", "iqm"] == 75.0  # the completed seed alone
+    assert s.loc["small_tau", "failed"] == 1 and s.loc["small_tau", "not_included"] == 1
+    r = runs.set_index(["configuration", "seed"])
+    assert r.loc[("small_tau", 1), "state"] == "failed" and r.loc[("small_tau", 1), "error"] == "TrainingDiverged: nan"
+    assert not r.loc[("small_tau", 1), "included"] and np.isnan(r.loc[("small_tau", 1), "final_score"])
+    md = (out / "summary.md").read_text()
+    assert "| small_tau | 1 (+1 failed, 1 unfinished) |" in md
+    assert "Failed, left out: small_tau seed 1 at step 600: TrainingDiverged: nan" in md
+
+    # With unfinished runs included, every run is compared at the largest step all reached: 600.
+    summary, runs, _, out = report_of(root, tmp_path / "with", include_running=True)
+    s = summary.set_index("configuration")
+    assert s.loc["small_tau", "n"] == 2 and s.loc["small_tau", "compared_at_step"] == 600
+    assert s.loc["small_tau", "iqm"] == 25.0 and s.loc["baseline", "iqm"] == 50.0  # mean(50, 0); 50 at 600
+    assert "cut at step 600" in (out / "summary.md").read_text()
+
+
+def test_sample_efficiency_is_k_of_n_and_the_median_among_those(tmp_path):
+    root = tmp_path / "s"
+    walker = "BipedalWalker-v3"  # with the seed study's claims, on its env: its measures (eval >= 0, dips) shown
+    fake_run(root, "baseline", 0, evals=[(400, -5.0), (800, 60.0), (1200, 70.0)], env=walker)  # >= 0, >= 50 at 800
+    fake_run(root, "baseline", 1, evals=[(400, 5.0), (800, 20.0), (1200, 55.0)], env=walker)  # at 400, at 1200
+    fake_run(root, "baseline", 2, evals=[(400, -5.0), (800, -4.0), (1200, -3.0)], env=walker)  # never
+    summary, _, _, out = report_of(root, tmp_path, claims=SEED_CLAIMS)
+    s = summary.iloc[0]
+    assert s["reached_eval_0"] == 2 and s["median_steps_to_eval_0"] == 600.0
+    assert s["reached_eval_solve"] == 2 and s["median_steps_to_eval_solve"] == 1000.0
+    md = (out / "summary.md").read_text()
+    assert "| baseline | 3 |" in md and "2 of 3, median 600" in md
+    assert "| eval >= 0 |" in md and "The study's claims" in md
+
+
+def test_budgets_are_named_and_compared_alike(tmp_path):
+    """A longer baseline (Stage 2) beside 300k runs: labelled by its budget, never an ablation's reference."""
+    root = tmp_path / "s"
+    fake_run(root, "baseline", 0, evals=[(300, 10.0)], total=300)
+    fake_run(root, "baseline", 0, evals=[(300, 10.0), (1000, 90.0)], total=1000, sub="long")
+    fake_run(root, "small_tau", 0, evals=[(300, 30.0)], total=300)
+    summary, _, _, _ = report_of(root, tmp_path)
+    s = summary.set_index("configuration")
+    assert set(s.index) == {"baseline · train.total_steps=300", "baseline · train.total_steps=1000",
+                            "small_tau · train.total_steps=300"}
+    small = s.loc["small_tau · train.total_steps=300"]
+    assert small["baseline"] == "baseline · train.total_steps=300" and small["iqm_diff_vs_baseline"] == 20.0
