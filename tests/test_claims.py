@@ -11,7 +11,7 @@ import pandas as pd
 import pytest
 from helpers import REPO, TRAIN, fake_run
 
-from td3lab.analysis.claims import evaluate, find_claims, read_claims, walk_returns
+from td3lab.analysis.claims import Claim, StudyClaims, evaluate, find_claims, read_claims, walk_returns
 from td3lab.analysis.load import AnalysisError, load_runs
 from td3lab.analysis.measures import Evidence, reached, train_first_reached
 from td3lab.analysis.stats import dips, iqm, iqm_trims, outcomes, summarize
@@ -43,6 +43,11 @@ def _episodes(returns: list[list[float]], prefix: str = "r") -> pd.DataFrame:
     return pd.DataFrame(rows, columns=["run_dir", "episode", "return"])
 
 
+def claim_of(claims: StudyClaims, name: str) -> Claim | None:
+    """The claim a claims file makes of configuration ``name``, if any."""
+    return next((c for c in claims.claims if c.configuration == name), None)
+
+
 def _ev(runs, evals=None, episodes=None, row=None) -> Evidence:
     return Evidence.of(runs, evals if evals is not None else _evals([]), episodes, row)
 
@@ -51,7 +56,7 @@ def _verdict(name: str, runs, evals, row=ROW, base_runs=None, base_evals=None, e
              base_episodes=None):
     """``name``'s claim on ``runs``; the baseline runs are also the control (the seed file's control)."""
     base = _ev(base_runs, base_evals, base_episodes) if base_runs is not None else None
-    return evaluate(claims, claims.for_configuration(name), _ev(runs, evals, episodes, row), base, base)
+    return evaluate(claims, claim_of(claims, name), _ev(runs, evals, episodes, row), base, base)
 
 
 # -- "never" (holds: none): refuted by any run; confirmed only past the horizon beside a control that rose -----
@@ -151,10 +156,10 @@ def test_a_never_on_solving_in_training_reads_its_control_too(tmp_path):
                                     "- {measure: solved_in_training, holds: none}"))
     claims = read_claims(path)
     mine, control = _runs(3, episodes=[10] * 3), _runs(3, prefix="b", solved=[4, 5, NAN])  # 2 of 3 by episode 5
-    v, counts = evaluate(claims, claims.for_configuration("slow"), _ev(mine), _ev(control), _ev(control))
+    v, counts = evaluate(claims, claim_of(claims, "slow"), _ev(mine), _ev(control), _ev(control))
     assert v == "confirmed" and "control baseline: 2 of 3 reached it by episode 5" in counts
     control = _runs(3, prefix="b", solved=[4, 6, NAN])
-    v, _ = evaluate(claims, claims.for_configuration("slow"), _ev(mine), _ev(control), _ev(control))
+    v, _ = evaluate(claims, claim_of(claims, "slow"), _ev(mine), _ev(control), _ev(control))
     assert v == "not refuted at this budget"
 
 

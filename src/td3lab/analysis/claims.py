@@ -70,9 +70,6 @@ class StudyClaims:
     horizon: int | None = None  # training episodes a "never" is read past
     control: str | None = None  # the configuration that must rise within the horizon for a "never"
 
-    def for_configuration(self, name: str) -> Claim | None:
-        return next((c for c in self.claims if c.configuration == name), None)
-
     def measures(self) -> list[str]:
         return list(dict.fromkeys(k.measure for c in self.claims for k in c.checks))
 
