@@ -15,7 +15,7 @@ from td3lab import schema, train
 from td3lab.config import ConfigError, validate
 
 pytest.importorskip("wandb")
-from td3lab.wandb_mirror import history, mode, run_config  # noqa: E402
+from td3lab.wandb_mirror import _records_of, history, mode  # noqa: E402
 
 ARGS = ["env=pendulum", *TINY, "train.total_steps=2000", "train.wandb=true"]
 
@@ -31,6 +31,12 @@ def not_logged_in(monkeypatch, tmp_path):
 
 def _rows(hist: list[dict], tag: str) -> list[tuple[int, float]]:
     return [(row["_step"], row[tag]) for row in hist if tag in row]
+
+
+def run_config(run_dir, run_id: str) -> dict:
+    """The config the run's first W&B file records."""
+    rec = next(_records_of(run_dir, run_id, "run"), None)
+    return {i.key: json.loads(i.value_json) for i in rec.run.config.update} if rec is not None else {}
 
 
 def test_offline_unless_logged_in(monkeypatch, tmp_path):

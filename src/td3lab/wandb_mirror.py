@@ -93,12 +93,6 @@ def history(run_dir: str | Path, run_id: str | None = None) -> list[dict[str, An
             for rec in _records_of(run_dir, run_id, "history")]
 
 
-def run_config(run_dir: str | Path, run_id: str) -> dict[str, Any]:
-    """The config the run's first W&B file records."""
-    rec = next(_records_of(run_dir, run_id, "run"), None)
-    return {i.key: json.loads(i.value_json) for i in rec.run.config.update} if rec is not None else {}
-
-
 class WandbMirror:
     """One launch's W&B run: the rows of RunDir.log, by schema.MIRROR_SCALARS, at step = the row's global step."""
 
