@@ -19,16 +19,13 @@ class EnjoyError(ValueError):
     """A run dir or checkpoint that is not there."""
 
 
-# A shipped run (results/) keeps no latest.pt, only its final actor: "latest" then means that actor.
-LATEST, FINAL_ACTOR = schema.LATEST, schema.FINAL_ACTOR
-
-
 def checkpoint_path(run_dir: Path, checkpoint: str) -> Path:
     """The file ``checkpoint`` names in the run's checkpoints/ ("latest": latest.pt, else the final actor)."""
     folder = Path(run_dir) / schema.CHECKPOINTS
     path = folder / (checkpoint if checkpoint.endswith(".pt") else f"{checkpoint}.pt")
-    if path.name == LATEST and not path.is_file() and (folder / FINAL_ACTOR).is_file():
-        return folder / FINAL_ACTOR
+    # A shipped run (results/) keeps no latest.pt, only its final actor: "latest" then means that actor.
+    if path.name == schema.LATEST and not path.is_file() and (folder / schema.FINAL_ACTOR).is_file():
+        return folder / schema.FINAL_ACTOR
     return path
 
 

@@ -22,7 +22,6 @@ import yaml
 from td3lab import schema
 
 SHIPPED = (schema.CONFIG, schema.STATUS, schema.PROVENANCE, schema.EPISODES, schema.EVALS, schema.LOSSES)
-FINAL_ACTOR = schema.FINAL_ACTOR
 
 
 def _budget(run: Path, status: dict) -> tuple[int | None, int | None]:
@@ -92,7 +91,7 @@ def ship(study: Path, dest: Path, actors: set[str], only: set[str] | None = None
             state = torch.load(run / schema.CHECKPOINTS / schema.LATEST, map_location="cpu", weights_only=False)
             (tmp / schema.CHECKPOINTS).mkdir()
             actor = {k: v.clone() for k, v in state["agent"]["actor"].items()}
-            torch.save({"actor": actor}, tmp / schema.CHECKPOINTS / FINAL_ACTOR)
+            torch.save({"actor": actor}, tmp / schema.CHECKPOINTS / schema.FINAL_ACTOR)
         shutil.rmtree(out, ignore_errors=True)
         tmp.rename(out)
         result.lines.append(f"{rel}: shipped (completed at step {status['global_step']}, "
