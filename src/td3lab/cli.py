@@ -166,11 +166,3 @@ def train_main() -> None:
         print(f"td3lab-train: cannot create the run dir: {io_error_message(ex, Path(ex.filename or '.'))}",
               file=sys.stderr)
         raise SystemExit(1) from None
-
-
-def main(argv: list[str] | None = None) -> None:
-    """Compatibility only: the ``td3lab`` console script of an environment installed before the tools moved to
-    tools.py names td3lab.cli:main. Remove once every environment is reinstalled (make setup)."""
-    from td3lab.tools import main as tools_main
-
-    tools_main(argv)
