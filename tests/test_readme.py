@@ -198,3 +198,14 @@ def test_the_keys_a_launch_may_change_are_the_schemas():
     rundir = (REPO / "docs" / "rundir.md").read_text().replace("\n  ", " ")
     for key in schema.RESUMABLE_KEYS:
         assert f"`{key}`" in rundir, key
+
+
+def test_the_layout_names_every_module():
+    """docs/extending.md's layout has a line for each module of src/td3lab/, so a module added or moved is drawn."""
+    text = DOCS[REPO / "docs" / "extending.md"]
+    layout = text[text.index("## Layout"):]
+    layout = layout[:layout.index("\n```\n", layout.index("```") + 3)]
+    src = REPO / "src" / "td3lab"
+    missing = [str(p.relative_to(src)) for p in sorted(src.rglob("*.py"))
+               if p.name != "__init__.py" and not re.search(rf"^\s+{re.escape(p.name)}\s", layout, re.M)]
+    assert not missing, f"docs/extending.md's layout lacks {missing}"
