@@ -23,8 +23,8 @@ from td3lab.bench.references import SB3_REFERENCES
 from td3lab.bench.report import TARGETS, format_results, format_study, targets
 from td3lab.bench.roofline import update_flops
 from td3lab.bench.study import PROTOCOLS, STUDY_CHECKPOINT_EVERY, StudySizeError, StudySizes
-from td3lab.tools import build_parser
 from td3lab.config import AgentConfig, TrainConfig
+from td3lab.tools import build_parser
 
 
 def test_bench_quick_writes_every_field(tmp_path):
