@@ -193,6 +193,16 @@ def _phases(us: dict[str, float], wall_us_per_step: float, steps: int = 1000) ->
             "seconds": {k: v * steps / 1e6 for k, v in us.items()}, "us_per_step": dict(us)}
 
 
+def test_an_earlier_tdlabs_episode_block_is_grouped_as_the_update():
+    """A --train-cmd of a checkout from before the schedule was data times an episode's block as one phase."""
+    from td3lab.bench.phases import group_phases
+
+    groups = group_phases(_phases({"env step": 100.0, "update block": 600.0, "episode end and reset": 20.0}, 750.0),
+                          gemm_us_per_step=400.0)
+    assert groups["update: GEMM (estimate)"] == 400.0 and groups["update: rest"] == pytest.approx(200.0)
+    assert groups["logging"] == 20.0 and groups["unaccounted"] == pytest.approx(30.0)
+
+
 def test_every_phase_the_loop_times_is_in_a_group():
     assert set(PHASE_GROUPS) == set(LOOP_PHASES)
     clock_laps = set(re.findall(r'clock\.lap\("([^"]+)"\)', (REPO / "src/td3lab/loop.py").read_text()))

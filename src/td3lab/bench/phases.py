@@ -18,6 +18,10 @@ PHASE_GROUPS = {
     "episode end and reset": "logging",  # the episode's row, status, progress, snapshots, and the env reset
     "checkpoint": "checkpoints",
 }
+# Phases an earlier td3lab timed (a --train-cmd of an older checkout): until the update schedule became data, the
+# episode schedule timed an episode's block as one phase, its batch sampling and loss logging inside, and a
+# checkpoint inside "episode end and reset". Their group is the one their bulk belongs to.
+EARLIER_PHASES = {"update block": "update"}
 GEMM, UPDATE_REST, UNACCOUNTED = "update: GEMM (estimate)", "update: rest", "unaccounted"
 # The groups in the order they are reported; together they are the step's wall time.
 GROUPS = ("env", "acting", GEMM, UPDATE_REST, "evaluation", "buffer", "logging", "checkpoints", UNACCOUNTED)
@@ -40,13 +44,14 @@ def group_phases(phases: dict, gemm_us_per_step: float) -> dict[str, float]:
     of PHASE_GROUPS, the update split into ``gemm_us_per_step`` (an estimate of its GEMMs, from their FLOPs and a
     measured rate) and the rest, and what no phase explains (the loop's wall a step minus every phase). The groups
     sum to the wall a step. A phase in no group raises UnknownPhase naming it."""
-    unknown = sorted(set(phases["us_per_step"]) - set(PHASE_GROUPS))
+    known = {**PHASE_GROUPS, **EARLIER_PHASES}
+    unknown = sorted(set(phases["us_per_step"]) - set(known))
     if unknown:
         raise UnknownPhase(f"phase_times.json holds phase(s) {', '.join(map(repr, unknown))} that no group of "
                            "td3lab.bench.phases.PHASE_GROUPS holds: add each to a group")
-    sums = {group: 0.0 for group in [*PHASE_GROUPS.values(), UNACCOUNTED]}
+    sums = {group: 0.0 for group in [*known.values(), UNACCOUNTED]}
     for phase, us in phases["us_per_step"].items():
-        sums[PHASE_GROUPS[phase]] += us
+        sums[known[phase]] += us
     sums[UNACCOUNTED] = phases["wall_s"] / phases["steps"] * 1e6 - sum(phases["us_per_step"].values())
     update = sums.pop("update")
     sums[GEMM], sums[UPDATE_REST] = gemm_us_per_step, update - gemm_us_per_step
