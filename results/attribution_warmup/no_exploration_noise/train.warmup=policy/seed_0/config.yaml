@@ -28,6 +28,7 @@ env:
   solve_window: 100
 train:
   total_steps: 300000
+  total_episodes: null
   eval_every: 5000
   eval_episodes: 10
   checkpoint_every: 25000
@@ -41,4 +42,5 @@ train:
   time_phases: false
   update_every: step
   truncation_as_terminal: false
+  warmup_updates: false
   warmup: policy
