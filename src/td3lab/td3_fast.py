@@ -8,7 +8,8 @@ which is what one CPU core is short of at these small shapes:
   Adam is one fused kernel over one tensor and each Polyak step one ``lerp_``;
 - gradients are written straight into one flat gradient tensor with ``out=`` products; the ReLU
   masks come from the activations kept in the forward pass; no autograd graph is built;
-- the twin critics are one batched product a layer, and the actor step takes dQ1/da only.
+- the twin critics are one product a layer each, one member after the other (on one core this measured
+  faster than one batched product over both), and the actor step takes dQ1/da only.
 
 The modules stay ordinary ``nn.Module`` objects over the same memory, so state dicts, snapshots,
 ``td3lab enjoy`` and the readable update all see the fast path's parameters, and checkpoints keep the
@@ -165,36 +166,43 @@ class FastTD3(TD3):
         t = torch.addmm(p[f"net.{last}.bias"], h, p[f"net.{last}.weight"].t()).tanh_()
         return torch.addcmul(self.center, self.scale, t), t
 
-    def _critic_forward(self, net: str, sa: torch.Tensor, keep: list | None = None) -> torch.Tensor:
-        """Every member's Q(s, a), (n, B, 1), from the (B, obs+act) input; ``keep`` gets each layer's input."""
-        p = self.p[net]
-        h = sa.unsqueeze(0).expand(self.critic.n, -1, -1)
-        for i in range(self.n_layers):
+    def _q_forward(self, net: str, k: int, sa: torch.Tensor, keep: list | None = None,
+                   out: torch.Tensor | None = None) -> torch.Tensor:
+        """Critic member k's Q(s, a), (B, 1), from the (B, obs+act) input; ``keep`` gets each layer's input."""
+        p, h = self.p[net], sa
+        for i in range(self.n_layers - 1):
             if keep is not None:
                 keep.append(h)
-            h = torch.baddbmm(p[f"biases.{i}"], h, p[f"weights.{i}"])
-            if i < self.n_layers - 1:
-                h = h.relu_()
-        return h
-
-    def _q1_forward(self, sa: torch.Tensor, keep: list) -> torch.Tensor:
-        """The first critic's Q(s, a), (B, 1); ``keep`` gets each layer's input."""
-        p, h = self.p["critic"], sa
-        for i in range(self.n_layers):
+            h = torch.addmm(p[f"biases.{i}"][k], h, p[f"weights.{i}"][k]).relu_()
+        if keep is not None:
             keep.append(h)
-            h = torch.addmm(p[f"biases.{i}"][0], h, p[f"weights.{i}"][0])
-            if i < self.n_layers - 1:
-                h = h.relu_()
-        return h
+        last = self.n_layers - 1
+        if out is None:
+            return torch.addmm(p[f"biases.{last}"][k], h, p[f"weights.{last}"][k])
+        return torch.addmm(p[f"biases.{last}"][k], h, p[f"weights.{last}"][k], out=out)
 
-    def _critic_backward(self, dq: torch.Tensor, inputs: list[torch.Tensor]) -> None:
+    def _critic_forward(self, net: str, sa: torch.Tensor, keep: list | None = None) -> torch.Tensor:
+        """Every member's Q(s, a), (n, B, 1), one member after the other (one product a layer each: on one
+        core, faster than a batched product over the members); ``keep`` gets member k's layer inputs at
+        ``keep[k]``."""
+        qs = sa.new_empty(self.critic.n, sa.shape[0], 1)
+        for k in range(self.critic.n):
+            inputs: list[torch.Tensor] | None = None if keep is None else []
+            self._q_forward(net, k, sa, inputs, out=qs[k])
+            if keep is not None:
+                keep.append(inputs)
+        return qs
+
+    def _critic_backward(self, dq: torch.Tensor, inputs: list[list[torch.Tensor]]) -> None:
         """Weight and bias gradients of every critic member from dL/dQ (n, B, 1), into the flat gradient."""
-        p, g, grad = self.p["critic"], self.g["critic"], dq
-        for i in reversed(range(self.n_layers)):
-            torch.bmm(inputs[i].transpose(1, 2), grad, out=g[f"weights.{i}"])
-            torch.sum(grad, dim=1, keepdim=True, out=g[f"biases.{i}"])
-            if i > 0:
-                grad = _relu_backward(torch.bmm(grad, p[f"weights.{i}"].transpose(1, 2)), inputs[i], 0)
+        p, g = self.p["critic"], self.g["critic"]
+        for k in range(self.critic.n):
+            grad = dq[k]
+            for i in reversed(range(self.n_layers)):
+                torch.mm(inputs[k][i].t(), grad, out=g[f"weights.{i}"][k])
+                torch.sum(grad, dim=0, keepdim=True, out=g[f"biases.{i}"][k])
+                if i > 0:
+                    grad = _relu_backward(torch.mm(grad, p[f"weights.{i}"][k].t()), inputs[k][i], 0)
 
     def _q1_action_grad(self, dq1: torch.Tensor, inputs: list[torch.Tensor]) -> torch.Tensor:
         """dL/da through the first critic, its weights held constant (no weight gradients computed)."""
@@ -237,7 +245,7 @@ class FastTD3(TD3):
         target_q = torch.addcmul(batch.reward, batch.not_done, next_qs.amin(dim=0), value=self.gamma)
 
         # Critic step: the sum of the critics' mean squared errors; dL/dQ_k = 2 (Q_k - y) / B.
-        inputs: list[torch.Tensor] = []
+        inputs: list[list[torch.Tensor]] = []
         current_qs = self._critic_forward("critic", torch.cat([batch.obs, batch.action], dim=-1), inputs)
         err = current_qs - target_q
         critic_loss = err.square().mean(dim=(1, 2)).sum()
@@ -251,7 +259,7 @@ class FastTD3(TD3):
             actor_inputs: list[torch.Tensor] = []
             action, t = self._actor_forward("actor", batch.obs, actor_inputs)
             q_inputs: list[torch.Tensor] = []
-            q1 = self._q1_forward(torch.cat([batch.obs, action], dim=-1), q_inputs)
+            q1 = self._q_forward("critic", 0, torch.cat([batch.obs, action], dim=-1), q_inputs)
             actor_loss = -q1.mean()
             da = self._q1_action_grad(torch.full_like(q1, -1.0 / b), q_inputs)
             # Through a = center + scale * tanh(u): du = da * scale * (1 - t^2).
