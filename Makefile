@@ -12,7 +12,7 @@ TORCH_PIP_ARGS ?=
 .PHONY: setup quickstart test test-quick lint clean study ship report study-stage2 ship-stage2 report-stage2 \
         study-stage3 ship-stage3 report-stage3 study-td3paper \
         study-attribution ship-attribution report-attribution study-stage4 ship-stage4 report-stage4 \
-        study-paper-tasks ship-paper-tasks report-paper-tasks bench-study
+        study-paper-tasks ship-paper-tasks report-paper-tasks bench-study readme-speed
 
 setup: $(STAMP)
 
@@ -148,6 +148,13 @@ bench-study: $(STAMP)
 	mkdir -p results/bench
 	$(BIN)/td3lab bench --study $(BENCH_STUDY_ARGS) --json results/bench/$$(date -u +%Y-%m-%d)_study_$$($(BIN)/python \
 	    -c "from td3lab.bench.common import cpu_slug; print(cpu_slug())").json
+
+# The README's speed figures (its results:speed block) from the bench's JSONs in results/bench/: a bench and a
+# study-mode bench, the ones the README names; point these at new ones after measuring again.
+SPEED_BENCH ?= results/bench/2026-12-18_amd-epyc-2core.json
+SPEED_STUDY ?= results/bench/2026-12-18_study_amd-epyc-2core.json
+readme-speed: $(STAMP)
+	$(BIN)/td3lab speed $(SPEED_BENCH) $(SPEED_STUDY) --readme README.md
 
 lint: $(STAMP)
 	$(BIN)/ruff check .

@@ -322,3 +322,23 @@ def test_the_cpu_in_results_bench_file_names():
     assert cpu_slug("Intel(R) Xeon(R) Processor", 2) == "intel-xeon-2core"  # as results/bench/ names it
     assert cpu_slug("AMD EPYC 7B13 64-Core Processor", 2) == "amd-epyc-7b13-64-core-2core"
     assert cpu_slug("Intel(R) Core(TM) i7-8700 CPU @ 3.20GHz", 12) == "intel-core-i7-8700-12core"
+
+
+def test_speed_refuses_a_json_of_the_wrong_kind_and_leaves_the_readme_as_it_was(tmp_path, capsys):
+    from td3lab.tools import main
+
+    study = sorted((REPO / "results" / "bench").glob("*_study_*.json"))[-1]
+    readme = tmp_path / "README.md"
+    readme.write_text("a\n<!-- results:speed:start -->\nold\n<!-- results:speed:end -->\n")
+    with pytest.raises(SystemExit) as e:
+        main(["speed", str(study), str(study), "--readme", str(readme)])
+    assert e.value.code == 2
+    assert "has no 'td3lab_steps_per_s': not the JSON of td3lab bench --json" in capsys.readouterr().err
+    assert readme.read_text() == "a\n<!-- results:speed:start -->\nold\n<!-- results:speed:end -->\n"
+    bench = REPO / "results" / "bench" / "2026-12-18_amd-epyc-2core.json"
+    with pytest.raises(SystemExit) as e:
+        main(["speed", str(bench), str(study), "--readme", str(readme)])
+    assert e.value.code == 0
+    text = readme.read_text()
+    assert text.startswith("a\n<!-- results:speed:start (td3lab speed ") and "| end to end, one run |" in text
+    assert text.endswith("<!-- results:speed:end -->\n")

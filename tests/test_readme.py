@@ -209,3 +209,21 @@ def test_the_layout_names_every_module():
     missing = [str(p.relative_to(src)) for p in sorted(src.rglob("*.py"))
                if p.name != "__init__.py" and not re.search(rf"^\s+{re.escape(p.name)}\s", layout, re.M)]
     assert not missing, f"docs/extending.md's layout lacks {missing}"
+
+
+def test_the_readmes_speed_figures_are_what_the_jsons_it_names_give():
+    """The speed block is `td3lab speed`'s rendering of the two bench JSONs its start marker names, the ones the
+    Makefile's readme-speed target names; a hand-edited figure or a JSON replaced without `make readme-speed`
+    fails here."""
+    import json
+
+    from td3lab.bench.report import speed_block
+
+    marker = re.search(r"<!-- results:speed:start \(td3lab speed (\S+) (\S+) --readme README.md\) -->", README)
+    assert marker, "the README's speed block names no JSONs: run make readme-speed"
+    bench, study = marker.groups()
+    makefile = (REPO / "Makefile").read_text()
+    assert f"SPEED_BENCH ?= {bench}\n" in makefile and f"SPEED_STUDY ?= {study}\n" in makefile
+    block = speed_block(json.loads((REPO / bench).read_text()), json.loads((REPO / study).read_text()), [bench, study])
+    assert block in README
+    assert "1.83x" in block and "SB3's TD3, denormals flushed" in block  # both references, as measured

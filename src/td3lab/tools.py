@@ -145,6 +145,36 @@ def bench_command(args) -> int:
     return run(args)
 
 
+def speed_command(args) -> int:
+    import json
+
+    from td3lab.analysis.blocks import replace_block
+    from td3lab.analysis.load import AnalysisError
+    from td3lab.bench.report import speed_block
+
+    loaded = {}
+    for path, kind, key in ((args.bench, "td3lab bench --json", "td3lab_steps_per_s"),
+                            (args.study, "td3lab bench --study --json", "protocols")):
+        try:
+            loaded[kind] = json.loads(path.read_text())
+        except (OSError, json.JSONDecodeError) as e:
+            print(f"td3lab speed: {path}: cannot be read as JSON ({e})", file=sys.stderr)
+            return 2
+        if key not in loaded[kind]:
+            print(f"td3lab speed: {path} has no '{key}': not the JSON of {kind}", file=sys.stderr)
+            return 2
+    block = speed_block(*loaded.values(), [str(args.bench), str(args.study)])
+    print(block)
+    if args.readme:
+        try:
+            changed = replace_block(args.readme, "speed", block)
+        except AnalysisError as e:
+            print(f"td3lab speed: {e}", file=sys.stderr)
+            return 2
+        print(f"{args.readme}: the speed block {'updated' if changed else 'already current'}")
+    return 0
+
+
 def build_parser():
     """``td3lab``'s argument parser: every subcommand and its options."""
     import argparse
@@ -219,6 +249,12 @@ def build_parser():
     add_study_arguments(p)
     p.add_argument("--json", type=Path, help="also write the results here")
     p.set_defaults(func=bench_command)
+    p = sub.add_parser("speed", help="the README's speed figures from a bench's JSON and a study-mode bench's JSON")
+    p.add_argument("bench", type=Path, help="the JSON of td3lab bench --json (e.g. results/bench/<date>_<cpu>.json)")
+    p.add_argument("study", type=Path, help="the JSON of td3lab bench --study --json")
+    p.add_argument("--readme", type=Path, help="also put the figures into this markdown file, between its "
+                                               "results:speed markers")
+    p.set_defaults(func=speed_command)
     return parser
 
 

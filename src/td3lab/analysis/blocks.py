@@ -1,6 +1,7 @@
 """A generated block of a markdown file (docs/results.md, README.md): the text between a study's two markers,
 ``<!-- results:STUDY:start ... -->`` and ``<!-- results:STUDY:end -->``, replaced by a report's table
-(``update_readme``), its headings one level down (``readme_block``); the rest of the file is left as it is.
+(``update_readme``), its headings one level down (``readme_block``), or any other generated block
+(``replace_block``: the bench's speed figures); the rest of the file is left as it is.
 """
 
 from __future__ import annotations
@@ -19,15 +20,20 @@ def readme_block(study: str, summary_md: str) -> str:
     return f"<!-- results:{study}:start (td3lab report --readme) -->\n{body}\n<!-- results:{study}:end -->"
 
 
+def replace_block(page: Path, name: str, block: str) -> bool:
+    """Replace the text between ``page``'s two ``results:NAME`` markers, the markers included, by ``block``
+    (which holds its own); whether anything changed. A page without both markers is an AnalysisError."""
+    text = page.read_text(encoding="utf-8")
+    start, end = f"<!-- results:{name}:start", f"<!-- results:{name}:end -->"
+    if start not in text or end not in text:
+        raise AnalysisError(f"{page} has no '{start} ...' / '{end}' markers for the table")
+    head, rest = text.split(start, 1)
+    new = head + block + rest.split(end, 1)[1]
+    if new != text:
+        page.write_text(new, encoding="utf-8")
+    return new != text
+
+
 def update_readme(readme: Path, study: str, summary_md: str) -> bool:
     """Replace the study's block in ``readme`` (it must have the two markers); whether anything changed."""
-    text = readme.read_text(encoding="utf-8")
-    start, end = f"<!-- results:{study}:start", f"<!-- results:{study}:end -->"
-    if start not in text or end not in text:
-        raise AnalysisError(f"{readme} has no '{start} ...' / '{end}' markers for the table")
-    head, rest = text.split(start, 1)
-    tail = rest.split(end, 1)[1]
-    new = head + readme_block(study, summary_md) + tail
-    if new != text:
-        readme.write_text(new, encoding="utf-8")
-    return new != text
+    return replace_block(readme, study, readme_block(study, summary_md))

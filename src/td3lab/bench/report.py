@@ -139,3 +139,40 @@ def format_study(r: dict) -> str:
     lines.append("  " + " " * width + "".join(name.rjust(col) for name in protocols))
     lines += ["  " + label.ljust(width) + "".join(c.rjust(col) for c in cells) for label, cells in rows]
     return "\n".join(lines)
+
+
+def speed_block(bench: dict, study: dict, sources: list[str]) -> str:
+    """The README's speed figures, between its ``results:speed`` markers: td3lab against both SB3 references and
+    its roofline (``td3lab bench --json``), and a study's runs two at a time (``td3lab bench --study --json``),
+    each with its machine, commit and n. ``sources`` are the two JSONs' paths, named in the start marker."""
+    m, sm = bench["machine"], study["machine"]
+    n = len(bench["samples"]["td3lab"])
+    rows = [("end to end, one run", f"{bench['td3lab_steps_per_s']:.1f} env steps/s",
+             f"SB3's TD3 at its defaults: {bench['sb3_steps_per_s']:.1f}", f"{bench['ratio_vs_sb3']:.2f}x"),
+            ("", "", f"SB3's TD3, denormals flushed: {bench['sb3_flushed_steps_per_s']:.1f}",
+             f"{bench['ratio_vs_sb3_flushed']:.2f}x"),
+            ("the update alone", f"{bench['update_per_s']:.0f} updates/s",
+             f"its GEMMs at this CPU's rate (the roofline): {bench['roofline_updates_per_s']:.0f}",
+             f"{bench['roofline_fraction']:.0%}")]
+    runs = {p: len(v["runs"]) for p, v in study["protocols"].items()}
+    for name, p in study["protocols"].items():
+        rows.append((f"a study's runs, two at once, `protocol={name}`",
+                     f"{p['steps_per_s_mean']:.1f} env steps/s a run",
+                     "each run: " + ", ".join(f"{v:.1f}" for v in p["steps_per_s"]), ""))
+    met = bench["targets"]
+    verdicts = ", ".join(f"{key} {t['value']:.2f} (target {t['target']}: {'met' if t['met'] else 'not met'})"
+                         for key, t in met.items())
+    same = "the same CPU kind" if m["cpu"] == sm["cpu"] else f"another CPU kind ({sm['cpu']}): compare neither with it"
+    lines = [f"<!-- results:speed:start (td3lab speed {' '.join(sources)} --readme README.md) -->",
+             "| measured | td3lab | reference | td3lab / reference |", "|---|---|---|---|",
+             *(f"| {a} | {b} | {c} | {d} |" for a, b, c, d in rows), "",
+             f"- `td3lab bench`: {m['cpu']}, {m['cores']} cores, torch {m['torch']}, one thread a process, "
+             f"{bench['date']}, commit {_code(m)}; a replay buffer of {bench['prefill_rows']:,} rows, "
+             f"{bench['train_steps_timed']:,} steps timed a run, evaluation off; each figure the median of {n} "
+             "repeats, td3lab and both SB3s alternated in one run, a ratio the median of its pairs.",
+             f"- `td3lab bench --study`: {sm['cpu']} ({same}), {study['date']}, commit {_code(sm)}; two real runs at "
+             f"once with evaluations and checkpoints, n = {'/'.join(str(v) for v in sorted(set(runs.values())))} "
+             "runs a loop, the mean of them.",
+             f"- Targets: {verdicts}.",
+             "<!-- results:speed:end -->"]
+    return "\n".join(lines)
