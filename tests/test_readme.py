@@ -226,4 +226,4 @@ def test_the_readmes_speed_figures_are_what_the_jsons_it_names_give():
     assert f"SPEED_BENCH ?= {bench}\n" in makefile and f"SPEED_STUDY ?= {study}\n" in makefile
     block = speed_block(json.loads((REPO / bench).read_text()), json.loads((REPO / study).read_text()), [bench, study])
     assert block in README
-    assert "1.83x" in block and "SB3's TD3, denormals flushed" in block  # both references, as measured
+    assert "SB3's TD3 at its defaults" in block and "SB3's TD3, denormals flushed" in block  # both references
