@@ -134,7 +134,7 @@ def test_the_report_names_each_runs_budget_in_both_units(tmp_path):
     assert table["reached_step"].tolist() == [800, 800]  # where they stopped, not the 5,000-step cap
     line = what_ran(table)
     assert "a budget of 4 training episodes or 5,000 env steps a run, whichever comes first" in line
-    assert "(they stopped at 800 env steps)" in line and "4-4 training episodes a run" in line
+    assert "(they stopped at 800 env steps)" in line and "; 4 training episodes a run." in line
 
 
 def test_a_larger_budget_that_the_other_still_stops_is_the_same_completed_run(tmp_path):

@@ -79,8 +79,7 @@ def what_ran(table: pd.DataFrame) -> str | None:
     if "eval_episodes" in t and t["eval_episodes"].notna().any():
         line += (f"; evaluation: {_span(t['eval_episodes'])} deterministic episodes every "
                  f"{_span(t['eval_every'])} env steps")
-    episodes = t["episodes"].astype(int)
-    return line + f"; {episodes.min()}-{episodes.max()} training episodes a run."
+    return line + f"; {_span(t['episodes'])} training episodes a run."
 
 
 def _budget(t: pd.DataFrame) -> str:
