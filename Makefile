@@ -152,7 +152,7 @@ bench-study: $(STAMP)
 # The README's speed figures (its results:speed block) from the bench's JSONs in results/bench/: a bench and a
 # study-mode bench, the ones the README names; point these at new ones after measuring again.
 SPEED_BENCH ?= results/bench/2026-12-18_amd-epyc-2core.json
-SPEED_STUDY ?= results/bench/2026-12-18_study_amd-epyc-2core.json
+SPEED_STUDY ?= results/bench/2026-12-18_study-dccb52d_amd-epyc-2core.json
 readme-speed: $(STAMP)
 	$(BIN)/td3lab speed $(SPEED_BENCH) $(SPEED_STUDY) --readme README.md
 
