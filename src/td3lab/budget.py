@@ -1,14 +1,12 @@
 """A run's budget in its two units (``train.total_steps``, ``train.total_episodes``): when it is reached, and
-which of two configs' budgets is the larger."""
+which budgets one flat config raises over another."""
 
 from __future__ import annotations
 
 import math
 
-import yaml
-
 from td3lab import schema
-from td3lab.config import TrainConfig, with_added_keys
+from td3lab.config import TrainConfig
 
 
 def budget_reached(global_step: int, episode: int, t: TrainConfig) -> bool:
@@ -21,9 +19,6 @@ def budget_order(value) -> float:
     return math.inf if value is None else value
 
 
-def grown_budget(stored_yaml: str, new_yaml: str) -> str:
-    """The budget key (schema.BUDGET_KEYS) that the new config raises over the stored one; the step budget when
-    neither does."""
-    old, new = (with_added_keys(schema.flatten(yaml.safe_load(y))) for y in (stored_yaml, new_yaml))
-    grown = [k for k in schema.BUDGET_KEYS if budget_order(new.get(k)) > budget_order(old.get(k))]
-    return grown[0] if grown else schema.BUDGET_KEYS[0]
+def grown_budgets(old: dict, new: dict) -> list[str]:
+    """The budget keys (schema.BUDGET_KEYS) that the flat config ``new`` raises over the flat config ``old``."""
+    return [k for k in schema.BUDGET_KEYS if budget_order(new.get(k)) > budget_order(old.get(k))]

@@ -16,7 +16,7 @@ import yaml
 from omegaconf import OmegaConf
 
 from td3lab import schema
-from td3lab.budget import budget_order, budget_reached, grown_budget
+from td3lab.budget import budget_order, budget_reached, grown_budgets
 from td3lab.config import Config, ConfigError, validate, with_added_keys
 from td3lab.rundir import RunDir
 from td3lab.td3_fast import check_implements
@@ -54,19 +54,22 @@ def check_same_run(stored_yaml: str, new_yaml: str, run_dir: Path) -> bool:
     Returns whether the new config extends the run: a larger budget (schema.BUDGET_KEYS, the only keys that may
     grow; None, no budget in that unit, is larger than any number), neither budget smaller.
     """
+    return bool(_grown_budgets(stored_yaml, new_yaml, run_dir))
+
+
+def _grown_budgets(stored_yaml: str, new_yaml: str, run_dir: Path) -> list[str]:
+    """check_same_run's comparison: the budget keys the new config raises (none: it resumes the run unchanged)."""
     # A key this td3lab version added, at its default, is the behaviour the run had before the key existed.
     old = with_added_keys(schema.flatten(yaml.safe_load(stored_yaml)))
     new = schema.flatten(yaml.safe_load(new_yaml))
-    extends = False
     for key in sorted(set(old) | set(new)):
         if key in schema.BUDGET_KEYS and budget_order(new.get(key)) >= budget_order(old.get(key)):
-            extends = extends or budget_order(new.get(key)) > budget_order(old.get(key))
             continue
         if key not in schema.RESUMABLE_KEYS and old.get(key) != new.get(key):
             raise ConfigError(key, new.get(key),
                               f"{old.get(key)!r}, the value of the run already in {run_dir} "
                               "(resume it unchanged, or choose another hydra.run.dir)")
-    return extends
+    return grown_budgets(old, new)
 
 
 def preflight(cfg: Config, rd: RunDir) -> Plan:
@@ -83,7 +86,8 @@ def preflight(cfg: Config, rd: RunDir) -> Plan:
             raise ConfigError("hydra.run.dir", str(rd.path),
                               "an empty directory or a td3lab run dir (this one has run files but no config.yaml)")
         return Plan(new_yaml, None, False, device)
-    extends = check_same_run(stored, new_yaml, rd.path)
+    grown = _grown_budgets(stored, new_yaml, rd.path)
+    extends = bool(grown)
     status = rd.read_status()
     completed = status is not None and status.get("state") == schema.COMPLETED
     if completed and (not extends or budget_reached(status.get("global_step", 0), status.get("episodes", 0),
@@ -92,7 +96,7 @@ def preflight(cfg: Config, rd: RunDir) -> Plan:
         # run stopped trains nothing, so it is the same completed run.
         return Plan(new_yaml, stored, extends, device, done=status)
     if completed and not schema.flatten(yaml.safe_load(stored)).get("train.keep_buffer", False):
-        key = grown_budget(stored, new_yaml)
+        key = grown[0]  # extends: a budget grew
         raise ConfigError(key, OmegaConf.select(OmegaConf.structured(cfg), key),
                           f"{status.get(key.split('.')[1])}, the budget of the completed run in {rd.path}: it "
                           "was not started with train.keep_buffer=true, so it kept no replay buffer to "
