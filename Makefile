@@ -12,7 +12,7 @@ TORCH_PIP_ARGS ?=
 .PHONY: setup quickstart test test-quick lint clean study ship report study-stage2 ship-stage2 report-stage2 \
         study-stage3 ship-stage3 report-stage3 study-td3paper \
         study-attribution ship-attribution report-attribution study-stage4 ship-stage4 report-stage4 \
-        study-paper-tasks ship-paper-tasks report-paper-tasks bench-study readme-speed
+        study-paper-tasks ship-paper-tasks report-paper-tasks bench-study readme-speed docs-speed
 
 setup: $(STAMP)
 
@@ -155,6 +155,18 @@ SPEED_BENCH ?= results/bench/2026-12-18_amd-epyc-2core.json
 SPEED_STUDY ?= results/bench/2026-12-18_study-dccb52d_amd-epyc-2core.json
 readme-speed: $(STAMP)
 	$(BIN)/td3lab speed $(SPEED_BENCH) $(SPEED_STUDY) --readme README.md
+
+# docs/speed.md's study-mode comparisons (its results:speed-study-* blocks) from the JSONs in results/bench/, each
+# pair A B: main's code, then the code it is compared with, timed in turn on one machine.
+STUDY_BENCH = results/bench/2026-12-18_study
+docs-speed: $(STAMP)
+	$(BIN)/td3lab speed-compare $(STUDY_BENCH)_amd-epyc-2core.json $(STUDY_BENCH)-before-57c05fa_amd-epyc-2core.json \
+	    --readme docs/speed.md --name speed-study-f32d6fb
+	$(BIN)/td3lab speed-compare $(STUDY_BENCH)-dccb52d_amd-epyc-2core.json \
+	    $(STUDY_BENCH)-before-57c05fa-2nd_amd-epyc-2core.json \
+	    $(STUDY_BENCH)-ab1-per-step-dccb52d_amd-epyc-2core.json $(STUDY_BENCH)-ab1-per-step-57c05fa_amd-epyc-2core.json \
+	    $(STUDY_BENCH)-ab2-per-step-dccb52d_amd-epyc-2core.json $(STUDY_BENCH)-ab2-per-step-57c05fa_amd-epyc-2core.json \
+	    --readme docs/speed.md --name speed-study-dccb52d
 
 lint: $(STAMP)
 	$(BIN)/ruff check .

@@ -342,3 +342,45 @@ def test_speed_refuses_a_json_of_the_wrong_kind_and_leaves_the_readme_as_it_was(
     text = readme.read_text()
     assert text.startswith("a\n<!-- results:speed:start (td3lab speed ") and "| end to end, one run |" in text
     assert text.endswith("<!-- results:speed:end -->\n")
+
+
+def test_speed_compare_puts_a_pairs_figures_in_its_block_and_refuses_bad_input(tmp_path, capsys):
+    """Study-mode benches two by two: a row a loop with each side's runs' code, steps/s and the ratio of the means,
+    computed here from a synthetic pair; an odd count or a JSON of the wrong kind exits 2 and leaves the page."""
+    import json
+
+    from td3lab.tools import main
+
+    def study(commit, steps_per_s, gflops):
+        run = {"code": {"commit": commit, "dirty": False}}
+        split = {"env": 300.0, "update: GEMM (estimate)": 4000.0, "update: rest": 1000.0, "evaluation": 500.0}
+        return {"date": "2026-12-18 10:00 UTC", "machine": {"cpu": "AMD EPYC"}, "sizes": {"steps": 25000},
+                "matmul_gflops": gflops, "protocols": {"per_step": {
+                    "runs": [run, run], "steps_per_s": steps_per_s,
+                    "steps_per_s_mean": sum(steps_per_s) / 2, "split_us": split}}}
+    a, b = tmp_path / "a.json", tmp_path / "b.json"
+    a.write_text(json.dumps(study("a" * 40, [130.0, 150.0], 70.0)))
+    b.write_text(json.dumps(study("b" * 40, [100.0, 100.0], 65.0)))
+    page = tmp_path / "speed.md"
+    before = "x\n<!-- results:cmp:start -->\nold\n<!-- results:cmp:end -->\ny\n"
+    page.write_text(before)
+    for args, err in (([str(a)], "jsons: 1 paths given; allowed: pairs"),
+                      ([str(a), str(page)], "cannot be read as JSON"),
+                      ([str(a), str(tmp_path / "none.json")], "cannot be read as JSON")):
+        with pytest.raises(SystemExit) as e:
+            main(["speed-compare", *args, "--readme", str(page), "--name", "cmp"])
+        assert e.value.code == 2 and err in capsys.readouterr().err
+        assert page.read_text() == before
+    (tmp_path / "bench.json").write_text(json.dumps({"td3lab_steps_per_s": 1.0}))
+    with pytest.raises(SystemExit) as e:
+        main(["speed-compare", str(a), str(tmp_path / "bench.json"), "--readme", str(page), "--name", "cmp"])
+    assert e.value.code == 2 and "has no 'protocols'" in capsys.readouterr().err and page.read_text() == before
+    with pytest.raises(SystemExit) as e:
+        main(["speed-compare", str(a), str(b), "--readme", str(page), "--name", "cmp"])
+    assert e.value.code == 0
+    text = page.read_text()
+    assert text.startswith(f"x\n<!-- results:cmp:start (td3lab speed-compare {a} {b} --readme {page} --name cmp) -->")
+    assert text.endswith("<!-- results:cmp:end -->\ny\n")
+    row = ("| 2026-12-18 10:00 UTC, AMD EPYC, 25k-step window | `per_step` | aaaaaaa: 130.0, 150.0 (**140.0**) "
+           "| bbbbbbb: 100.0, 100.0 (**100.0**) | 1.40 | 70.0, 65.0 | 5000, 5000 | 500, 500 |")
+    assert row in text and "n = 2 runs a side" in text and "one CPU kind" in text

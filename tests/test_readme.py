@@ -227,3 +227,25 @@ def test_the_readmes_speed_figures_are_what_the_jsons_it_names_give():
     block = speed_block(json.loads((REPO / bench).read_text()), json.loads((REPO / study).read_text()), [bench, study])
     assert block in README
     assert "SB3's TD3 at its defaults" in block and "SB3's TD3, denormals flushed" in block  # both references
+
+
+def test_the_docs_study_speed_comparisons_are_what_the_jsons_they_name_give():
+    """Each results:speed-study-* block in docs/speed.md is `td3lab speed-compare`'s rendering of the JSONs its
+    start marker names, the ones the Makefile's docs-speed target names; a hand-edited figure fails here."""
+    import json
+
+    from td3lab.bench.report import study_comparison
+
+    page = DOCS[REPO / "docs" / "speed.md"]
+    makefile = (REPO / "Makefile").read_text().replace("$(STUDY_BENCH)", "results/bench/2026-12-18_study")
+    makefile = re.sub(r"\\\n\s*", "", makefile)
+    markers = re.findall(r"<!-- results:(speed-study-\S+):start \(td3lab speed-compare (.+?) --readme docs/speed.md "
+                         r"--name (\S+)\) -->", page)
+    assert len(markers) >= 2, "docs/speed.md's study comparisons name no JSONs: run make docs-speed"
+    for name, sources, named in markers:
+        assert name == named
+        assert f"speed-compare {sources} --readme docs/speed.md --name {name}" in makefile
+        paths = sources.split()
+        data = [json.loads((REPO / p).read_text()) for p in paths]
+        block = study_comparison(list(zip(data[::2], data[1::2], strict=True)), paths, "docs/speed.md", name)
+        assert block in page

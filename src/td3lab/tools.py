@@ -175,6 +175,44 @@ def speed_command(args) -> int:
     return 0
 
 
+def speed_compare_command(args) -> int:
+    import json
+
+    from td3lab.analysis.blocks import replace_block
+    from td3lab.analysis.load import AnalysisError
+    from td3lab.bench.report import study_comparison
+
+    if len(args.jsons) % 2:
+        print(f"td3lab speed-compare: jsons: {len(args.jsons)} paths given; allowed: pairs (A1 B1 A2 B2 ...)",
+              file=sys.stderr)
+        return 2
+    loaded = []
+    for path in args.jsons:
+        try:
+            loaded.append(json.loads(path.read_text()))
+        except (OSError, json.JSONDecodeError) as e:
+            print(f"td3lab speed-compare: {path}: cannot be read as JSON ({e})", file=sys.stderr)
+            return 2
+        if "protocols" not in loaded[-1]:
+            print(f"td3lab speed-compare: {path} has no 'protocols': not the JSON of td3lab bench --study --json",
+                  file=sys.stderr)
+            return 2
+    pairs = list(zip(loaded[::2], loaded[1::2], strict=True))
+    if any(not set(a["protocols"]) & set(b["protocols"]) for a, b in pairs):
+        print("td3lab speed-compare: a pair has no loop both of its benches timed", file=sys.stderr)
+        return 2
+    block = study_comparison(pairs, [str(p) for p in args.jsons], str(args.readme or "-"), args.name)
+    print(block)
+    if args.readme:
+        try:
+            changed = replace_block(args.readme, args.name, block)
+        except AnalysisError as e:
+            print(f"td3lab speed-compare: {e}", file=sys.stderr)
+            return 2
+        print(f"{args.readme}: the {args.name} block {'updated' if changed else 'already current'}")
+    return 0
+
+
 def build_parser():
     """``td3lab``'s argument parser: every subcommand and its options."""
     import argparse
@@ -255,6 +293,13 @@ def build_parser():
     p.add_argument("--readme", type=Path, help="also put the figures into this markdown file, between its "
                                                "results:speed markers")
     p.set_defaults(func=speed_command)
+    p = sub.add_parser("speed-compare", help="study-mode benches side by side, two by two (A / B a loop), as a "
+                                             "markdown table")
+    p.add_argument("jsons", type=Path, nargs="+", help="JSONs of td3lab bench --study --json in pairs: A1 B1 A2 B2 ...")
+    p.add_argument("--name", default="speed-compare", help="the block's name: its results:NAME markers")
+    p.add_argument("--readme", type=Path, help="also put the table into this markdown file, between its "
+                                               "results:NAME markers")
+    p.set_defaults(func=speed_compare_command)
     return parser
 
 

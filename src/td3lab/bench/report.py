@@ -176,3 +176,45 @@ def speed_block(bench: dict, study: dict, sources: list[str]) -> str:
              f"- Targets: {verdicts}.",
              "<!-- results:speed:end -->"]
     return "\n".join(lines)
+
+
+def _runs_code(p: dict) -> str:
+    """The commit(s) that trained a protocol's runs, 7 characters each (what a comparison's column is named by)."""
+    return ", ".join(sorted({_code(run["code"])[:7] + (" (dirty)" if run["code"].get("dirty") else "")
+                             for run in p["runs"]}))
+
+
+def study_comparison(pairs: list[tuple[dict, dict]], sources: list[str], page: str, name: str) -> str:
+    """A markdown block comparing study-mode benches (``td3lab bench --study --json``) two by two, a row a loop
+    both of a pair timed: each side's runs' code, steps/s a run (each run, their mean), the ratio of the means,
+    and the GEMM rate, the update and the evaluation each side measured. ``sources`` are the JSONs' paths in
+    the pairs' order (A1 B1 A2 B2 ...), named in the start marker with ``page`` and the block's ``name``."""
+    rows = []
+    for a, b in pairs:
+        for loop in (p for p in a["protocols"] if p in b["protocols"]):
+            pa, pb = a["protocols"][loop], b["protocols"][loop]
+            window = (f"{a['date']}, {a['machine']['cpu']}, {a['sizes']['steps'] // 1000}k-step window"
+                      if a["sizes"]["steps"] == b["sizes"]["steps"] else
+                      f"{a['date']}, {a['machine']['cpu']}, {a['sizes']['steps']:,} / {b['sizes']['steps']:,} steps")
+            cells = [window, f"`{loop}`"]
+            for p in (pa, pb):
+                cells.append(f"{_runs_code(p)}: " + ", ".join(f"{v:.1f}" for v in p["steps_per_s"])
+                             + f" (**{p['steps_per_s_mean']:.1f}**)")
+            cells.append(f"{pa['steps_per_s_mean'] / pb['steps_per_s_mean']:.2f}")
+            cells.append(f"{a['matmul_gflops']:.1f}, {b['matmul_gflops']:.1f}")
+            for group in ("update", "evaluation"):
+                us = [sum(v for k, v in p["split_us"].items() if k.split(":")[0] == group) for p in (pa, pb)]
+                cells.append(f"{us[0]:.0f}, {us[1]:.0f}")
+            rows.append(cells)
+    cpus = sorted({r["machine"]["cpu"] for pair in pairs for r in pair})
+    n = sorted({len(r["protocols"][p]["runs"]) for pair in pairs for r in pair for p in r["protocols"]})
+    return "\n".join([
+        f"<!-- results:{name}:start (td3lab speed-compare {' '.join(sources)} --readme {page} --name {name}) -->",
+        "| bench (date, CPU, window) | loop | A: code, steps/s a run (mean) | B: code, steps/s a run (mean) | A / B "
+        "| GEMM rate A, B (GFLOP/s) | update A, B (us a step) | evaluation A, B (us a step) |",
+        "|---|---|---|---|---|---|---|---|",
+        *("| " + " | ".join(c) + " |" for c in rows), "",
+        f"n = {'/'.join(map(str, n))} runs a side, side by side (two at once), one bench a side: A and B ran in turn, "
+        f"not alternated; {'one CPU kind' if len(cpus) == 1 else 'CPU kinds ' + ', '.join(cpus) + ': mixed'}. "
+        "The update is its GEMMs at the rate the bench measured plus the rest.",
+        f"<!-- results:{name}:end -->"])
