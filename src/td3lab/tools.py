@@ -145,25 +145,33 @@ def bench_command(args) -> int:
     return run(args)
 
 
-def speed_command(args) -> int:
+def _bench_json(command: str, path: Path, kind: str, key: str) -> dict | None:
+    """A bench JSON of ``kind`` (it must hold ``key``), or None with the reason printed to stderr."""
     import json
+
+    try:
+        data = json.loads(path.read_text())
+    except (OSError, json.JSONDecodeError) as e:
+        print(f"td3lab {command}: {path}: cannot be read as JSON ({e})", file=sys.stderr)
+        return None
+    if key not in data:
+        print(f"td3lab {command}: {path} has no '{key}': not the JSON of {kind}", file=sys.stderr)
+        return None
+    return data
+
+
+def speed_command(args) -> int:
 
     from td3lab.analysis.blocks import replace_block
     from td3lab.analysis.load import AnalysisError
     from td3lab.bench.report import speed_block
 
-    loaded = {}
-    for path, kind, key in ((args.bench, "td3lab bench --json", "td3lab_steps_per_s"),
-                            (args.study, "td3lab bench --study --json", "protocols")):
-        try:
-            loaded[kind] = json.loads(path.read_text())
-        except (OSError, json.JSONDecodeError) as e:
-            print(f"td3lab speed: {path}: cannot be read as JSON ({e})", file=sys.stderr)
-            return 2
-        if key not in loaded[kind]:
-            print(f"td3lab speed: {path} has no '{key}': not the JSON of {kind}", file=sys.stderr)
-            return 2
-    block = speed_block(*loaded.values(), [str(args.bench), str(args.study)])
+    loaded = [_bench_json("speed", path, kind, key)
+              for path, kind, key in ((args.bench, "td3lab bench --json", "td3lab_steps_per_s"),
+                                      (args.study, "td3lab bench --study --json", "protocols"))]
+    if None in loaded:
+        return 2
+    block = speed_block(*loaded, [str(args.bench), str(args.study)])
     print(block)
     if args.readme:
         try:
@@ -176,7 +184,6 @@ def speed_command(args) -> int:
 
 
 def speed_compare_command(args) -> int:
-    import json
 
     from td3lab.analysis.blocks import replace_block
     from td3lab.analysis.load import AnalysisError
@@ -188,14 +195,8 @@ def speed_compare_command(args) -> int:
         return 2
     loaded = []
     for path in args.jsons:
-        try:
-            loaded.append(json.loads(path.read_text()))
-        except (OSError, json.JSONDecodeError) as e:
-            print(f"td3lab speed-compare: {path}: cannot be read as JSON ({e})", file=sys.stderr)
-            return 2
-        if "protocols" not in loaded[-1]:
-            print(f"td3lab speed-compare: {path} has no 'protocols': not the JSON of td3lab bench --study --json",
-                  file=sys.stderr)
+        loaded.append(_bench_json("speed-compare", path, "td3lab bench --study --json", "protocols"))
+        if loaded[-1] is None:
             return 2
     pairs = list(zip(loaded[::2], loaded[1::2], strict=True))
     if any(not set(a["protocols"]) & set(b["protocols"]) for a, b in pairs):
