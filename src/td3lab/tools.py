@@ -20,45 +20,45 @@ def status_command(args) -> int:
     return 0
 
 
-def report_command(args) -> int:
-    import matplotlib
-
-    matplotlib.use("Agg")  # files only; the analysis itself leaves matplotlib's state alone
-    from td3lab.analysis.load import AnalysisError
-    from td3lab.analysis.report import write_report
-
-    try:
-        report = write_report(args.path, args.out, include_running=args.include_running, last_n=args.final_evals,
-                              last_frac=args.final_fraction, claims=args.claims)
-    except AnalysisError as e:
-        print(f"td3lab report: {e}", file=sys.stderr)
-        return 2
-    out = report.out
-    for env_id, table in report.tables.items():
-        print(f"{env_id}\n{table}", end="")
-    for note in report.notes:
-        print(f"note: {note}")
-    if args.readme:
-        from td3lab.analysis.blocks import update_readme
-
-        try:
-            changed = update_readme(args.readme, args.path.name, (out / "summary.md").read_text())
-        except AnalysisError as e:
-            print(f"td3lab report: {e}", file=sys.stderr)
-            return 2
-        print(f"{args.readme}: the {args.path.name} table {'updated' if changed else 'already current'}")
-    print(f"report written to {out}/ (figures as .png/.pdf, summary.csv, summary_runs.csv, curves.csv, summary.md)")
-    return 0
-
-
-def compare_command(args) -> int:
+def _analysis(command: str, work) -> int:
+    """Run an analysis command's ``work()`` with matplotlib drawing to files only (the analysis itself leaves
+    matplotlib's state alone); a known analysis error (bad input, nothing to read) becomes one line and exit 2."""
     import matplotlib
 
     matplotlib.use("Agg")
-    from td3lab.analysis.blocks import update_readme
     from td3lab.analysis.load import AnalysisError
-    from td3lab.analysis.loops import write_loops
 
+    try:
+        return work()
+    except AnalysisError as e:
+        print(f"td3lab {command}: {e}", file=sys.stderr)
+        return 2
+
+
+def report_command(args) -> int:
+    def work() -> int:
+        from td3lab.analysis.report import write_report
+
+        report = write_report(args.path, args.out, include_running=args.include_running, last_n=args.final_evals,
+                              last_frac=args.final_fraction, claims=args.claims)
+        out = report.out
+        for env_id, table in report.tables.items():
+            print(f"{env_id}\n{table}", end="")
+        for note in report.notes:
+            print(f"note: {note}")
+        if args.readme:
+            from td3lab.analysis.blocks import update_readme
+
+            changed = update_readme(args.readme, args.path.name, (out / "summary.md").read_text())
+            print(f"{args.readme}: the {args.path.name} table {'updated' if changed else 'already current'}")
+        print(f"report written to {out}/ (figures as .png/.pdf, summary.csv, summary_runs.csv, curves.csv, "
+              "summary.md)")
+        return 0
+
+    return _analysis("report", work)
+
+
+def compare_command(args) -> int:
     paths = {}
     for item in args.loops:
         label, sep, path = item.partition("=")
@@ -66,7 +66,11 @@ def compare_command(args) -> int:
             print(f"td3lab compare: {item!r} is not LABEL=PATH (e.g. per_step=results/ablation)", file=sys.stderr)
             return 2
         paths[label] = Path(path)
-    try:
+
+    def work() -> int:
+        from td3lab.analysis.blocks import update_readme
+        from td3lab.analysis.loops import write_loops
+
         out, md = write_loops(paths, args.out, args.claims)
         if args.readme:
             changed = update_readme(args.readme, args.out.name, md)
@@ -74,29 +78,23 @@ def compare_command(args) -> int:
         if args.headline:
             changed = update_readme(args.headline, "headline", (out / "headline.md").read_text())
             print(f"{args.headline}: the headline block {'updated' if changed else 'already current'}")
-    except AnalysisError as e:
-        print(f"td3lab compare: {e}", file=sys.stderr)
-        return 2
-    print(md, end="")
-    print(f"written to {out}/ (loops.md, loops_eval.png/.pdf)")
-    return 0
+        print(md, end="")
+        print(f"written to {out}/ (loops.md, loops_eval.png/.pdf)")
+        return 0
+
+    return _analysis("compare", work)
 
 
 def paper_command(args) -> int:
-    import matplotlib
+    def work() -> int:
+        from td3lab.analysis.paper import write_comparison
 
-    matplotlib.use("Agg")
-    from td3lab.analysis.load import AnalysisError
-    from td3lab.analysis.paper import write_comparison
-
-    try:
         out, md = write_comparison(args.path, args.reference, args.out, args.readme)
-    except AnalysisError as e:
-        print(f"td3lab paper: {e}", file=sys.stderr)
-        return 2
-    print(md, end="")
-    print(f"written to {out}/ (paper.md, paper.csv, paper_curves.png/.pdf)")
-    return 0
+        print(md, end="")
+        print(f"written to {out}/ (paper.md, paper.csv, paper_curves.png/.pdf)")
+        return 0
+
+    return _analysis("paper", work)
 
 
 def enjoy_command(args) -> int:
