@@ -78,6 +78,10 @@ def test_update_readme_replaces_only_the_block(tmp_path):
     assert not update_readme(readme, "s", "# s\n\n| a |\n\n### Columns\n")
     with pytest.raises(AnalysisError, match="markers"):
         update_readme(readme, "other", "x")
+    missing = tmp_path / "docs" / "nowhere.md"
+    with pytest.raises(AnalysisError, match=r"nowhere\.md: no such file; allowed: an existing markdown page"):
+        update_readme(missing, "s", "x")
+    assert not missing.exists()
 
 
 def test_ship_never_replaces_a_shipped_run_with_an_extended_one(tmp_path):

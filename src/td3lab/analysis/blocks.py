@@ -22,7 +22,11 @@ def readme_block(study: str, summary_md: str) -> str:
 
 def replace_block(page: Path, name: str, block: str) -> bool:
     """Replace the text between ``page``'s two ``results:NAME`` markers, the markers included, by ``block``
-    (which holds its own); whether anything changed. A page without both markers is an AnalysisError."""
+    (which holds its own); whether anything changed. A missing page, or one without both markers, is an
+    AnalysisError and the page is left as it was."""
+    if not page.is_file():
+        raise AnalysisError(f"{page}: no such file; allowed: an existing markdown page with '<!-- results:{name}:start"
+                            f" ...' / '<!-- results:{name}:end -->' markers")
     text = page.read_text(encoding="utf-8")
     start, end = f"<!-- results:{name}:start", f"<!-- results:{name}:end -->"
     if start not in text or end not in text:
