@@ -199,3 +199,28 @@ def test_enjoy_plays_a_shipped_runs_final_actor_when_it_has_no_latest(tmp_path):
                              "--max-steps", "5", "--out", str(out)], capture_output=True, text=True, timeout=300)
     assert result.returncode == 0, result.stderr
     assert "playing actor_final.pt" in result.stdout and "episode 0: return" in result.stdout and out.is_file()
+
+
+def test_committed_paper_comparison_is_what_the_committed_csvs_give(tmp_path, monkeypatch):
+    """make report-paper-tasks (td3lab paper results/td3_paper_tasks ...) regenerates results/td3_paper_tasks/report
+    and docs/results.md's td3_paper_curves block: both equal what the committed runs and reference give now; before
+    any run of the paper's tasks is shipped, the block says so."""
+    from pathlib import Path
+
+    from td3lab.analysis.blocks import readme_block
+    from td3lab.analysis.paper import write_comparison
+
+    shipped = REPO / "results" / "td3_paper_tasks"
+    block = RESULTS_PAGE.read_text().split("<!-- results:td3_paper_curves:start", 1)[1].split(
+        "<!-- results:td3_paper_curves:end -->", 1)[0]
+    if not shipped.is_dir():
+        assert "No run of the paper's tasks has been shipped yet." in block
+        return
+    monkeypatch.chdir(REPO)  # the caption names the study by its path in the repository
+    out, md = write_comparison(Path("results/td3_paper_tasks"), Path("results/td3_paper_reference/learning_curves.csv"),
+                               tmp_path / "report")
+    committed = shipped / "report"
+    assert (committed / "paper.md").read_text() == md
+    pd.testing.assert_frame_equal(pd.read_csv(committed / "paper.csv"), pd.read_csv(out / "paper.csv"),
+                                  check_exact=False, rtol=1e-9)
+    assert readme_block("td3_paper_curves", md) in RESULTS_PAGE.read_text()
