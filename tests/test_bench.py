@@ -375,6 +375,10 @@ def test_speed_compare_puts_a_pairs_figures_in_its_block_and_refuses_bad_input(t
     with pytest.raises(SystemExit) as e:
         main(["speed-compare", str(a), str(tmp_path / "bench.json"), "--readme", str(page), "--name", "cmp"])
     assert e.value.code == 2 and "has no 'protocols'" in capsys.readouterr().err and page.read_text() == before
+    with pytest.raises(SystemExit) as e:  # a page that does not exist: named, exit 2, no traceback
+        main(["speed-compare", str(a), str(b), "--readme", str(tmp_path / "nowhere.md"), "--name", "cmp"])
+    assert e.value.code == 2 and "nowhere.md: no such file; allowed: an existing markdown page" in \
+        capsys.readouterr().err
     with pytest.raises(SystemExit) as e:
         main(["speed-compare", str(a), str(b), "--readme", str(page), "--name", "cmp"])
     assert e.value.code == 0

@@ -73,6 +73,11 @@ def test_td3lab_paper_writes_the_table_the_figure_and_the_block(tmp_path):
     none = subprocess.run([TD3LAB, "paper", str(REPO / "results" / "ablation"), "--reference", str(REFERENCE),
                            "--out", str(tmp_path / "none")], capture_output=True, text=True, timeout=300)
     assert none.returncode == 2 and "no completed td3lab run" in none.stderr and not (tmp_path / "none").exists()
+    bad_page = subprocess.run([TD3LAB, "paper", str(root), "--reference", str(REFERENCE), "--out",
+                               str(tmp_path / "bad"), "--readme", str(tmp_path / "nowhere.md")],
+                              capture_output=True, text=True, timeout=300)
+    assert bad_page.returncode == 2 and "nowhere.md: no such file" in bad_page.stderr
+    assert not (tmp_path / "bad").exists()  # checked before anything is written
 
 
 def test_the_papers_loop_is_a_protocol_with_the_papers_start_steps():

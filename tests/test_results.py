@@ -78,10 +78,23 @@ def test_update_readme_replaces_only_the_block(tmp_path):
     assert not update_readme(readme, "s", "# s\n\n| a |\n\n### Columns\n")
     with pytest.raises(AnalysisError, match="markers"):
         update_readme(readme, "other", "x")
-    missing = tmp_path / "docs" / "nowhere.md"
     with pytest.raises(AnalysisError, match=r"nowhere\.md: no such file; allowed: an existing markdown page"):
-        update_readme(missing, "s", "x")
-    assert not missing.exists()
+        update_readme(tmp_path / "docs" / "nowhere.md", "s", "x")
+
+
+def test_report_with_a_page_it_cannot_update_writes_nothing(tmp_path, capsys):
+    """The page is checked before the report is written: exit 2 naming the page, no report folder, the page kept."""
+    from td3lab.tools import main
+
+    page = tmp_path / "page.md"
+    page.write_text("no markers here\n")
+    for readme, err in ((page, "has no '<!-- results:ablation_seed_budget:start ...'"),
+                        (tmp_path / "nowhere.md", "nowhere.md: no such file; allowed")):
+        with pytest.raises(SystemExit) as e:
+            main(["report", str(REPO / "results" / "ablation_seed_budget"), "--out", str(tmp_path / "out"),
+                  "--readme", str(readme)])
+        assert e.value.code == 2 and err in capsys.readouterr().err and not (tmp_path / "out").exists()
+    assert page.read_text() == "no markers here\n"
 
 
 def test_ship_never_replaces_a_shipped_run_with_an_extended_one(tmp_path):
@@ -213,10 +226,11 @@ def test_committed_paper_comparison_is_what_the_committed_csvs_give(tmp_path, mo
     shipped = REPO / "results" / "td3_paper_tasks"
     block = RESULTS_PAGE.read_text().split("<!-- results:td3_paper_curves:start", 1)[1].split(
         "<!-- results:td3_paper_curves:end -->", 1)[0]
-    if not shipped.is_dir():
+    completed = [f for f in shipped.rglob("status.json") if json.loads(f.read_text())["state"] == "completed"]
+    if not completed:  # ship makes the folder (multirun.yaml) as soon as any run started
         assert "No run of the paper's tasks has been shipped yet." in block
         return
-    monkeypatch.chdir(REPO)  # the caption names the study by its path in the repository
+    monkeypatch.chdir(REPO)  # make report-paper-tasks runs from the repository's root with these relative paths
     out, md = write_comparison(Path("results/td3_paper_tasks"), Path("results/td3_paper_reference/learning_curves.csv"),
                                tmp_path / "report")
     committed = shipped / "report"

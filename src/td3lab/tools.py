@@ -37,8 +37,11 @@ def _analysis(command: str, work) -> int:
 
 def report_command(args) -> int:
     def work() -> int:
+        from td3lab.analysis.blocks import check_page
         from td3lab.analysis.report import write_report
 
+        if args.readme:
+            check_page(args.readme, args.path.name)  # before the report is written: a bad page leaves no output
         report = write_report(args.path, args.out, include_running=args.include_running, last_n=args.final_evals,
                               last_frac=args.final_fraction, claims=args.claims)
         out = report.out
@@ -68,9 +71,12 @@ def compare_command(args) -> int:
         paths[label] = Path(path)
 
     def work() -> int:
-        from td3lab.analysis.blocks import update_readme
+        from td3lab.analysis.blocks import check_page, update_readme
         from td3lab.analysis.loops import write_loops
 
+        for page, name in ((args.readme, args.out.name), (args.headline, "headline")):
+            if page:
+                check_page(page, name)  # before anything is written: a bad page leaves no output
         out, md = write_loops(paths, args.out, args.claims)
         if args.readme:
             changed = update_readme(args.readme, args.out.name, md)

@@ -20,17 +20,24 @@ def readme_block(study: str, summary_md: str) -> str:
     return f"<!-- results:{study}:start (td3lab report --readme) -->\n{body}\n<!-- results:{study}:end -->"
 
 
-def replace_block(page: Path, name: str, block: str) -> bool:
-    """Replace the text between ``page``'s two ``results:NAME`` markers, the markers included, by ``block``
-    (which holds its own); whether anything changed. A missing page, or one without both markers, is an
-    AnalysisError and the page is left as it was."""
-    if not page.is_file():
-        raise AnalysisError(f"{page}: no such file; allowed: an existing markdown page with '<!-- results:{name}:start"
-                            f" ...' / '<!-- results:{name}:end -->' markers")
-    text = page.read_text(encoding="utf-8")
+def check_page(page: Path, name: str) -> str:
+    """``page``'s text, where it is a file with both ``results:NAME`` markers; otherwise an AnalysisError naming
+    it and what is allowed. Commands call it before they write anything, so a bad page leaves no output."""
     start, end = f"<!-- results:{name}:start", f"<!-- results:{name}:end -->"
+    if not Path(page).is_file():
+        raise AnalysisError(f"{page}: no such file; allowed: an existing markdown page with '{start} ...' / '{end}' "
+                            "markers")
+    text = Path(page).read_text(encoding="utf-8")
     if start not in text or end not in text:
         raise AnalysisError(f"{page} has no '{start} ...' / '{end}' markers for the table")
+    return text
+
+
+def replace_block(page: Path, name: str, block: str) -> bool:
+    """Replace the text between ``page``'s two ``results:NAME`` markers, the markers included, by ``block``
+    (which holds its own); whether anything changed. A page ``check_page`` refuses is left as it was."""
+    text = check_page(page, name)
+    start, end = f"<!-- results:{name}:start", f"<!-- results:{name}:end -->"
     head, rest = text.split(start, 1)
     new = head + block + rest.split(end, 1)[1]
     if new != text:

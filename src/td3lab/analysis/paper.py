@@ -19,7 +19,7 @@ import numpy as np
 import pandas as pd
 
 from td3lab.analysis import plots
-from td3lab.analysis.blocks import update_readme
+from td3lab.analysis.blocks import check_page, update_readme
 from td3lab.analysis.captions import made_by
 from td3lab.analysis.load import AnalysisError, Runs, load_runs
 from td3lab.analysis.stats import CONFIDENCE, N_BOOT, bootstrap_ci, summarize
@@ -153,6 +153,8 @@ def write_comparison(path: str | Path, reference: str | Path, out: str | Path,
     runs under ``path`` (a study: its loops are configurations, told apart by their keys) and the reference
     curves; the table also into ``readme``'s results:td3_paper_curves block. Everything is computed before
     anything is written."""
+    if readme is not None:
+        check_page(Path(readme), "td3_paper_curves")
     paper = load_reference(reference)
     mine = load_runs(path)
     table = comparison(mine, paper, n_boot=n_boot)
