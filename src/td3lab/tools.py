@@ -20,12 +20,14 @@ def status_command(args) -> int:
     return 0
 
 
-def _analysis(command: str, work) -> int:
-    """Run an analysis command's ``work()`` with matplotlib drawing to files only (the analysis itself leaves
-    matplotlib's state alone); a known analysis error (bad input, nothing to read) becomes one line and exit 2."""
-    import matplotlib
+def _analysis(command: str, work, figures: bool = True) -> int:
+    """Run an analysis command's ``work()``, with matplotlib drawing to files only where it draws ``figures`` (the
+    analysis itself leaves matplotlib's state alone); a known analysis error (bad input, nothing to read) becomes
+    one line and exit 2."""
+    if figures:
+        import matplotlib
 
-    matplotlib.use("Agg")
+        matplotlib.use("Agg")
     from td3lab.analysis.load import AnalysisError
 
     try:
@@ -37,7 +39,7 @@ def _analysis(command: str, work) -> int:
 
 def report_command(args) -> int:
     def work() -> int:
-        from td3lab.analysis.blocks import check_page
+        from td3lab.analysis.blocks import check_page, update_readme
         from td3lab.analysis.report import write_report
 
         if args.readme:
@@ -50,8 +52,6 @@ def report_command(args) -> int:
         for note in report.notes:
             print(f"note: {note}")
         if args.readme:
-            from td3lab.analysis.blocks import update_readme
-
             changed = update_readme(args.readme, args.path.name, (out / "summary.md").read_text())
             print(f"{args.readme}: the {args.path.name} table {'updated' if changed else 'already current'}")
         print(f"report written to {out}/ (figures as .png/.pdf, summary.csv, summary_runs.csv, curves.csv, "
@@ -149,73 +149,70 @@ def bench_command(args) -> int:
     return run(args)
 
 
-def _bench_json(command: str, path: Path, kind: str, key: str) -> dict | None:
-    """A bench JSON of ``kind`` (it must hold ``key``), or None with the reason printed to stderr."""
+def _bench_jsons(command: str, specs) -> list[dict] | None:
+    """The bench JSONs ``specs`` names, each ``(path, kind, key)``: the JSON at ``path``, of ``kind``, must hold
+    ``key``. At the first that does not, None, with the reason printed to stderr."""
     import json
 
-    try:
-        data = json.loads(path.read_text())
-    except (OSError, json.JSONDecodeError) as e:
-        print(f"td3lab {command}: {path}: cannot be read as JSON ({e})", file=sys.stderr)
-        return None
-    if key not in data:
-        print(f"td3lab {command}: {path} has no '{key}': not the JSON of {kind}", file=sys.stderr)
-        return None
-    return data
+    loaded = []
+    for path, kind, key in specs:
+        try:
+            data = json.loads(path.read_text())
+        except (OSError, json.JSONDecodeError) as e:
+            print(f"td3lab {command}: {path}: cannot be read as JSON ({e})", file=sys.stderr)
+            return None
+        if key not in data:
+            print(f"td3lab {command}: {path} has no '{key}': not the JSON of {kind}", file=sys.stderr)
+            return None
+        loaded.append(data)
+    return loaded
 
 
 def speed_command(args) -> int:
-
     from td3lab.analysis.blocks import replace_block
-    from td3lab.analysis.load import AnalysisError
     from td3lab.bench.report import speed_block
 
-    loaded = [_bench_json("speed", path, kind, key)
-              for path, kind, key in ((args.bench, "td3lab bench --json", "td3lab_steps_per_s"),
-                                      (args.study, "td3lab bench --study --json", "protocols"))]
-    if None in loaded:
+    loaded = _bench_jsons("speed", ((args.bench, "td3lab bench --json", "td3lab_steps_per_s"),
+                                    (args.study, "td3lab bench --study --json", "protocols")))
+    if loaded is None:
         return 2
-    block = speed_block(*loaded, [str(args.bench), str(args.study)])
-    print(block)
-    if args.readme:
-        try:
+
+    def work() -> int:
+        block = speed_block(*loaded, [str(args.bench), str(args.study)])
+        print(block)
+        if args.readme:
             changed = replace_block(args.readme, "speed", block)
-        except AnalysisError as e:
-            print(f"td3lab speed: {e}", file=sys.stderr)
-            return 2
-        print(f"{args.readme}: the speed block {'updated' if changed else 'already current'}")
-    return 0
+            print(f"{args.readme}: the speed block {'updated' if changed else 'already current'}")
+        return 0
+
+    return _analysis("speed", work, figures=False)
 
 
 def speed_compare_command(args) -> int:
-
     from td3lab.analysis.blocks import replace_block
-    from td3lab.analysis.load import AnalysisError
     from td3lab.bench.report import study_comparison
 
     if len(args.jsons) % 2:
         print(f"td3lab speed-compare: jsons: {len(args.jsons)} paths given; allowed: pairs (A1 B1 A2 B2 ...)",
               file=sys.stderr)
         return 2
-    loaded = []
-    for path in args.jsons:
-        loaded.append(_bench_json("speed-compare", path, "td3lab bench --study --json", "protocols"))
-        if loaded[-1] is None:
-            return 2
+    loaded = _bench_jsons("speed-compare", [(path, "td3lab bench --study --json", "protocols") for path in args.jsons])
+    if loaded is None:
+        return 2
     pairs = list(zip(loaded[::2], loaded[1::2], strict=True))
     if any(not set(a["protocols"]) & set(b["protocols"]) for a, b in pairs):
         print("td3lab speed-compare: a pair has no loop both of its benches timed", file=sys.stderr)
         return 2
-    block = study_comparison(pairs, [str(p) for p in args.jsons], str(args.readme or "-"), args.name)
-    print(block)
-    if args.readme:
-        try:
+
+    def work() -> int:
+        block = study_comparison(pairs, [str(p) for p in args.jsons], str(args.readme or "-"), args.name)
+        print(block)
+        if args.readme:
             changed = replace_block(args.readme, args.name, block)
-        except AnalysisError as e:
-            print(f"td3lab speed-compare: {e}", file=sys.stderr)
-            return 2
-        print(f"{args.readme}: the {args.name} block {'updated' if changed else 'already current'}")
-    return 0
+            print(f"{args.readme}: the {args.name} block {'updated' if changed else 'already current'}")
+        return 0
+
+    return _analysis("speed-compare", work, figures=False)
 
 
 def build_parser():

@@ -20,10 +20,15 @@ def readme_block(study: str, summary_md: str) -> str:
     return f"<!-- results:{study}:start (td3lab report --readme) -->\n{body}\n<!-- results:{study}:end -->"
 
 
+def _markers(name: str) -> tuple[str, str]:
+    """The start (without its closing text) and end markers of the ``results:NAME`` block."""
+    return f"<!-- results:{name}:start", f"<!-- results:{name}:end -->"
+
+
 def check_page(page: Path, name: str) -> str:
     """``page``'s text, where it is a file with both ``results:NAME`` markers; otherwise an AnalysisError naming
     it and what is allowed. Commands call it before they write anything, so a bad page leaves no output."""
-    start, end = f"<!-- results:{name}:start", f"<!-- results:{name}:end -->"
+    start, end = _markers(name)
     if not Path(page).is_file():
         raise AnalysisError(f"{page}: no such file; allowed: an existing markdown page with '{start} ...' / '{end}' "
                             "markers")
@@ -37,7 +42,7 @@ def replace_block(page: Path, name: str, block: str) -> bool:
     """Replace the text between ``page``'s two ``results:NAME`` markers, the markers included, by ``block``
     (which holds its own); whether anything changed. A page ``check_page`` refuses is left as it was."""
     text = check_page(page, name)
-    start, end = f"<!-- results:{name}:start", f"<!-- results:{name}:end -->"
+    start, end = _markers(name)
     head, rest = text.split(start, 1)
     new = head + block + rest.split(end, 1)[1]
     if new != text:
