@@ -80,6 +80,8 @@ def test_update_readme_replaces_only_the_block(tmp_path):
         update_readme(readme, "other", "x")
     with pytest.raises(AnalysisError, match=r"nowhere\.md: no such file; allowed: an existing markdown page"):
         update_readme(tmp_path / "docs" / "nowhere.md", "s", "x")
+    with pytest.raises(AnalysisError, match=r": a directory, not a file; allowed: an existing markdown page"):
+        update_readme(tmp_path, "s", "x")
 
 
 def test_report_with_a_page_it_cannot_update_writes_nothing(tmp_path, capsys):

@@ -30,7 +30,8 @@ def check_page(page: Path, name: str) -> str:
     it and what is allowed. Commands call it before they write anything, so a bad page leaves no output."""
     start, end = _markers(name)
     if not Path(page).is_file():
-        raise AnalysisError(f"{page}: no such file; allowed: an existing markdown page with '{start} ...' / '{end}' "
+        what = "a directory, not a file" if Path(page).is_dir() else "no such file"
+        raise AnalysisError(f"{page}: {what}; allowed: an existing markdown page with '{start} ...' / '{end}' "
                             "markers")
     text = Path(page).read_text(encoding="utf-8")
     if start not in text or end not in text:
