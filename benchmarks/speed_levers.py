@@ -10,13 +10,13 @@ the table gives updates/s and the ratio to the reference (medians over rounds).
 from __future__ import annotations
 
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
 import torch
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))  # the plain oracle is the tests'
+from interleaved import interleaved_rates  # noqa: E402  (this folder's, first on sys.path when run as a script)
 from reference_td3 import ReferenceTD3  # noqa: E402
 
 from td3lab.buffer import Batch  # noqa: E402
@@ -67,16 +67,12 @@ def main(seconds: float = 3.0) -> None:
             OBS, ACT, -np.ones(ACT), np.ones(ACT), AgentConfig()),
     }
     agents = {name: make() for name, make in variants.items()}
-    rates: dict[str, list[float]] = {name: [] for name in agents}
-    for _ in range(5):  # interleaved rounds: a drift of the machine hits every variant alike
-        for name, agent in agents.items():
-            for _ in range(5):
-                agent.update(batch, PER_STEP.policy_due(agent.updates + 1, 0))
-            n, t0 = 0, time.perf_counter()
-            while time.perf_counter() - t0 < seconds / 5:
-                agent.update(batch, PER_STEP.policy_due(agent.updates + 1, 0))
-                n += 1
-            rates[name].append(n / (time.perf_counter() - t0))
+
+    def one_update(agent) -> int:
+        agent.update(batch, PER_STEP.policy_due(agent.updates + 1, 0))
+        return 1
+
+    rates = interleaved_rates(agents, one_update, rounds=5, slot_s=seconds / 5, warmup=5)
     base = np.array(rates[next(iter(rates))])
     width = max(len(k) for k in rates)
     print(f"{'variant'.ljust(width)}  updates/s  vs reference")

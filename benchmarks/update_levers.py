@@ -13,10 +13,10 @@ gives updates/s and the median ratio to td3lab's (with its range over rounds). d
 from __future__ import annotations
 
 import sys
-import time
 
 import numpy as np
 import torch
+from interleaved import interleaved_rates  # this folder's, first on sys.path when run as a script
 
 from td3lab.bench.roofline import filled_buffer
 from td3lab.config import AgentConfig
@@ -130,15 +130,13 @@ def main(seconds: float = 60.0) -> None:
         diff = max((ref.flat[k] - agent.flat[k]).abs().max().item() for k in ref.flat)
         print(f"{name}: largest parameter difference to td3lab's after 6 updates {diff:.3g}")
     rounds = 10
-    rates: dict[str, list[float]] = {name: [] for name in agents}
-    for _ in range(rounds):  # interleaved: a drift of the machine hits every variant alike
-        for name, agent in agents.items():
-            n, t0 = 0, time.perf_counter()
-            while time.perf_counter() - t0 < seconds / rounds / len(agents):
-                for _ in range(10):
-                    agent.update(buf.sample(CFG.batch_size), PER_STEP.policy_due(agent.updates + 1, 0))
-                n += 10
-            rates[name].append(n / (time.perf_counter() - t0))
+
+    def ten_updates(agent) -> int:
+        for _ in range(10):
+            agent.update(buf.sample(CFG.batch_size), PER_STEP.policy_due(agent.updates + 1, 0))
+        return 10
+
+    rates = interleaved_rates(agents, ten_updates, rounds, slot_s=seconds / rounds / len(agents))
     base = np.array(rates[next(iter(rates))])
     width = max(len(k) for k in rates)
     print(f"{'variant'.ljust(width)}  updates/s  / td3lab's (median, range over {rounds} rounds)")
