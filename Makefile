@@ -156,10 +156,14 @@ SPEED_STUDY ?= results/bench/2026-12-18_study-dccb52d_amd-epyc-2core.json
 readme-speed: $(STAMP)
 	$(BIN)/td3lab speed $(SPEED_BENCH) $(SPEED_STUDY) --readme README.md
 
-# docs/speed.md's study-mode comparisons (its results:speed-study-* blocks) from the JSONs in results/bench/, each
-# pair A B: main's code, then the code it is compared with, timed in turn on one machine.
+# docs/speed.md's bench outputs (its results:bench-* blocks, each a bench's text again from its JSON) and its
+# study-mode comparisons (its results:speed-study-* blocks) from the JSONs in results/bench/, each pair A B: main's
+# code, then the code it is compared with, timed in turn on one machine.
 STUDY_BENCH = results/bench/2026-12-18_study
 docs-speed: $(STAMP)
+	for b in intel-xeon:2026-12-15_intel-xeon-2core episode-schedule:2026-12-15_episode-schedule_intel-xeon-2core \
+	         amd-epyc:2026-12-18_amd-epyc-2core; do \
+	    $(BIN)/td3lab bench-text results/bench/$${b#*:}.json --readme docs/speed.md --name bench-$${b%%:*} || exit 1; done
 	$(BIN)/td3lab speed-compare $(STUDY_BENCH)_amd-epyc-2core.json $(STUDY_BENCH)-before-57c05fa_amd-epyc-2core.json \
 	    --readme docs/speed.md --name speed-study-f32d6fb
 	$(BIN)/td3lab speed-compare $(STUDY_BENCH)-dccb52d_amd-epyc-2core.json \

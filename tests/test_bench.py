@@ -388,3 +388,54 @@ def test_speed_compare_puts_a_pairs_figures_in_its_block_and_refuses_bad_input(t
     row = ("| 2026-12-18 10:00 UTC, AMD EPYC, 25k-step window | `per_step` | aaaaaaa: 130.0, 150.0 (**140.0**) "
            "| bbbbbbb: 100.0, 100.0 (**100.0**) | 1.40 | 70.0, 65.0 | 5000, 5000 | 500, 500 |")
     assert row in text and "n = 2 runs a side" in text and "one CPU kind" in text
+
+
+def test_bench_text_writes_a_benchs_text_back_from_its_json_and_refuses_bad_input(tmp_path, capsys):
+    """A bench JSON of each kind prints the text its bench printed, fenced, between the page's markers (checked
+    on an --envs JSON made here); not JSON, a JSON of no bench's kind, or one missing a field its kind needs exits
+    2 naming the file and what is allowed, and leaves the page as it was."""
+    import json
+
+    from td3lab.tools import main
+
+    envs = {"train_steps": 5000, "threads": 1, "cpu": "AMD EPYC", "reference": "bipedal_walker",
+            "envs": {"bipedal_walker": {"steps_per_s": 150.0, "ratio_to_reference": 1.0},
+                     "hopper": {"steps_per_s": 180.0, "ratio_to_reference": 1.2}}}
+    good, page = tmp_path / "envs.json", tmp_path / "speed.md"
+    good.write_text(json.dumps(envs))
+    before = "x\n<!-- results:b:start -->\nold\n<!-- results:b:end -->\ny\n"
+    page.write_text(before)
+    (tmp_path / "other.json").write_text(json.dumps({"date": "2026-12-18"}))
+    (tmp_path / "short.json").write_text(json.dumps({"envs": {}}))
+    for path, err in ((page, "cannot be read as JSON"),
+                      (tmp_path / "other.json", "is not a bench's JSON; allowed: the JSON of td3lab bench --study"),
+                      (tmp_path / "short.json", "incomplete as the JSON of td3lab bench --envs --json (KeyError")):
+        with pytest.raises(SystemExit) as e:
+            main(["bench-text", str(path), "--readme", str(page), "--name", "b"])
+        assert e.value.code == 2 and f"td3lab bench-text: {path}" in (out := capsys.readouterr().err) and err in out
+        assert page.read_text() == before
+    with pytest.raises(SystemExit) as e:
+        main(["bench-text", str(good), "--readme", str(page), "--name", "b"])
+    assert e.value.code == 0
+    assert page.read_text() == (
+        f"x\n<!-- results:b:start (td3lab bench-text {good} --readme {page} --name b) -->\n```text\n"
+        "env steps/s of a baseline run past its warm-up (5000 steps, 1 thread, one run at a time; AMD EPYC); ratio to "
+        "bipedal_walker, measured first and last\n"
+        "  bipedal_walker      150.0 steps/s   x1.00\n"
+        "  hopper              180.0 steps/s   x1.20\n```\n<!-- results:b:end -->\ny\n")
+
+
+def test_format_results_leaves_out_the_rows_a_json_predates():
+    """A bench JSON written before the episode schedule and SB3 flushed were measured prints no row for either
+    (not 'not installed', which says SB3 was missing); one that measured SB3 as missing (None) says so."""
+    import json
+
+    from td3lab.bench.report import format_results
+
+    old = json.loads((REPO / "results" / "bench" / "2026-12-15_intel-xeon-2core.json").read_text())
+    text = format_results(old)
+    assert "train.update_every=episode" not in text and "SB3 TD3, denormals flushed" not in text
+    assert "SB3 TD3 end to end, same state             105.8 env steps/s (109.9, 105.8, 96.3)" in text
+    assert "td3lab / SB3 (median of pairs)             1.96x vs SB3 default" in text
+    text = format_results({**old, "sb3_flushed_steps_per_s": None})
+    assert "SB3 TD3, denormals flushed                 not installed" in text

@@ -249,3 +249,23 @@ def test_the_docs_study_speed_comparisons_are_what_the_jsons_they_name_give():
         data = [json.loads((REPO / p).read_text()) for p in paths]
         block = study_comparison(list(zip(data[::2], data[1::2], strict=True)), paths, "docs/speed.md", name)
         assert block in page
+
+
+def test_the_docs_bench_texts_are_what_the_jsons_they_name_give():
+    """Each results:bench-* block in docs/speed.md is `td3lab bench-text`'s rendering of the JSON its start marker
+    names, one the Makefile's docs-speed target names; a hand-edited figure fails here."""
+    import json
+
+    from td3lab.bench.report import text_block
+
+    page = DOCS[REPO / "docs" / "speed.md"]
+    makefile = (REPO / "Makefile").read_text()
+    markers = re.findall(r"<!-- results:(bench-\S+):start \(td3lab bench-text (\S+) --readme docs/speed.md "
+                         r"--name (\S+)\) -->", page)
+    assert len(markers) == 3, "docs/speed.md's three bench texts name no JSONs: run make docs-speed"
+    for name, source, named in markers:
+        assert name == named
+        assert f"{name.removeprefix('bench-')}:{Path(source).stem}" in makefile
+        block = text_block(json.loads((REPO / source).read_text()), source, "docs/speed.md", name)
+        assert block in page
+        assert "\n```text\nmachine " in block  # the bench's own text, fenced

@@ -215,6 +215,39 @@ def speed_compare_command(args) -> int:
     return _analysis("speed-compare", work, figures=False)
 
 
+def bench_text_command(args) -> int:
+    import json
+
+    from td3lab.analysis.blocks import replace_block
+    from td3lab.bench.report import BENCH_KINDS, bench_kind, text_block
+
+    try:
+        data = json.loads(args.json.read_text())
+    except (OSError, json.JSONDecodeError) as e:
+        print(f"td3lab bench-text: {args.json}: cannot be read as JSON ({e})", file=sys.stderr)
+        return 2
+    if not isinstance(data, dict) or bench_kind(data) is None:
+        kinds = ", ".join(f"{kind} (its '{key}')" for key, (kind, _) in BENCH_KINDS.items())
+        print(f"td3lab bench-text: {args.json} is not a bench's JSON; allowed: the JSON of {kinds}", file=sys.stderr)
+        return 2
+
+    try:
+        block = text_block(data, str(args.json), str(args.readme or "-"), args.name)
+    except (KeyError, TypeError, ValueError) as e:
+        print(f"td3lab bench-text: {args.json}: incomplete as the JSON of {BENCH_KINDS[bench_kind(data)][0]} "
+              f"({type(e).__name__}: {e})", file=sys.stderr)
+        return 2
+
+    def work() -> int:
+        print(block)
+        if args.readme:
+            changed = replace_block(args.readme, args.name, block)
+            print(f"{args.readme}: the {args.name} block {'updated' if changed else 'already current'}")
+        return 0
+
+    return _analysis("bench-text", work, figures=False)
+
+
 def build_parser():
     """``td3lab``'s argument parser: every subcommand and its options."""
     import argparse
@@ -302,6 +335,13 @@ def build_parser():
     p.add_argument("--readme", type=Path, help="also put the table into this markdown file, between its "
                                                "results:NAME markers")
     p.set_defaults(func=speed_compare_command)
+    p = sub.add_parser("bench-text", help="the text a bench printed, again from its JSON (td3lab bench --json, "
+                                          "--study or --envs), as a fenced markdown block")
+    p.add_argument("json", type=Path, help="a bench's JSON, e.g. results/bench/<date>_<cpu>.json")
+    p.add_argument("--name", default="bench-text", help="the block's name: its results:NAME markers")
+    p.add_argument("--readme", type=Path, help="also put the block into this markdown file, between its "
+                                               "results:NAME markers")
+    p.set_defaults(func=bench_text_command)
     return parser
 
 

@@ -52,12 +52,14 @@ def format_results(r: dict) -> str:
                                            f"(fast = {r['update_per_s'] / r['readable_update_per_s']:.2f}x)"),
         ("td3lab end to end, BipedalWalker-v3", f"{r['td3lab_steps_per_s']:.1f} env steps/s ("
          + ", ".join(f"{x:.1f}" for x in r["samples"]["td3lab"]) + ")"),
-        ("td3lab, train.update_every=episode", f"{r['episode_schedule_steps_per_s']:.1f} env steps/s ("
-         + ", ".join(f"{x:.1f}" for x in r["samples"]["episode_schedule"])
-         + f"); / per-step {r['episode_vs_step']:.2f}x (median of pairs)"),
+        # A JSON written before a measurement existed (the episode schedule, SB3 flushed) has no row for it.
+        *([("td3lab, train.update_every=episode", f"{r['episode_schedule_steps_per_s']:.1f} env steps/s ("
+            + ", ".join(f"{x:.1f}" for x in r["samples"]["episode_schedule"])
+            + f"); / per-step {r['episode_vs_step']:.2f}x (median of pairs)")] if "episode_schedule_steps_per_s" in r
+          else []),
         *((label, (f"{r[f'{name}_steps_per_s']:.1f} env steps/s ("
                    + ", ".join(f"{x:.1f}" for x in r["samples"][name]) + ")") if r.get(f"{name}_steps_per_s") else na)
-          for name, (label, _) in SB3_LABELS.items()),
+          for name, (label, _) in SB3_LABELS.items() if f"{name}_steps_per_s" in r),
         ("td3lab / SB3 (median of pairs)", ", ".join(f"{r[f'ratio_vs_{name}']:.2f}x vs {short}"
                                                      for name, (_, short) in SB3_LABELS.items()
                                                      if r.get(f"ratio_vs_{name}")) or "-"),
@@ -218,3 +220,22 @@ def study_comparison(pairs: list[tuple[dict, dict]], sources: list[str], page: s
         f"not alternated; {'one CPU kind' if len(cpus) == 1 else 'CPU kinds ' + ', '.join(cpus) + ': mixed'}. "
         "The update is its GEMMs at the rate the bench measured plus the rest.",
         f"<!-- results:{name}:end -->"])
+
+
+# What a bench's JSON holds that the other kinds do not, and the text its kind prints.
+BENCH_KINDS = {"protocols": ("td3lab bench --study --json", format_study),
+               "envs": ("td3lab bench --envs --json", format_env_costs),
+               "td3lab_steps_per_s": ("td3lab bench --json", format_results)}
+
+
+def bench_kind(r: dict) -> str | None:
+    """The key that tells ``r``'s kind of bench JSON (a key of BENCH_KINDS), None where it is none of them."""
+    return next((key for key in BENCH_KINDS if key in r), None)
+
+
+def text_block(r: dict, source: str, page: str, name: str) -> str:
+    """``td3lab bench-text``'s block: the text the bench printed when it wrote ``r`` (at ``source``), fenced, between
+    the ``results:NAME`` markers, whose start names the command that writes it."""
+    return "\n".join([
+        f"<!-- results:{name}:start (td3lab bench-text {source} --readme {page} --name {name}) -->",
+        "```text", BENCH_KINDS[bench_kind(r)][1](r), "```", f"<!-- results:{name}:end -->"])
