@@ -139,11 +139,13 @@ def figure(mine: Runs, paper: Runs, table: pd.DataFrame) -> plt.Figure:
                 ax.plot(full.index, full.mean(axis=1), color=palette[config], lw=2.0,
                         label=f"td3lab {config} (n={mine_grid.shape[1]})")
             paper_env = ref["env_id"].iloc[0] if len(ref) else "none"
-            ax.set(title=f"{task(env_id)}: {env_id} beside the paper's {paper_env}", xlabel="env steps",
-                   ylabel="evaluation return (10 episodes)")
+            ax.set(title=plots.fit_title(f"{task(env_id)}\ntd3lab on {env_id}, the paper on {paper_env}",
+                                         fig.get_figwidth() / len(envs), fontsize=10),
+                   xlabel="env steps", ylabel="evaluation return (10 episodes)")
             ax.legend(fontsize=7, loc="upper left")
-        fig.suptitle("td3lab's seeds over the TD3 paper's learning curves (thin: each td3lab seed; bold: their mean "
-                     "where every seed has a value; no interval drawn)", fontsize=9)
+        fig.suptitle(plots.fit_title("td3lab's seeds over the TD3 paper's learning curves (thin: each td3lab seed; "
+                                     "bold: their mean where every seed has a value; no interval drawn)",
+                                     fig.get_figwidth(), fontsize=9), fontsize=9)
     return fig
 
 

@@ -246,11 +246,11 @@ def seed_panels(rows: list[list[dict | None]], title: str, xlabel: str, ylabel: 
                                     ls="none"), f"seed's last training episodes mostly: {words}")
                         for k, (m, words) in OUTCOME_MARKERS.items()]
         fig.legend([h for h, _ in entries], [lab for _, lab in entries], loc="outside right center", frameon=False)
-        fig.suptitle(_fit(title, width, fontsize=9), fontsize=9)
+        fig.suptitle(fit_title(title, width, fontsize=9), fontsize=9)
     return fig
 
 
-def _fit(title: str, width_in: float, fontsize: float) -> str:
+def fit_title(title: str, width_in: float, fontsize: float) -> str:
     """Each line of ``title`` wrapped to the figure's width, so that a figure of one or two panels does not cut its
     title off."""
     return "\n".join(textwrap.fill(line, _chars(width_in, fontsize)) for line in title.split("\n"))
