@@ -34,7 +34,7 @@ def test_the_reference_is_the_papers_ten_seeds_a_task_every_5000_steps():
 
 def _mine(tmp_path, values: dict[int, list[float]]) -> Path:
     root = tmp_path / "tasks"
-    for seed in range(3):
+    for seed in range(len(values[STEPS[0]])):  # one seed a value
         fake_run(root, "baseline", seed, env="HalfCheetah-v5", total=300_000, episodes=300,
                  evals=[(step, values[step][seed]) for step in STEPS])
     return root
@@ -56,6 +56,8 @@ def test_the_verdict_is_the_overlap_of_the_two_intervals(tmp_path):
     high = comparison(load_runs(_mine(tmp_path / "high", {s: [20_000.0, 20_100.0, 20_200.0] for s in STEPS})),
                       paper, n_boot=200)
     assert set(high["verdict"]) == {"above"}
+    one = comparison(load_runs(_mine(tmp_path / "one", {s: [3000.0] for s in STEPS})), paper, n_boot=200)
+    assert set(one["verdict"]) == {"too few seeds"} and set(one["n"]) == {1}  # wholly below, but one seed
 
 
 def test_td3lab_paper_writes_the_table_the_figure_and_the_block(tmp_path):

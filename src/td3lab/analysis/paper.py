@@ -7,7 +7,8 @@ tasks, td3lab on gymnasium's v5: a task is matched by its name (HalfCheetah-v1 b
 
 The rule a verdict follows (``VERDICT_RULE``): at each step compared, td3lab's seeds are *consistent* with the
 paper where the percentile-bootstrap interval of their mean overlaps the paper's; *below* or *above* where it
-lies wholly on one side; beside it, how many of td3lab's seeds lie within the range of the paper's ten.
+lies wholly on one side (none from fewer than two seeds); beside it, how many of td3lab's seeds lie within the
+range of the paper's ten.
 """
 
 from __future__ import annotations
@@ -26,8 +27,10 @@ from td3lab.analysis.stats import CONFIDENCE, N_BOOT, bootstrap_ci, summarize
 
 STEPS = (100_000, 200_000, 300_000)
 PAPER = "TD3 paper (2018 code, gym v1)"
+MIN_SEEDS = 2  # one seed's "interval" is its value: no verdict from it
 VERDICT_RULE = ("consistent where the 95% percentile-bootstrap interval of td3lab's mean over its seeds overlaps "
-                "the paper's (over its 10 seeds); below or above where it lies wholly on one side")
+                "the paper's (over its 10 seeds); below or above where it lies wholly on one side; "
+                f"no verdict ('too few seeds') below {MIN_SEEDS} seeds, where td3lab's interval is a single value")
 
 
 def task(env_id: str) -> str:
@@ -92,7 +95,8 @@ def comparison(mine: Runs, paper: Runs, steps=STEPS, n_boot: int = N_BOOT) -> pd
                     "paper_env": theirs["env_id"].iloc[0], "paper_n": len(y), "paper_mean": y.mean(),
                     "paper_std": y.std(ddof=0), "paper_lo": their_ci[0], "paper_hi": their_ci[1],
                     "paper_min": y.min(), "paper_max": y.max(),
-                    "in_range": int(((x >= y.min()) & (x <= y.max())).sum()), "verdict": _side(ci, their_ci),
+                    "in_range": int(((x >= y.min()) & (x <= y.max())).sum()),
+                    "verdict": _side(ci, their_ci) if len(x) >= MIN_SEEDS else "too few seeds",
                 })
     return pd.DataFrame(rows)
 
