@@ -72,6 +72,7 @@ def test_td3lab_paper_writes_the_table_the_figure_and_the_block(tmp_path):
     assert "5500 [" in md and "(10) |" in md and "Verdict rule: consistent where" in md
     assert (tmp_path / "out" / "paper_curves.png").stat().st_size > 10_000
     assert "\nold\n" not in page.read_text() and "| HalfCheetah (" in page.read_text()
+    assert "<!-- results:td3_paper_curves:start (td3lab paper --readme) -->" in page.read_text()  # its writer named
     none = subprocess.run([TD3LAB, "paper", str(REPO / "results" / "ablation"), "--reference", str(REFERENCE),
                            "--out", str(tmp_path / "none")], capture_output=True, text=True, timeout=300)
     assert none.returncode == 2 and "no completed td3lab run" in none.stderr and not (tmp_path / "none").exists()

@@ -179,11 +179,11 @@ def test_committed_loop_comparison_is_what_the_committed_csvs_give(name, tmp_pat
     monkeypatch.chdir(REPO)  # the captions name the studies by their paths in the repository
     _, md = write_loops({label: Path(p) for label, p in LOOPS[name].items()}, tmp_path / name)
     assert (REPO / "results" / name / "loops.md").read_text() == md
-    assert readme_block(name, md) in RESULTS_PAGE.read_text()
+    assert readme_block(name, md, "td3lab compare --readme") in RESULTS_PAGE.read_text()
     headline = (tmp_path / name / "headline.md").read_text()
     assert (REPO / "results" / name / "headline.md").read_text() == headline
     if name == "loops":  # make report-stage3 writes the README's headline table from it
-        assert readme_block("headline", headline) in (REPO / "README.md").read_text()
+        assert readme_block("headline", headline, "td3lab compare --headline") in (REPO / "README.md").read_text()
 
 
 def test_a_run_of_another_episode_budget_is_never_shipped_over_a_shipped_one(tmp_path):
@@ -239,4 +239,4 @@ def test_committed_paper_comparison_is_what_the_committed_csvs_give(tmp_path, mo
     assert (committed / "paper.md").read_text() == md
     pd.testing.assert_frame_equal(pd.read_csv(committed / "paper.csv"), pd.read_csv(out / "paper.csv"),
                                   check_exact=False, rtol=1e-9)
-    assert readme_block("td3_paper_curves", md) in RESULTS_PAGE.read_text()
+    assert readme_block("td3_paper_curves", md, "td3lab paper --readme") in RESULTS_PAGE.read_text()

@@ -79,10 +79,11 @@ def compare_command(args) -> int:
                 check_page(page, name)  # before anything is written: a bad page leaves no output
         out, md = write_loops(paths, args.out, args.claims)
         if args.readme:
-            changed = update_readme(args.readme, args.out.name, md)
+            changed = update_readme(args.readme, args.out.name, md, "td3lab compare --readme")
             print(f"{args.readme}: the {args.out.name} block {'updated' if changed else 'already current'}")
         if args.headline:
-            changed = update_readme(args.headline, "headline", (out / "headline.md").read_text())
+            changed = update_readme(args.headline, "headline", (out / "headline.md").read_text(),
+                                    "td3lab compare --headline")
             print(f"{args.headline}: the headline block {'updated' if changed else 'already current'}")
         print(md, end="")
         print(f"written to {out}/ (loops.md, loops_eval.png/.pdf)")

@@ -11,13 +11,14 @@ from pathlib import Path
 from td3lab.analysis.load import AnalysisError
 
 
-def readme_block(study: str, summary_md: str) -> str:
-    """The block of a README that shows a study's table: between its two markers, the report's summary.md."""
+def readme_block(study: str, summary_md: str, writer: str = "td3lab report --readme") -> str:
+    """The block of a README that shows a study's table: between its two markers, the report's summary.md; the
+    start marker names the command that wrote it (``writer``)."""
     body = summary_md.split("\n### Columns", 1)[0].strip()
     if body.startswith("# "):  # the report's own title; the README has its own headings
         body = body.split("\n", 1)[1].strip() if "\n" in body else ""
     body = "\n".join("#" + line if line.startswith("#") else line for line in body.splitlines())  # one level down
-    return f"<!-- results:{study}:start (td3lab report --readme) -->\n{body}\n<!-- results:{study}:end -->"
+    return f"<!-- results:{study}:start ({writer}) -->\n{body}\n<!-- results:{study}:end -->"
 
 
 def _markers(name: str) -> tuple[str, str]:
@@ -51,6 +52,7 @@ def replace_block(page: Path, name: str, block: str) -> bool:
     return new != text
 
 
-def update_readme(readme: Path, study: str, summary_md: str) -> bool:
-    """Replace the study's block in ``readme`` (it must have the two markers); whether anything changed."""
-    return replace_block(readme, study, readme_block(study, summary_md))
+def update_readme(readme: Path, study: str, summary_md: str, writer: str = "td3lab report --readme") -> bool:
+    """Replace the study's block in ``readme`` (it must have the two markers), written by ``writer``; whether
+    anything changed."""
+    return replace_block(readme, study, readme_block(study, summary_md, writer))

@@ -189,6 +189,6 @@ def write_comparison(path: str | Path, reference: str | Path, out: str | Path,
     table.to_csv(out / "paper.csv", index=False)
     (out / "paper.md").write_text(md)
     if readme is not None:
-        update_readme(Path(readme), "td3_paper_curves", md)
+        update_readme(Path(readme), "td3_paper_curves", md, "td3lab paper --readme")
     return out, md
 
