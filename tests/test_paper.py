@@ -13,7 +13,7 @@ from helpers import REPO, TINY, TRAIN, compose_cfg, fake_run
 
 from td3lab import train
 from td3lab.analysis import load_runs
-from td3lab.analysis.paper import STEPS, comparison, load_reference, values_at
+from td3lab.analysis.paper import STEPS, by_loop, comparison, load_reference, values_at
 from td3lab.config import ConfigError
 
 REFERENCE = REPO / "results" / "td3_paper_reference" / "learning_curves.csv"
@@ -104,3 +104,29 @@ def test_warmup_updates_makes_each_block_as_long_as_its_episode_from_the_first(t
         train.run(compose_cfg(["env=pendulum", *TINY, "train.total_steps=600", "train.warmup_updates=true"]),
                   tmp_path / "refused")
     assert not (tmp_path / "refused").exists()
+
+
+def test_the_loops_are_named_alike_in_every_task(tmp_path):
+    """A study of both loops on two tasks (the paper's on HalfCheetah and Hopper, per-step on HalfCheetah only):
+    each configuration is the name and its protocol, the same label on both tasks, where the keys that differ
+    within a task (start steps by task) would name the paper's loop one way on HalfCheetah and not at all on Hopper."""
+    root = tmp_path / "tasks"
+    for sub, env, loop in (("hc_paper", "HalfCheetah-v5", ("episode", "true", 10000)),
+                           ("hc_step", "HalfCheetah-v5", ("step", "false", 1000)),
+                           ("hop_paper", "Hopper-v5", ("episode", "true", 1000))):
+        for seed in range(2):
+            d = fake_run(root, "baseline", seed, env=env, total=300_000, episodes=300, sub=sub,
+                         evals=[(step, 5000.0 + seed) for step in STEPS])
+            text = (d / "config.yaml").read_text().replace("agent:\n", f"agent:\n  start_steps: {loop[2]}\n")
+            (d / "config.yaml").write_text(text + f"  update_every: {loop[0]}\n  warmup_updates: {loop[1]}\n")
+    mine = by_loop(load_runs(root))
+    labels = mine.runs.groupby("env_id")["configuration"].agg(lambda c: sorted(set(c))).to_dict()
+    assert labels == {"HalfCheetah-v5": ["baseline · protocol=per_step", "baseline · protocol=td3_paper"],
+                      "Hopper-v5": ["baseline · protocol=td3_paper"]}
+    assert set(mine.evals["configuration"]) == set(mine.runs["configuration"])
+    table = comparison(mine, load_reference(REFERENCE), n_boot=50)
+    assert sorted(set(zip(table["env_id"], table["configuration"], strict=True))) == [
+        ("HalfCheetah-v5", "baseline · protocol=per_step"), ("HalfCheetah-v5", "baseline · protocol=td3_paper"),
+        ("Hopper-v5", "baseline · protocol=td3_paper")]
+    one_loop = load_runs(root / "baseline" / "hc_paper")  # a single loop: the labels load_runs gives
+    assert by_loop(one_loop) is one_loop

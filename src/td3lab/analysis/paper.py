@@ -22,7 +22,7 @@ import pandas as pd
 from td3lab.analysis import plots
 from td3lab.analysis.blocks import check_page, update_readme
 from td3lab.analysis.captions import made_by
-from td3lab.analysis.load import AnalysisError, Runs, load_runs
+from td3lab.analysis.load import SEP, AnalysisError, Runs, load_runs
 from td3lab.analysis.stats import CONFIDENCE, N_BOOT, bootstrap_ci, summarize
 
 STEPS = (100_000, 200_000, 300_000)
@@ -55,6 +55,30 @@ def load_reference(csv: str | Path) -> Runs:
         configuration=PAPER)
     empty = pd.DataFrame(columns=["run_dir", "env_id", "configuration", "seed"])
     return Runs(runs=runs, episodes=empty, evals=evals, losses=empty, varying=[], order=[PAPER])
+
+
+def by_loop(mine: Runs) -> Runs:
+    """``mine`` with each configuration named by its name and its training loop where the study holds runs of more
+    than one (``protocol=td3_paper``: per-episode blocks with the warm-up's updates; ``protocol=seed_study``: without;
+    ``protocol=per_step``), one label across tasks, in place of the keys that differ within a task (the loops' start
+    steps differ by task): a loop keeps its colour and its name in every panel and row."""
+    if "train.update_every" not in mine.runs:
+        return mine
+    warmup = (mine.runs["train.warmup_updates"] if "train.warmup_updates" in mine.runs
+              else pd.Series(False, index=mine.runs.index)).map(lambda v: str(v).lower() == "true")
+    loop = [("per_step" if every == "step" else "td3_paper" if w else "seed_study")
+            for every, w in zip(mine.runs["train.update_every"], warmup, strict=True)]
+    labels = pd.Series([f"{n}{SEP}protocol={lp}" for n, lp in zip(mine.runs["name"], loop, strict=True)],
+                       index=mine.runs.index)
+    by_dir = dict(zip(mine.runs["run_dir"], labels, strict=True))
+    old = dict(zip(mine.runs["configuration"], labels, strict=True))
+
+    def relabel(df: pd.DataFrame) -> pd.DataFrame:
+        return df.assign(configuration=df["run_dir"].map(by_dir)) if len(df) else df
+
+    order = list(dict.fromkeys(old[c] for c in mine.order if c in old))
+    return Runs(mine.runs.assign(configuration=labels), relabel(mine.episodes), relabel(mine.evals),
+                relabel(mine.losses), mine.varying, order, mine.duplicates, mine.swept)
 
 
 def values_at(evals: pd.DataFrame, step: int) -> pd.Series:
@@ -162,7 +186,7 @@ def write_comparison(path: str | Path, reference: str | Path, out: str | Path,
     if readme is not None:
         check_page(Path(readme), "td3_paper_curves")
     paper = load_reference(reference)
-    mine = load_runs(path)
+    mine = by_loop(load_runs(path))
     table = comparison(mine, paper, n_boot=n_boot)
     if not len(table):
         raise AnalysisError(f"no completed td3lab run under {path} of a task the reference "
