@@ -169,8 +169,23 @@ def _bench_jsons(command: str, specs) -> list[dict] | None:
     return loaded
 
 
-def speed_command(args) -> int:
+def _print_block(command: str, make_block, page: Path | None, name: str) -> int:
+    """Print the generated block ``make_block()`` gives and, given a ``page``, put it between the page's
+    ``results:NAME`` markers (a page ``check_page`` refuses: one line, exit 2, the page as it was)."""
     from td3lab.analysis.blocks import replace_block
+
+    def work() -> int:
+        block = make_block()
+        print(block)
+        if page:
+            changed = replace_block(page, name, block)
+            print(f"{page}: the {name} block {'updated' if changed else 'already current'}")
+        return 0
+
+    return _analysis(command, work, figures=False)
+
+
+def speed_command(args) -> int:
     from td3lab.bench.report import speed_block
 
     loaded = _bench_jsons("speed", ((args.bench, "td3lab bench --json", "td3lab_steps_per_s"),
@@ -178,19 +193,11 @@ def speed_command(args) -> int:
     if loaded is None:
         return 2
 
-    def work() -> int:
-        block = speed_block(*loaded, [str(args.bench), str(args.study)])
-        print(block)
-        if args.readme:
-            changed = replace_block(args.readme, "speed", block)
-            print(f"{args.readme}: the speed block {'updated' if changed else 'already current'}")
-        return 0
-
-    return _analysis("speed", work, figures=False)
+    return _print_block("speed", lambda: speed_block(*loaded, [str(args.bench), str(args.study)]), args.readme,
+                        "speed")
 
 
 def speed_compare_command(args) -> int:
-    from td3lab.analysis.blocks import replace_block
     from td3lab.bench.report import study_comparison
 
     if len(args.jsons) % 2:
@@ -205,21 +212,14 @@ def speed_compare_command(args) -> int:
         print("td3lab speed-compare: a pair has no loop both of its benches timed", file=sys.stderr)
         return 2
 
-    def work() -> int:
-        block = study_comparison(pairs, [str(p) for p in args.jsons], str(args.readme or "-"), args.name)
-        print(block)
-        if args.readme:
-            changed = replace_block(args.readme, args.name, block)
-            print(f"{args.readme}: the {args.name} block {'updated' if changed else 'already current'}")
-        return 0
-
-    return _analysis("speed-compare", work, figures=False)
+    return _print_block("speed-compare", lambda: study_comparison(pairs, [str(p) for p in args.jsons],
+                                                                  str(args.readme or "-"), args.name),
+                        args.readme, args.name)
 
 
 def bench_text_command(args) -> int:
     import json
 
-    from td3lab.analysis.blocks import replace_block
     from td3lab.bench.report import BENCH_KINDS, bench_kind, text_block
 
     try:
@@ -239,14 +239,7 @@ def bench_text_command(args) -> int:
               f"({type(e).__name__}: {e})", file=sys.stderr)
         return 2
 
-    def work() -> int:
-        print(block)
-        if args.readme:
-            changed = replace_block(args.readme, args.name, block)
-            print(f"{args.readme}: the {args.name} block {'updated' if changed else 'already current'}")
-        return 0
-
-    return _analysis("bench-text", work, figures=False)
+    return _print_block("bench-text", lambda: block, args.readme, args.name)
 
 
 def build_parser():
