@@ -200,6 +200,20 @@ def test_the_keys_a_launch_may_change_are_the_schemas():
         assert f"`{key}`" in rundir, key
 
 
+def test_the_studies_page_names_every_sweep_and_the_times_page_every_study_target():
+    """docs/studies.md's table has a row for each sweep of sweeps/, and docs/troubleshooting.md's table of times
+    one for each study target of the Makefile, so a study added is listed with what it runs and what it costs."""
+    studies = (REPO / "docs" / "studies.md").read_text()
+    rows = {m.group(1).split()[0] for m in re.finditer(r"^\| `([^`]+)` \|", studies, re.M)}
+    missing = sorted(p.stem for p in (REPO / "sweeps").glob("*.yaml") if p.stem not in rows)
+    assert not missing, f"docs/studies.md's table lacks the sweeps {missing}"
+    times = (REPO / "docs" / "troubleshooting.md").read_text()
+    targets = re.findall(r"^(study[\w-]*):", (REPO / "Makefile").read_text(), re.M)
+    assert "study-stage4" in targets
+    missing = [t for t in targets if f"| `make {t}` |" not in times]
+    assert not missing, f"docs/troubleshooting.md's table of times lacks {missing}"
+
+
 def test_the_layout_names_every_module():
     """docs/extending.md's layout has a line for each module of src/td3lab/, so a module added or moved is drawn."""
     text = DOCS[REPO / "docs" / "extending.md"]
