@@ -1,9 +1,10 @@
 """td3lab beside the TD3 paper's own learning curves (td3lab.analysis.paper, `td3lab paper`): the reference data
 in the repository, its numbers at 100k and 300k worked out from the file, and the verdict rule on runs written by
-hand; the paper's loop as a protocol."""
+hand, and the difference of the means beside it; the paper's loop as a protocol."""
 
 from __future__ import annotations
 
+import re
 import subprocess
 from pathlib import Path
 
@@ -13,7 +14,7 @@ from helpers import REPO, TINY, TRAIN, compose_cfg, fake_run
 
 from td3lab import train
 from td3lab.analysis import load_runs
-from td3lab.analysis.paper import STEPS, by_loop, comparison, load_reference, values_at
+from td3lab.analysis.paper import STEPS, by_loop, comparison, load_reference, markdown, values_at
 from td3lab.config import ConfigError
 
 REFERENCE = REPO / "results" / "td3_paper_reference" / "learning_curves.csv"
@@ -38,6 +39,52 @@ def _mine(tmp_path, values: dict[int, list[float]]) -> Path:
         fake_run(root, "baseline", seed, env="HalfCheetah-v5", total=300_000, episodes=300,
                  evals=[(step, values[step][seed]) for step in STEPS])
     return root
+
+
+def _reference(tmp_path, values: list[float]) -> Path:
+    """A reference file of HalfCheetah-v1 with one seed a value, that value at every step compared."""
+    tmp_path.mkdir(parents=True, exist_ok=True)
+    csv = tmp_path / "reference.csv"
+    pd.DataFrame([{"env": "HalfCheetah-v1", "seed": seed, "step": step, "eval_return": v}
+                  for seed, v in enumerate(values) for step in STEPS]).to_csv(csv, index=False)
+    return csv
+
+
+def test_the_difference_of_the_means_and_its_interval_worked_by_hand(tmp_path):
+    """td3lab's [1, 2, 3] against ten paper seeds at 10: the difference is 2 - 10 = -8; each resample's is a mean
+    of three draws from {1, 2, 3} (1 to 3) minus 10, so the interval lies in [-9, -7]; and an all-1 resample has
+    probability 1/27 (3.7% > 2.5%), an all-3 one too: its ends are -9 and -7 themselves.
+    The same three seeds on both sides: difference 0, an interval holding 0. One seed: none."""
+    mine = load_runs(_mine(tmp_path / "mine", {s: [1.0, 2.0, 3.0] for s in STEPS}))
+    tens = comparison(mine, load_reference(_reference(tmp_path / "tens", [10.0] * 10)))
+    assert len(tens) == 3 and set(tens["diff"]) == {-8.0} and set(tens["verdict"]) == {"below"}
+    assert (tens["diff_lo"] >= -9).all() and (tens["diff_hi"] <= -7).all()
+    assert set(tens["diff_lo"]) == {-9.0} and set(tens["diff_hi"]) == {-7.0}
+    same = comparison(mine, load_reference(_reference(tmp_path / "same", [1.0, 2.0, 3.0])))
+    assert set(same["diff"]) == {0.0} and (same["diff_lo"] < 0).all() and (same["diff_hi"] > 0).all()
+    assert set(same["verdict"]) == {"consistent"}
+    assert "| **consistent**; difference 0 [" in markdown(same) and "excludes 0" not in markdown(same)
+    one = comparison(load_runs(_mine(tmp_path / "one", {s: [1.0] for s in STEPS})),
+                     load_reference(_reference(tmp_path / "ref1", [10.0] * 10)))
+    assert one[["diff", "diff_lo", "diff_hi"]].isna().all().all() and set(one["verdict"]) == {"too few seeds"}
+    assert markdown(one).count("| **too few seeds** |") == 3 and "difference -" not in markdown(one)
+
+
+def test_a_consistent_verdict_whose_difference_excludes_0_says_so(tmp_path):
+    """td3lab's [1000, 2000, 3400] (its interval [1000, 3400], [min, max] at n = 3) against ten paper seeds from
+    3000 to 4000 (mean 3500, interval about [3280, 3720]): the intervals overlap, so consistent, as the rule says;
+    but the difference, 2133 - 3500 = -1367, has an interval wholly below 0: its top end falls among the
+    resamples of td3lab's three at 3400 alone (1 in 27, more than the 2.5% above it), about 3400 - 3500 = -100
+    with the paper's resampled mean's spread (about 110) around it; the cell shows it and says 'excludes 0'."""
+    mine = load_runs(_mine(tmp_path / "mine", {s: [1000.0, 2000.0, 3400.0] for s in STEPS}))
+    paper = load_reference(_reference(tmp_path, [3000.0, 3000.0, 3250.0, 3250.0, 3500.0, 3500.0, 3750.0, 3750.0,
+                                                 4000.0, 4000.0]))
+    table = comparison(mine, paper)
+    assert set(table["verdict"]) == {"consistent"} and (table["diff_hi"] < 0).all()
+    assert table["diff"].round().tolist() == [-1367.0] * 3 and (table["diff_lo"] >= 1000 - 4000).all()
+    cells = re.findall(r"\| (\*\*consistent\*\*; difference -1367 \[-\d+, -\d+\] \(excludes 0\)) \|$",
+                       markdown(table), re.M)
+    assert len(cells) == 3
 
 
 def test_the_verdict_is_the_overlap_of_the_two_intervals(tmp_path):
@@ -70,6 +117,9 @@ def test_td3lab_paper_writes_the_table_the_figure_and_the_block(tmp_path):
     md = (tmp_path / "out" / "paper.md").read_text()
     assert md.count("| HalfCheetah (HalfCheetah-v5 / HalfCheetah-v1) | baseline |") == 3
     assert "5500 [" in md and "(10) |" in md and "Verdict rule: consistent where" in md
+    assert md.count("| verdict; difference of means, td3lab - paper [95% CI] |") == 1  # the last column's head
+    assert md.count(" | **consistent**; difference -14 [") == 1  # 100k: 5500 against the paper's 5514
+    assert "- Difference: beside each verdict, the difference of the means (td3lab minus the paper)" in md
     assert (tmp_path / "out" / "paper_curves.png").stat().st_size > 10_000
     assert "\nold\n" not in page.read_text() and "| HalfCheetah (" in page.read_text()
     assert "<!-- results:td3_paper_curves:start (td3lab paper --readme) -->" in page.read_text()  # its writer named

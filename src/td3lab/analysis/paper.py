@@ -8,7 +8,9 @@ tasks, td3lab on gymnasium's v5: a task is matched by its name (HalfCheetah-v1 b
 The rule a verdict follows (``VERDICT_RULE``): at each step compared, td3lab's seeds are *consistent* with the
 paper where the percentile-bootstrap interval of their mean overlaps the paper's; *below* or *above* where it
 lies wholly on one side (none from fewer than two seeds); beside it, how many of td3lab's seeds lie within the
-range of the paper's ten.
+range of the paper's ten. The overlap is a lenient test at 3 seeds against 10, so beside each verdict stands the
+difference of the means (td3lab minus the paper) with its own interval (``DIFFERENCE_RULE``): the differences the
+comparison cannot rule out, and where that interval excludes 0 under a "consistent", the table says so.
 """
 
 from __future__ import annotations
@@ -23,7 +25,7 @@ from td3lab.analysis import plots
 from td3lab.analysis.blocks import check_page, update_readme
 from td3lab.analysis.captions import made_by
 from td3lab.analysis.load import SEP, AnalysisError, Runs, load_runs
-from td3lab.analysis.stats import CONFIDENCE, N_BOOT, bootstrap_ci, summarize
+from td3lab.analysis.stats import CONFIDENCE, N_BOOT, bootstrap_ci, mean_difference, summarize, two_sample_ci
 
 STEPS = (100_000, 200_000, 300_000)
 PAPER = "TD3 paper (2018 code, gym v1)"
@@ -31,6 +33,13 @@ MIN_SEEDS = 2  # one seed's "interval" is its value: no verdict from it
 VERDICT_RULE = ("consistent where the 95% percentile-bootstrap interval of td3lab's mean over its seeds overlaps "
                 "the paper's (over its 10 seeds); below or above where it lies wholly on one side; "
                 f"no verdict ('too few seeds') below {MIN_SEEDS} seeds, where td3lab's interval is a single value")
+DIFFERENCE_RULE = ("beside each verdict, the difference of the means (td3lab minus the paper) and its 95% "
+                   "two-sample percentile-bootstrap interval (td3lab's seeds and the paper's each resampled on their "
+                   "own): the differences the comparison cannot rule out. An interval that holds 0 leaves the means "
+                   "possibly equal, its ends how far apart they may still be; one that excludes 0 says td3lab's "
+                   "mean differs from the paper's even where the two intervals overlap and the verdict reads "
+                   "consistent (marked 'excludes 0'), an overlap that 3 seeds against 10 pass easily; "
+                   f"none below {MIN_SEEDS} seeds")
 
 
 def task(env_id: str) -> str:
@@ -97,7 +106,8 @@ def _side(mine: tuple[float, float], theirs: tuple[float, float]) -> str:
 
 def comparison(mine: Runs, paper: Runs, steps=STEPS, n_boot: int = N_BOOT) -> pd.DataFrame:
     """One row a task, configuration of ``mine`` and step: td3lab's mean and interval over its completed seeds
-    beside the paper's mean, interval, standard deviation and range, and the verdict (VERDICT_RULE)."""
+    beside the paper's mean, interval, standard deviation and range, the verdict (VERDICT_RULE) and the difference
+    of the means with its interval (DIFFERENCE_RULE; NaN below MIN_SEEDS)."""
     rows = []
     done = mine.runs[mine.runs["state"] == "completed"]
     for env_id in mine.envs:
@@ -113,6 +123,9 @@ def comparison(mine: Runs, paper: Runs, steps=STEPS, n_boot: int = N_BOOT) -> pd
                 if not len(x) or not len(y):
                     continue
                 ci, their_ci = bootstrap_ci(x, np.mean, n_boot), bootstrap_ci(y, np.mean, n_boot)
+                enough = len(x) >= MIN_SEEDS
+                diff, diff_ci = ((mean_difference(x, y), two_sample_ci(x, y, mean_difference, n_boot)) if enough
+                                 else (np.nan, (np.nan, np.nan)))
                 rows.append({
                     "env_id": env_id, "configuration": config, "step": step, "n": len(x), "mean": x.mean(),
                     "lo": ci[0], "hi": ci[1], "min": x.min(), "max": x.max(),
@@ -120,22 +133,32 @@ def comparison(mine: Runs, paper: Runs, steps=STEPS, n_boot: int = N_BOOT) -> pd
                     "paper_std": y.std(ddof=0), "paper_lo": their_ci[0], "paper_hi": their_ci[1],
                     "paper_min": y.min(), "paper_max": y.max(),
                     "in_range": int(((x >= y.min()) & (x <= y.max())).sum()),
-                    "verdict": _side(ci, their_ci) if len(x) >= MIN_SEEDS else "too few seeds",
+                    "verdict": _side(ci, their_ci) if enough else "too few seeds",
+                    "diff": diff, "diff_lo": diff_ci[0], "diff_hi": diff_ci[1],
                 })
     return pd.DataFrame(rows)
+
+
+def _verdict_cell(r) -> str:
+    """The verdict, then the difference of the means and its interval, flagged where the interval excludes 0 but
+    the verdict reads consistent (DIFFERENCE_RULE)."""
+    if pd.isna(r.diff):
+        return f"**{r.verdict}**"
+    flag = " (excludes 0)" if r.verdict == "consistent" and (r.diff_hi < 0 or r.diff_lo > 0) else ""
+    return f"**{r.verdict}**; difference {r.diff:.0f} [{r.diff_lo:.0f}, {r.diff_hi:.0f}]{flag}"
 
 
 def markdown(table: pd.DataFrame) -> str:
     head = ["task", "configuration", "step", "td3lab: mean [95% CI] (n)", "td3lab: range",
             "paper: mean [95% CI] (n)", "paper: std", "paper: range", "td3lab seeds in the paper's range",
-            "verdict"]
+            "verdict; difference of means, td3lab - paper [95% CI]"]
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for r in table.itertuples():
         lines.append("| " + " | ".join([
             f"{task(r.env_id)} ({r.env_id} / {r.paper_env})", r.configuration, f"{r.step / 1e3:g}k",
             f"{r.mean:.0f} [{r.lo:.0f}, {r.hi:.0f}] ({r.n})", f"{r.min:.0f} to {r.max:.0f}",
             f"{r.paper_mean:.0f} [{r.paper_lo:.0f}, {r.paper_hi:.0f}] ({r.paper_n})", f"{r.paper_std:.0f}",
-            f"{r.paper_min:.0f} to {r.paper_max:.0f}", f"{r.in_range} of {r.n}", f"**{r.verdict}**"]) + " |")
+            f"{r.paper_min:.0f} to {r.paper_max:.0f}", f"{r.in_range} of {r.n}", _verdict_cell(r)]) + " |")
     return "\n".join(lines) + "\n"
 
 
@@ -197,6 +220,7 @@ def write_comparison(path: str | Path, reference: str | Path, out: str | Path,
     md = "".join(["# td3lab beside the TD3 paper's learning curves\n\n", markdown(table), "\n",
                   f"- Verdict rule: {VERDICT_RULE}. Intervals: {CONFIDENCE:.0%} percentile bootstrap over seeds "
                   f"({n_boot} resamples); at n = 3 td3lab's is about [min, max].\n",
+                  f"- Difference: {DIFFERENCE_RULE}.\n",
                   "- The paper: its authors' published curves (sfujim/TD3, learning_curves/), gym v1 tasks, 10 "
                   "seeds, each an evaluation of 10 deterministic episodes every 5,000 steps; "
                   "results/td3_paper_reference/.\n",

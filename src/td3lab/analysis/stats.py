@@ -81,6 +81,10 @@ def iqm_difference(x, y) -> float:
     return iqm(x) - iqm(y)
 
 
+def mean_difference(x, y) -> float:
+    return float(np.mean(x) - np.mean(y))
+
+
 def moving_average(returns, window: int = 100) -> np.ndarray:
     """Trailing mean over the last ``window`` episodes; NaN until a full window exists."""
     return pd.Series(np.asarray(returns, dtype=float)).rolling(window, min_periods=window).mean().to_numpy()
