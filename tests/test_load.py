@@ -114,6 +114,20 @@ def test_configs_of_two_td3lab_versions_load_together(tmp_path):
     assert len(runs.runs) == 2 and runs.configurations == ["baseline"]
 
 
+def test_evals_of_two_td3lab_versions_load_together(tmp_path):
+    """Every shipped run predates evals.csv's eval_at_bounds: read beside a run that has it, its rows have NaN
+    there, and the report is written from both."""
+    fake_run(tmp_path / "s", "baseline", 0, evals=[(600, 5.0), (1200, 6.0)])
+    newer = fake_run(tmp_path / "s", "baseline", 1, evals=[(600, 7.0), (1200, 8.0)])
+    lines = (newer / "evals.csv").read_text().splitlines()
+    (newer / "evals.csv").write_text("\n".join([lines[0] + ",eval_at_bounds", lines[1] + ",0.25",
+                                                 lines[2] + ",1.0"]) + "\n")
+    evals = load_runs(tmp_path / "s").evals.set_index(["seed", "global_step"])["eval_at_bounds"]
+    assert evals[(0, 600)] != evals[(0, 600)] and evals[(0, 1200)] != evals[(0, 1200)]  # NaN: not recorded
+    assert evals[(1, 600)] == 0.25 and evals[(1, 1200)] == 1.0
+    summary, _, _, _ = report_of(tmp_path / "s", tmp_path)
+    assert summary["n"].tolist() == [2]
+
 def test_configurations_no_sweep_lists_come_after_every_listed_one(tmp_path):
     """A study's order is its sweep's (baseline first); runs of names its multirun.yaml does not list, such as rows
     trained later by another sweep, follow all of them, by name (the sweep's own baseline is not counted twice)."""

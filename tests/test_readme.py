@@ -200,6 +200,14 @@ def test_the_keys_a_launch_may_change_are_the_schemas():
         assert f"`{key}`" in rundir, key
 
 
+def test_the_run_dir_page_lists_every_csv_column_of_the_schema():
+    """docs/rundir.md's row of each CSV names its columns in the schema's order (eval_at_bounds included)."""
+    from td3lab import schema
+
+    rundir = (REPO / "docs" / "rundir.md").read_text()
+    for name, columns in schema.CSV_FILES.items():
+        assert f"| `{name}.csv` | `{', '.join(columns)}`" in rundir, name
+
 def test_the_studies_page_names_every_sweep_and_the_times_page_every_study_target():
     """docs/studies.md's table has a row for each sweep of sweeps/, and docs/troubleshooting.md's table of times
     one for each study target of the Makefile, so a study added is listed with what it runs and what it costs."""

@@ -27,8 +27,11 @@ EPISODE_COLUMNS = ("episode", "global_step", "return", "length", "terminated", "
 # mc_return: the discounted return the evaluation episodes obtained, cut where an episode was truncated by the
 # time limit; mc_return_tail: gamma^T * Q1(s_T, pi(s_T)) at those cuts (0 for terminated episodes), the critic's
 # own estimate of what the cut left out, so mc_return + mc_return_tail is comparable with q_estimate.
+# eval_at_bounds: the fraction of every action component of every evaluation step sent within 1e-6 of the env's
+# low or high bound (after clipping to them), in [0, 1]. Columns added later come last: a run dir an older td3lab
+# started keeps its header (rundir.CsvLog), and readers treat a missing column as not recorded.
 EVAL_COLUMNS = ("global_step", "episode", "eval_mean", "eval_std", "eval_min", "eval_max",
-                "eval_length_mean", "q_estimate", "mc_return", "wall_s", "mc_return_tail")
+                "eval_length_mean", "q_estimate", "mc_return", "wall_s", "mc_return_tail", "eval_at_bounds")
 LOSS_COLUMNS = ("global_step", "updates", "critic_loss", "actor_loss", "q_mean")
 CSV_FILES = {"episodes": EPISODE_COLUMNS, "evals": EVAL_COLUMNS, "losses": LOSS_COLUMNS}
 EPISODES, EVALS, LOSSES = (f"{name}.csv" for name in CSV_FILES)
