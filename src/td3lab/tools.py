@@ -92,6 +92,35 @@ def compare_command(args) -> int:
     return _analysis("compare", work)
 
 
+def horizon_command(args) -> int:
+    loops: dict[str, list[Path]] = {}
+    for item in args.loops:
+        label, sep, paths = item.partition("=")
+        parts = [p for p in paths.split(",") if p]
+        if not sep or not label or not parts or label in loops:
+            why = f"loop {label!r} given twice" if label in loops else "not LABEL=PATH[,PATH...]"
+            print(f"td3lab horizon: {item!r}: {why}; allowed: one LABEL=PATH[,PATH...] a loop, e.g. "
+                  "per_step=results/ablation,results/ablation_1m", file=sys.stderr)
+            return 2
+        loops[label] = [Path(p) for p in parts]
+
+    def work() -> int:
+        from td3lab.analysis.blocks import check_page, update_readme
+        from td3lab.analysis.horizon import BLOCK, write_horizon
+
+        if args.readme:
+            check_page(args.readme, BLOCK)  # before anything is written: a bad page leaves no output
+        out, md = write_horizon(loops, args.out, args.claims)
+        if args.readme:
+            changed = update_readme(args.readme, BLOCK, md, "td3lab horizon --readme")
+            print(f"{args.readme}: the {BLOCK} block {'updated' if changed else 'already current'}")
+        print(md, end="")
+        print(f"written to {out}/ (horizon.md, horizon.png/.pdf)")
+        return 0
+
+    return _analysis("horizon", work)
+
+
 def paper_command(args) -> int:
     def work() -> int:
         from td3lab.analysis.paper import write_comparison
@@ -279,6 +308,17 @@ def build_parser():
     p.add_argument("--claims", type=Path, help="the claims file (default: the one in sweeps/claims that lists the "
                                                "first study's runs)")
     p.set_defaults(func=compare_command)
+    p = sub.add_parser("horizon", help="the seed study's claims at its horizon: one row a check, one column a loop, "
+                                       "each cell read from every study of that loop by fixed rules, and a figure "
+                                       "per episode")
+    p.add_argument("loops", nargs="+", metavar="LABEL=PATH[,PATH...]",
+                   help="a loop and its studies, e.g. per_step=results/ablation,results/ablation_1m")
+    p.add_argument("--out", type=Path, required=True, help="output folder (horizon.md, horizon.png/.pdf)")
+    p.add_argument("--readme", type=Path, help="also put the table into this markdown file, between its "
+                                               "results:horizon markers")
+    p.add_argument("--claims", type=Path, help="the claims file (default: the one in sweeps/claims that lists "
+                                               "every study given)")
+    p.set_defaults(func=horizon_command)
     p = sub.add_parser("paper", help="td3lab's runs of the TD3 paper's MuJoCo tasks beside the paper's own learning "
                                      "curves: a table at 100k, 200k and 300k steps with a verdict, and a figure")
     p.add_argument("path", type=Path, help="a study of td3lab runs (e.g. results/td3_paper_tasks)")

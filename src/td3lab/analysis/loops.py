@@ -44,7 +44,7 @@ def load_loops(paths: dict[str, Path], files: list[StudyClaims] = (), loaded: di
     return out
 
 
-def _row(summary: pd.DataFrame, name: str) -> pd.Series | None:
+def summary_row(summary: pd.DataFrame, name: str) -> pd.Series | None:
     s = summary[(summary["name"] == name) & (summary["n"] > 0)]
     # The study's configuration: the one named alone, else the only one of that name.
     exact = s[s["configuration"].map(lambda c: c.split(SEP)[0] == name)]
@@ -81,8 +81,8 @@ def claims_markdown(loops: dict[str, dict], study: StudyClaims, names: list[str]
             # Each loop's claims are judged against that loop's own baseline and control.
             base, control = (Evidence.of(_runs_of(d["table"], name), evals, episodes)
                              for name in ("baseline", study.control or "baseline"))
-            v, counts = evaluate(study, claim, Evidence.of(runs, evals, episodes,
-                                                           _row(d["summary"], claim.configuration)), base, control)
+            row = summary_row(d["summary"], claim.configuration)
+            v, counts = evaluate(study, claim, Evidence.of(runs, evals, episodes, row), base, control)
             cells.append(f"**{v}** ({counts})" if counts else v)
         lines.append("| " + " | ".join([claim.configuration, claim.words, *cells]) + " |")
     return "\n".join(lines) + "\n"
@@ -101,7 +101,7 @@ def headline_markdown(loops: dict[str, dict], study: StudyClaims, names: list[st
         scores, verdicts = [], []
         for d in loops.values():
             runs = _runs_of(d["table"], claim.configuration)
-            row = _row(d["summary"], claim.configuration)
+            row = summary_row(d["summary"], claim.configuration)
             if not len(runs) or row is None:
                 scores.append("not run yet")
                 verdicts.append("-")

@@ -67,6 +67,8 @@ class Measure:
     rule: str  # what counts, in words (a caption's rules line)
     holds: tuple[str, ...] = ()  # the count rules it takes (holds: ...)
     directions: tuple[str, ...] = ()  # the directions it takes (direction: ...)
+    compares: bool = False  # it reads the configuration beside its study's baseline (one study, one budget)
+    first: Callable[[object, Evidence], dict[str, int]] | None = None  # each run's first training episode it did it
 
 
 # -- what a run did ------------------------------------------------------------------------------------------
@@ -115,6 +117,21 @@ def train_first_reached(ev: Evidence, threshold: float) -> dict[str, int]:
         if len(hits):
             out[run_dir] = int(ep["episode"].iloc[hits[0]])
     return out
+
+
+def eval_first_episode(check, ev: Evidence) -> dict[str, int]:
+    """Each run's first training episode with an evaluation (``check.of``: its mean or every episode of it) >= the
+    check's threshold; runs that never had one are absent."""
+    if not len(ev.evals):
+        return {}
+    thr = threshold_of(check, ev.runs)
+    hit = ev.evals[ev.evals[f"eval_{check.of}"] >= thr]
+    return {d: int(e) for d, e in hit.groupby("run_dir")["episode"].min().items()}
+
+
+def train_first_episode(check, ev: Evidence) -> dict[str, int]:
+    """Each run's first training episode whose solve-window training average was >= the check's threshold."""
+    return train_first_reached(ev, threshold_of(check, ev.runs))
 
 
 def window_of(runs: pd.DataFrame) -> str:
@@ -291,11 +308,11 @@ MEASURES: dict[str, Measure] = {
     "eval_reached": Measure(
         frozenset({"threshold", "by_episode", "holds", "of"}), ("threshold", "holds"), _eval_reached,
         "eval_reached counts the runs with an evaluation mean (of: min, every episode of one evaluation) >= the "
-        "threshold, by the episode named", COUNTED),
+        "threshold, by the episode named", COUNTED, first=eval_first_episode),
     "train_reached": Measure(
         frozenset({"threshold", "by_episode", "holds"}), ("threshold", "holds"), _train_reached,
         "train_reached counts the runs whose training return, averaged over the env's solve window (full windows), "
-        "was >= the threshold, by the episode named", COUNTED),
+        "was >= the threshold, by the episode named", COUNTED, first=train_first_episode),
     "solved_in_training": Measure(
         frozenset({"by_episode", "holds"}), ("holds",), _solved_in_training,
         "solved_in_training counts the runs whose solve-window training average reached the solve threshold",
@@ -305,19 +322,20 @@ MEASURES: dict[str, Measure] = {
     "dips_vs_baseline": Measure(
         frozenset({"direction"}), ("direction",), _dips_vs_baseline,
         "dips_vs_baseline compares the mean dips a run with the baseline's: more or fewer only where the "
-        "difference's percentile-bootstrap interval (both resampled) excludes 0", directions=("more", "fewer")),
+        "difference's percentile-bootstrap interval (both resampled) excludes 0", directions=("more", "fewer"),
+        compares=True),
     "final_vs_baseline": Measure(
         frozenset({"direction"}), ("direction",), _final_vs_baseline,
         "final_vs_baseline is higher or lower only where the interval of the final scores' difference to the "
-        "baseline (the IQMs', the means' below 4 runs) excludes 0", directions=("higher", "lower")),
+        "baseline (the IQMs', the means' below 4 runs) excludes 0", directions=("higher", "lower"), compares=True),
     "value_bias_vs_baseline": Measure(
         frozenset({"direction"}), ("direction",), _value_bias_vs_baseline,
         "value_bias_vs_baseline is higher or lower only where the interval of the mean value bias' difference to "
-        "the baseline excludes 0", directions=("higher", "lower")),
+        "the baseline excludes 0", directions=("higher", "lower"), compares=True),
     "earlier_than_baseline": Measure(
         frozenset({"threshold", "holds"}), ("threshold", "holds"), _earlier_than_baseline,
         "earlier_than_baseline counts the runs whose first evaluation >= the threshold came before the baseline's "
-        "median first one", ("any",)),
+        "median first one", ("any",), compares=True),
 }
 
 HOLDS_RULES = {

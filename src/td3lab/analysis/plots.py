@@ -207,11 +207,13 @@ def _seeds(ax, group: dict, n_boot: int = 200) -> None:
 
 
 def seed_panels(rows: list[list[dict | None]], title: str, xlabel: str, ylabel: str, sharex: bool = True,
-                marks: bool = False, row_height: float = 2.3, steps: bool = False) -> plt.Figure:
+                marks: bool = False, row_height: float = 2.3, steps: bool = False, vline: float | None = None,
+                panel_width: float = 2.9) -> plt.Figure:
     """Small multiples: a grid of panels (``rows`` of panel dicts: title, groups, optional xmax), every group's
-    seeds as thin lines and their mean bold (``_seeds``), one y axis for all; the legend right of the grid."""
+    seeds as thin lines and their mean bold (``_seeds``), one y axis for all; the legend right of the grid.
+    ``vline``: an x marked dotted in every panel (a horizon)."""
     ncols = max(len(r) for r in rows)
-    width = 2.9 * ncols + 2.3
+    width = panel_width * ncols + 2.3
     with plt.rc_context({**STYLE, "font.size": 8, "axes.titlesize": 8.5, "legend.fontsize": 8}):
         fig, axes = plt.subplots(len(rows), ncols, figsize=(width, row_height * len(rows) + 1.0),
                                  sharex=sharex, sharey=True, constrained_layout=True, squeeze=False)
@@ -228,6 +230,8 @@ def seed_panels(rows: list[list[dict | None]], title: str, xlabel: str, ylabel: 
                 if panel.get("xmax") is not None and not sharex:
                     ax.set_xlim(0, panel["xmax"] * 1.04)  # room for the end markers
                 ax.axhline(0.0, color="#999999", lw=0.6, ls="--")
+                if vline is not None:
+                    ax.axvline(vline, color="#555555", lw=0.9, ls=":")
                 if steps:
                     ax.xaxis.set_major_formatter(plt.FuncFormatter(_thousands))
                 shown = [g for g in panel["groups"] if not g.get("centre_only") and g["series"]]
