@@ -208,6 +208,7 @@ def test_the_run_dir_page_lists_every_csv_column_of_the_schema():
     for name, columns in schema.CSV_FILES.items():
         assert f"| `{name}.csv` | `{', '.join(columns)}`" in rundir, name
 
+
 def test_the_studies_page_names_every_sweep_and_the_times_page_every_study_target():
     """docs/studies.md's table has a row for each sweep of sweeps/, and docs/troubleshooting.md's table of times
     one for each study target of the Makefile, so a study added is listed with what it runs and what it costs."""

@@ -194,7 +194,8 @@ def test_report_names_the_commits_cpu_and_versions_its_runs_came_from(tmp_path):
     assert pd.isna(commits[("small_tau", 0)]) and pd.isna(commits[("small_tau", 1)])
     md = (out / "summary.md").read_text()
     assert ("Made by td3lab commits aaaaaaa, bbbbbbb, ccccccc+dirty on Some CPU (2 cores), torch 2.13.0+cpu, "
-            "gymnasium 1.4.0; wall time a run 10-30 min (median 20); 2 of 4 runs record no provenance") in md
+            "gymnasium 1.4.0; wall time a run 10-30 min (median 20); CPU time not recorded (runs predate it); "
+            "2 of 4 runs record no provenance") in md
     # (Pendulum: the per-seed table leaves out the seed study's first eval >= 0 and dips.)
     assert "| baseline | 1 | completed | 61.0 (1, 1,200-1,200) | 4.0 | bbbbbbb, ccccccc+dirty |" in md
     assert "| small_tau | 0 | completed | 10.0 (1, 1,200-1,200) | 4.0 | - |" in md
@@ -209,6 +210,65 @@ def test_report_names_the_commits_cpu_and_versions_its_runs_came_from(tmp_path):
                                      "torch 2.13.0+cpu; 2 of 4 runs without provenance"}
     assert {"eval_returns", "training_returns", "final_scores"} <= set(footers)
 
+
+def _made_by(*runs: dict) -> str:
+    from td3lab.analysis.captions import made_by
+
+    base = {"commits": "aaaaaaa", "cpu": "Some CPU (2 cores)", "torch": "2.13.0", "gymnasium": "1.4.0"}
+    return made_by(pd.DataFrame([{**base, **r} for r in runs])).split("gymnasium 1.4.0; ")[1]
+
+
+def test_made_by_puts_the_cpu_time_beside_the_wall_time_and_says_where_runs_lack_it():
+    """Wall time counts a run stopped (SIGSTOP) or sharing its cores; CPU time (every launch's, summed) does not.
+    Runs made before it was recorded predate it; a run with a launch that did not end where td3lab could catch it
+    (SIGKILL, or still running) has no total either."""
+    end = " (each run's provenance.json records every launch)."
+    assert _made_by({"wall_s": 600.0, "cpu_s": 300.0, "cpu_gap": ""},
+                    {"wall_s": 1800.0, "cpu_s": 1500.0, "cpu_gap": ""},
+                    {"wall_s": 1200.0, "cpu_s": 540.0, "cpu_gap": ""}) == \
+        "wall time a run 10-30 min (median 20); CPU time a run 5-25 min (median 9)" + end
+    assert _made_by({"wall_s": 600.0}, {"wall_s": 1800.0}) == \
+        "wall time a run 10-30 min (median 20); CPU time not recorded (runs predate it)" + end  # no such columns
+    assert _made_by({"wall_s": 600.0, "cpu_s": None, "cpu_gap": "predates"},
+                    {"wall_s": 1800.0, "cpu_s": None, "cpu_gap": "predates"}) == \
+        "wall time a run 10-30 min (median 20); CPU time not recorded (runs predate it)" + end
+    assert _made_by({"wall_s": 600.0, "cpu_s": None, "cpu_gap": "unfinished"}) == \
+        "wall time a run 10-10 min (median 10); CPU time not recorded (each run has a launch killed or still " \
+        "running)" + end
+    assert _made_by({"wall_s": 600.0, "cpu_s": None, "cpu_gap": "predates"},
+                    {"wall_s": 1800.0, "cpu_s": 1500.0, "cpu_gap": ""}) == \
+        "wall time a run 10-30 min (median 20); CPU time a run 25-25 min (median 25) for the 1 of 2 runs that " \
+        "record it (1 predates it)" + end
+    assert _made_by({"wall_s": 600.0, "cpu_s": None, "cpu_gap": "predates"},
+                    {"wall_s": 900.0, "cpu_s": None, "cpu_gap": "predates"},
+                    {"wall_s": 1200.0, "cpu_s": None, "cpu_gap": "unfinished"},
+                    {"wall_s": 1800.0, "cpu_s": 1200.0, "cpu_gap": ""}) == \
+        "wall time a run 10-30 min (median 18); CPU time a run 20-20 min (median 20) for the 1 of 4 runs that " \
+        "record it (2 predate it, 1 has a launch killed or still running)" + end
+
+
+def test_the_report_sums_each_runs_launches_cpu_seconds(tmp_path):
+    """provenance.json as training writes it: a run whose two launches both ended (a stop, then the completion),
+    one whose second launch was SIGKILLed (threads recorded, no cpu_s), one made before either was recorded."""
+    root = tmp_path / "s"
+
+    def launch(**more):
+        return {"commit": "a" * 40, "dirty": False, "cpu": "Some CPU", "cores": 2, "torch": "2.13.0+cpu",
+                "gymnasium": "1.4.0", **more}
+
+    for seed, launches in [(0, [launch(threads=1, cpu_s=400.0), launch(threads=1, cpu_s=500.0)]),
+                           (1, [launch(threads=1, cpu_s=300.0), launch(threads=1)]),
+                           (2, [launch()])]:
+        d = fake_run(root, "baseline", seed, evals=[(1200, 60.0 + seed)])
+        (d / "provenance.json").write_text(json.dumps({"launches": launches}))
+        status = json.loads((d / "status.json").read_text())
+        (d / "status.json").write_text(json.dumps({**status, "wall_s": 1200.0}))
+    _, runs, _, out = report_of(root, tmp_path)
+    cpu = runs.set_index("seed")
+    assert cpu.at[0, "cpu_s"] == 900.0 and pd.isna(cpu.at[1, "cpu_s"]) and pd.isna(cpu.at[2, "cpu_s"])
+    assert cpu["cpu_gap"].fillna("").tolist() == ["", "unfinished", "predates"]
+    assert ("wall time a run 20-20 min (median 20); CPU time a run 15-15 min (median 15) for the 1 of 3 runs that "
+            "record it (1 predates it, 1 has a launch killed or still running)") in (out / "summary.md").read_text()
 
 def test_the_claims_answered_are_those_of_the_configurations_run_or_swept(tmp_path):
     """A study of the baseline alone (Stage 2) answers the baseline's claim, computed, and none of the ablations';

@@ -255,3 +255,72 @@ def test_provenance_names_the_commit_libraries_and_machine(tmp_path):
         assert launch["commit"] == head.strip() and isinstance(launch["dirty"], bool)
     assert launch["torch"] == torch.__version__.split("+")[0] or launch["torch"] == torch.__version__
     assert launch["gymnasium"] and launch["cpu"] and launch["from_step"] == 0
+
+
+def _launch_span_s(launch: dict) -> float:
+    from datetime import datetime
+
+    return (datetime.fromisoformat(launch["ended_at"]) - datetime.fromisoformat(launch["launched_at"])).total_seconds()
+
+
+@pytest.mark.parametrize("threads, start_steps", [(1, 200), (2, 399)])
+def test_a_launch_records_its_threads_and_its_cpu_seconds(tmp_path, threads, start_steps):
+    """Beside the wall time (which counts a run stopped or sharing its cores), a launch's process CPU seconds: more
+    than nothing, and no more than its wall time on every thread it was given, plus a second of slack. (Two threads
+    with one update only: two threads' updates on cores that other runs use crawl.)"""
+    before = torch.get_num_threads()
+    try:
+        status, _ = train.run(compose_cfg([*PENDULUM, "train.total_steps=400", f"agent.start_steps={start_steps}",
+                                           f"threads={threads}"]), tmp_path)
+    finally:
+        torch.set_num_threads(before)
+    (launch,) = json.loads((tmp_path / "provenance.json").read_text())["launches"]
+    assert launch["threads"] == threads
+    print(f"threads {threads}: cpu_s {launch['cpu_s']}, launch span {_launch_span_s(launch):.3f} s, "
+          f"status wall_s {status['wall_s']}")
+    assert 0 < launch["cpu_s"] <= min(_launch_span_s(launch), status["wall_s"]) * threads + 1.0
+
+
+def test_every_launch_records_its_cpu_seconds_however_it_ends(tmp_path, monkeypatch):
+    """A launch stopped by SIGTERM at an episode's end, its resume crashing (an exception the loop catches), the
+    next one completing: three records, each with its threads and CPU seconds, and the analysis sums them."""
+    import os
+    import signal
+
+    from td3lab.analysis.load import read_provenance
+    from td3lab.envs import EpisodeEnv
+    from td3lab.signals import Stopped
+
+    cfg = compose_cfg([*PENDULUM, "train.total_steps=1400"])
+    real_step, steps = EpisodeEnv.step, []
+
+    def step_then_sigterm(self, action):
+        steps.append(1)
+        if len(steps) == 450:  # mid-episode: the run stops at step 600, the episode's end
+            os.kill(os.getpid(), signal.SIGTERM)
+        return real_step(self, action)
+
+    monkeypatch.setattr(EpisodeEnv, "step", step_then_sigterm)
+    with pytest.raises(Stopped):
+        train.run(cfg, tmp_path)
+    monkeypatch.setattr(EpisodeEnv, "step", real_step)
+    real_update = FastTD3.update
+
+    def crash_at_900(self, batch, policy_due):
+        if self.updates == 900:
+            raise RuntimeError("simulated crash")
+        return real_update(self, batch, policy_due)
+
+    monkeypatch.setattr(FastTD3, "update", crash_at_900)
+    with pytest.raises(RuntimeError, match="simulated crash"):
+        train.run(cfg, tmp_path)
+    monkeypatch.setattr(FastTD3, "update", real_update)
+    status, _ = train.run(cfg, tmp_path)
+    assert status["state"] == "completed"
+
+    launches = json.loads((tmp_path / "provenance.json").read_text())["launches"]
+    assert [x["from_step"] for x in launches] == [0, 600, 800]
+    assert all(x["threads"] == cfg.threads and 0 < x["cpu_s"] <= _launch_span_s(x) * cfg.threads + 1.0
+               for x in launches)
+    cpu = read_provenance(tmp_path)
+    assert cpu["cpu_s"] == pytest.approx(sum(x["cpu_s"] for x in launches)) and cpu["cpu_gap"] == ""

@@ -97,8 +97,10 @@ class Trainer:
         self._start_session()
 
     def _start_session(self) -> None:
-        """This launch's clock: wall time and steps per second count from here (a resume starts anew)."""
+        """This launch's clock: wall time, CPU time and steps per second count from here (a resume starts anew)."""
         self.t0 = time.monotonic()
+        self.cpu0 = time.process_time()  # user + system seconds of this process, every thread
+        self.launch: int | None = None  # this launch's record in provenance.json, once written
         self.started_at = datetime.now(UTC).isoformat()
         self.session_step0 = self.loop.global_step
 
@@ -178,6 +180,7 @@ class Trainer:
         finally:
             progress.close()
             self.evaluator.close()
+            self.end_launch()
 
     def run_episodes(self, stop: StopSignals, progress: Progress, clock) -> None:
         """Act, step, store and update until the budget, episode after episode; a stop signal ends the run at an
@@ -235,7 +238,8 @@ class Trainer:
         if t.wandb:
             self.rd.open_wandb(yaml.safe_load(self.rd.config_path.read_text()), cfg.study, cfg.name, cfg.seed)
         self._start_session()
-        self.rd.record_launch({**provenance(), "from_step": self.loop.global_step})
+        self.launch = self.rd.record_launch({**provenance(), "from_step": self.loop.global_step,
+                                             "threads": torch.get_num_threads()})
         self.write_status(schema.RUNNING, force=True)
         progress = Progress(t.total_steps, self.loop.global_step, f"{cfg.name} seed {cfg.seed}", t.progress_every_s,
                             window=cfg.env.solve_window, total_episodes=t.total_episodes)
@@ -323,6 +327,19 @@ class Trainer:
         progress.update(s.global_step, s.episode, None, self.moving_average(), s.last_eval, self.steps_per_s(),
                         len(s.recent_returns))
         return self.write_status(schema.COMPLETED, force=True)
+
+    def end_launch(self) -> None:
+        """This launch's CPU seconds and end time into its provenance record, however it ended (completed, stopped by
+        a signal, failed): beside the wall time, which also counts the time a run sat stopped or shared its cores.
+        A SIGKILL leaves the record without them; so does a disk that no longer takes the write."""
+        if self.launch is None:
+            return
+        try:
+            self.rd.end_launch(self.launch, {"cpu_s": round(time.process_time() - self.cpu0, 3),
+                                             "ended_at": datetime.now(UTC).isoformat()})
+        except OSError:
+            pass
+        self.launch = None
 
     def _fail_keeping_status(self, error: str) -> None:
         """status.json says failed with ``error``; the counters stay those of the last status written."""

@@ -5,7 +5,8 @@ Layout::
     config.yaml      the resolved config          .hydra/      Hydra's config, overrides, hydra.yaml
     episodes.csv     one row a training episode    evals.csv    one row an evaluation
     losses.csv       one row every N updates       status.json  state, counters, solved bookkeeping
-    provenance.json  one record a launch: the td3lab commit (dirty or not), library versions, CPU, host
+    provenance.json  one record a launch: the td3lab commit (dirty or not), library versions, CPU, host, threads,
+                     and once it ends its CPU seconds
     phase_times.json where the last launch's loop time went (with train.time_phases=true)
     checkpoints/     latest.pt (resumable state), previous.pt (the one before), actor_*.pt (policy snapshots)
     .lock            held (flock) by the one process training here; names it (pid, host, start)
@@ -218,16 +219,32 @@ class RunDir:
         """The run's resolved config after an extension (a larger train.total_steps)."""
         atomic_write(self.config_path, lambda f: f.write(config_yaml.encode()))
 
-    def record_launch(self, launch: dict) -> None:
-        """Append this launch's provenance (code, libraries, machine) to provenance.json."""
-        launches = []
+    def _launches(self) -> list:
         if self.provenance_path.exists():
             try:
-                launches = json.loads(self.provenance_path.read_text(encoding="utf-8"))["launches"]
+                return json.loads(self.provenance_path.read_text(encoding="utf-8"))["launches"]
             except (json.JSONDecodeError, KeyError, TypeError):
-                launches = []
-        data = (json.dumps({"launches": [*launches, launch]}, indent=2) + "\n").encode()
+                pass
+        return []
+
+    def _write_launches(self, launches: list) -> None:
+        data = (json.dumps({"launches": launches}, indent=2) + "\n").encode()
         atomic_write(self.provenance_path, lambda f: f.write(data))
+
+    def record_launch(self, launch: dict) -> int:
+        """Append this launch's provenance (code, libraries, machine) to provenance.json; returns its index there,
+        for ``end_launch``."""
+        launches = self._launches()
+        self._write_launches([*launches, launch])
+        return len(launches)
+
+    def end_launch(self, index: int, ended: dict) -> None:
+        """Add ``ended`` (what is known once a launch ends: its CPU seconds) to launch ``index``'s record. The lock
+        holder alone appends launches, so the record at ``index`` is still this launch's."""
+        launches = self._launches()
+        if 0 <= index < len(launches) and isinstance(launches[index], dict):
+            launches[index] = {**launches[index], **ended}
+            self._write_launches(launches)
 
     def read_status(self) -> dict | None:
         try:

@@ -10,7 +10,7 @@ import pandas as pd
 
 from td3lab import schema
 from td3lab.analysis.claims import StudyClaims, evaluate
-from td3lab.analysis.load import SEP
+from td3lab.analysis.load import CPU_PREDATES, CPU_UNFINISHED, SEP
 from td3lab.analysis.measures import Evidence
 from td3lab.analysis.stats import CONFIDENCE, iqm_trims
 from td3lab.text import num as _num
@@ -97,9 +97,37 @@ def _union(values) -> list[str]:
     return list(dict.fromkeys(x for v in values if isinstance(v, str) and v for x in v.split(", ")))
 
 
+def _minutes(seconds: pd.Series) -> str:
+    m = seconds / 60.0
+    return f"{m.min():.0f}-{m.max():.0f} min (median {m.median():.0f})"
+
+
+def cpu_time(t: pd.DataFrame) -> str:
+    """The runs' process CPU time (cpu_s: every launch's, summed), beside their wall time, which also counts the time
+    a run sat stopped (SIGSTOP) or shared its cores; where runs do not record it, why (cpu_gap), in words."""
+    cpu = pd.to_numeric(t["cpu_s"], errors="coerce") if "cpu_s" in t else pd.Series(float("nan"), index=t.index)
+    gaps = t["cpu_gap"] if "cpu_gap" in t else pd.Series(None, index=t.index, dtype=object)
+    gaps = gaps[cpu.isna()].map(lambda g: g if g == CPU_UNFINISHED else CPU_PREDATES)
+    if not len(gaps):
+        return f"CPU time a run {_minutes(cpu)}"
+    predate, unfinished = int((gaps == CPU_PREDATES).sum()), int((gaps == CPU_UNFINISHED).sum())
+    if len(gaps) == len(t) and not unfinished:
+        return "CPU time not recorded (runs predate it)"
+    if len(gaps) == len(t) and not predate:
+        return "CPU time not recorded (each run has a launch killed or still running)"
+    why = ", ".join([*([f"{predate} {'predates' if predate == 1 else 'predate'} it"] if predate else []),
+                     *([f"{unfinished} {'has' if unfinished == 1 else 'have'} a launch killed or still running"]
+                       if unfinished else [])])
+    if len(gaps) == len(t):
+        return f"CPU time not recorded ({why})"
+    recorded = len(t) - len(gaps)
+    return f"CPU time a run {_minutes(cpu.dropna())} for the {recorded} of {len(t)} runs that record it ({why})"
+
+
 def made_by(table: pd.DataFrame, short: bool = False) -> str | None:
     """Where the counted runs came from: td3lab commits, CPU, torch and gymnasium (their provenance.json), the
-    wall time a run, and how many runs record none; ``short`` for a figure's footer. None without any record."""
+    wall time and CPU time a run, and how many runs record none; ``short`` for a figure's footer. None without any
+    record."""
     t = table[table["included"]] if len(table) and "included" in table else table
     if not len(t) or "commits" not in t:
         return None
@@ -115,9 +143,12 @@ def made_by(table: pd.DataFrame, short: bool = False) -> str | None:
         return line + (f"; {missing} of {len(t)} runs without provenance" if missing else "")
     line = (f"Made by td3lab commits {', '.join(commits) or '(not recorded: an installed package)'} on "
             f"{'; '.join(cpus)}, torch {torch}, gymnasium {gym}")
-    wall = pd.to_numeric(t["wall_s"], errors="coerce").dropna() / 60.0
+    wall = pd.to_numeric(t["wall_s"], errors="coerce").dropna()
     if len(wall):
-        line += f"; wall time a run {wall.min():.0f}-{wall.max():.0f} min (median {wall.median():.0f})"
+        line += f"; wall time a run {_minutes(wall)}"
+    cpu_known = "cpu_s" in t and pd.to_numeric(t["cpu_s"], errors="coerce").notna().any()
+    if len(wall) or cpu_known:
+        line += f"; {cpu_time(t)}"
     if missing:
         line += f"; {missing} of {len(t)} runs record no provenance"
     return line + " (each run's provenance.json records every launch)."

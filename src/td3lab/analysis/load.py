@@ -104,10 +104,26 @@ def run_state(status: dict, now: float | None = None, run_dir: Path | None = Non
     return status.get("state", "unknown")
 
 
+# Why a run's CPU time is not known (read_provenance's cpu_gap): a launch made by a td3lab that did not record it
+# (or no provenance at all), or a launch that has not ended or ended uncaught (SIGKILL, power loss).
+CPU_PREDATES, CPU_UNFINISHED = "predates", "unfinished"
+
+
+def _cpu_seconds(launches: list[dict]) -> tuple[float | None, str]:
+    """A run's CPU seconds, the sum over its launches, where every launch records them; else None and why."""
+    seconds = [x.get("cpu_s") for x in launches]
+    if launches and all(isinstance(v, int | float) and not isinstance(v, bool) for v in seconds):
+        return float(sum(seconds)), ""
+    if not launches or any("threads" not in x for x in launches):
+        return None, CPU_PREDATES
+    return None, CPU_UNFINISHED
+
+
 def read_provenance(run_dir: Path) -> dict:
     """What made a run, from its provenance.json (one record a launch): the td3lab commits in launch order
     (short, "+dirty" where the tree was), and the CPU, torch and gymnasium of its launches; empty strings for a
-    run dir without one (made before provenance was recorded, or by hand)."""
+    run dir without one (made before provenance was recorded, or by hand). ``cpu_s``: the process CPU seconds of
+    all its launches (None unless every launch records them; ``cpu_gap`` says why: CPU_PREDATES, CPU_UNFINISHED)."""
     try:
         launches = json.loads((run_dir / schema.PROVENANCE).read_text())["launches"]
     except (OSError, ValueError, KeyError, TypeError):
@@ -117,10 +133,11 @@ def read_provenance(run_dir: Path) -> dict:
     def distinct(key: str, fmt=str) -> str:
         return ", ".join(dict.fromkeys(fmt(x) for x in launches if x.get(key) is not None))
 
+    cpu_s, cpu_gap = _cpu_seconds(launches)
     return {"commits": distinct("commit", lambda x: str(x["commit"])[:7] + ("+dirty" if x.get("dirty") else "")),
             "cpu": distinct("cpu", lambda x: f"{x['cpu']} ({x.get('cores', '?')} cores)"),
             "torch": distinct("torch", lambda x: str(x["torch"])),
-            "gymnasium": distinct("gymnasium", lambda x: str(x["gymnasium"]))}
+            "gymnasium": distinct("gymnasium", lambda x: str(x["gymnasium"])), "cpu_s": cpu_s, "cpu_gap": cpu_gap}
 
 
 def _fmt_value(v) -> str:

@@ -228,8 +228,9 @@ def per_run(runs: Runs, last_n: int = 10, last_frac: float = 0.2, margin: float 
             **outcomes(ep, walk_return, last_frac),
             "total_steps": run.total_steps, "total_episodes": getattr(run, "total_episodes", None),
             "eval_every": run.eval_every, "eval_episodes": run.eval_episodes,
-            "wall_s": run.wall_s, "commits": run.commits, "cpu": run.cpu, "torch": run.torch,
-            "gymnasium": run.gymnasium,
+            "wall_s": run.wall_s, "cpu_s": getattr(run, "cpu_s", None),
+            "cpu_gap": getattr(run, "cpu_gap", None), "commits": run.commits,
+            "cpu": run.cpu, "torch": run.torch, "gymnasium": run.gymnasium,
         })
     return pd.DataFrame(rows)
 
