@@ -12,7 +12,8 @@ TORCH_PIP_ARGS ?=
 .PHONY: setup quickstart test test-quick lint clean study ship report study-stage2 ship-stage2 report-stage2 \
         study-stage3 ship-stage3 report-stage3 study-td3paper \
         study-attribution ship-attribution report-attribution study-stage4 ship-stage4 report-stage4 \
-        study-paper-tasks ship-paper-tasks report-paper-tasks bench-study readme-speed docs-speed
+        study-paper-tasks ship-paper-tasks report-paper-tasks bench-study readme-speed docs-speed report-horizon \
+        report-stuck-seed
 
 setup: $(STAMP)
 
@@ -138,6 +139,22 @@ ship-paper-tasks: $(STAMP)
 
 report-paper-tasks: $(STAMP)
 	$(BIN)/td3lab paper results/td3_paper_tasks --out results/td3_paper_tasks/report --readme docs/results.md
+
+# The seed study's claims at its horizon (850 episodes) under each loop, from every shipped study of that loop
+# (td3lab horizon's rules): the README's first table and its figure. A study of a loop shipped later joins its list.
+HORIZON_PER_STEP   = results/ablation,results/ablation_1m
+HORIZON_SEED_STUDY = results/ablation_seed_study,results/ablation_seed_budget
+report-horizon: $(STAMP)
+	$(BIN)/td3lab horizon per_step=$(HORIZON_PER_STEP) seed_study=$(HORIZON_SEED_STUDY) --out results/horizon \
+	    --readme README.md
+
+# Why Stage 4's no_exploration_noise seed 2 stands still: its replay at its own commit (57c05fa, AMD EPYC: episodes
+# 1-20 and every evaluation identical to the shipped run's) to 20k steps, its actors before and after it stopped
+# moving, measured by td3lab saturation (docs/results.md, "Why a seed stands still"); about 2 minutes.
+STUCK_RUN = results/stage4_stuck_seed/no_exploration_noise/train.total_steps=20000/seed_2
+report-stuck-seed: $(STAMP)
+	$(BIN)/td3lab saturation "$(STUCK_RUN)" --checkpoint actor_ep7 --checkpoint actor_ep8 --checkpoint actor_ep9 \
+	    --checkpoint actor_ep10 --checkpoint actor_final --out results/stage4_stuck_seed
 
 # The speed of a study's runs in the mode studies run them (docs/speed.md, "The study mode"): two real runs at once,
 # each in a study's config, under both loops; into results/bench/<date>_study_<cpu>.json beside the bench's other

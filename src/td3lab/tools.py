@@ -121,6 +121,27 @@ def horizon_command(args) -> int:
     return _analysis("horizon", work)
 
 
+def saturation_command(args) -> int:
+    import json
+
+    from td3lab.enjoy import EnjoyError
+    from td3lab.saturation import markdown, measure
+
+    try:
+        rows = [measure(args.run_dir, c, args.episodes) for c in args.checkpoint or ["latest"]]
+    except EnjoyError as e:
+        print(f"td3lab saturation: {e}", file=sys.stderr)
+        return 2
+    md = markdown(rows)
+    if args.out:  # written once everything is measured: a bad checkpoint leaves no output
+        args.out.mkdir(parents=True, exist_ok=True)
+        (args.out / "saturation.json").write_text(json.dumps({"run_dir": str(args.run_dir), "checkpoints": rows},
+                                                             indent=1) + "\n")
+        (args.out / "saturation.md").write_text(md)
+    print(md, end="")
+    return 0
+
+
 def paper_command(args) -> int:
     def work() -> int:
         from td3lab.analysis.paper import write_comparison
@@ -335,6 +356,14 @@ def build_parser():
     p.add_argument("--max-steps", type=int, default=None, help="cut each episode after this many steps")
     p.add_argument("--out", type=Path, default=Path("walker.gif"))
     p.set_defaults(func=enjoy_command)
+    p = sub.add_parser("saturation", help="how saturated a saved actor is, over the run's evaluation episodes: its "
+                                          "actions at the bounds, each hidden layer's dead units, its pre-tanh "
+                                          "outputs")
+    p.add_argument("run_dir", type=Path)
+    p.add_argument("--checkpoint", action="append", help="a file stem in checkpoints/ (repeatable; default latest)")
+    p.add_argument("--episodes", type=int, help="evaluation episodes (default: the run's train.eval_episodes)")
+    p.add_argument("--out", type=Path, help="also write saturation.json and saturation.md into this folder")
+    p.set_defaults(func=saturation_command)
     p = sub.add_parser("ship", help="copy a study's completed runs into results/ (CSVs, config, provenance)")
     p.add_argument("study", type=Path, help="a study's runs, e.g. runs/ablation")
     p.add_argument("--to", type=Path, help="destination (default results/<study name>)")
