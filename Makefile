@@ -13,7 +13,7 @@ TORCH_PIP_ARGS ?=
         study-stage3 ship-stage3 report-stage3 study-td3paper \
         study-attribution ship-attribution report-attribution study-stage4 ship-stage4 report-stage4 \
         study-paper-tasks ship-paper-tasks report-paper-tasks bench-study readme-speed docs-speed report-horizon \
-        report-stuck-seed
+        report-stuck-seed study-stage5-per-step ship-stage5-per-step
 
 setup: $(STAMP)
 
@@ -78,7 +78,7 @@ ship-stage3: $(STAMP)
 report-stage3: $(STAMP)
 	$(BIN)/td3lab report results/ablation_seed_study --out results/ablation_seed_study/report --readme docs/results.md
 	$(BIN)/td3lab compare per_step=results/ablation seed_study=results/ablation_seed_study --out results/loops \
-	    --readme docs/results.md --headline README.md
+	    --readme docs/results.md --headline docs/results.md
 
 # Attribution (issue 17): the configurations whose verdict flips between the loops, under td3lab's loop with one of
 # the seed loop's switches on at a time (sweeps/attribution.yaml), one study a switch; seed by seed, the switch most
@@ -124,6 +124,21 @@ study-stage4: $(STAMP)
 ship-stage4: $(STAMP)
 	$(BIN)/td3lab ship runs/ablation_seed_budget --to results/ablation_seed_budget
 
+# Stage 5 (issue 48), priorities 3 and 4, td3lab's loop to the seed study's horizon: small_tau to 1,000 episodes
+# (sweeps/ablation_per_step_budget.yaml, about 400-500k steps a run, 1-1.5 h a pair), then both policy delays to
+# Stage 2's 1M steps beside Stage 2's baselines (sweeps/ablation_stage2.yaml, about 2-2.5 h a pair). Priorities 1 and
+# 2 (the seed study's loop) are make study-stage4's. Ship: make ship-stage5-per-step, then make report-horizon.
+STAGE5_PER_STEP = small_tau:0,1 small_tau:2
+study-stage5-per-step: $(STAMP)
+	for s in $(STAGE5_PER_STEP); do \
+	    $(BIN)/td3lab-train +sweep=ablation_per_step_budget ablation=$${s%%:*} seed=$${s#*:} || exit 1; done
+	for s in 0 1 2; do \
+	    $(BIN)/td3lab-train +sweep=ablation_stage2 ablation=policy_delay_1,policy_delay_3 seed=$$s || exit 1; done
+
+ship-stage5-per-step: $(STAMP)
+	$(BIN)/td3lab ship runs/ablation_per_step_budget --to results/ablation_per_step_budget
+	$(BIN)/td3lab ship runs/ablation --to results/ablation_1m --only policy_delay_1 --only policy_delay_3
+
 report-stage4: $(STAMP)
 	$(BIN)/td3lab report results/ablation_seed_budget --out results/ablation_seed_budget/report --readme docs/results.md
 
@@ -149,12 +164,12 @@ report-horizon: $(STAMP)
 	    --readme README.md
 
 # Why Stage 4's no_exploration_noise seed 2 stands still: its replay at its own commit (57c05fa, AMD EPYC: episodes
-# 1-20 and every evaluation identical to the shipped run's) to 20k steps, its actors before and after it stopped
+# 1-20 and its evaluations at 5k-15k identical to the shipped run's) to 20k steps, its actors before and after it stopped
 # moving, measured by td3lab saturation (docs/results.md, "Why a seed stands still"); about 2 minutes.
 STUCK_RUN = results/stage4_stuck_seed/no_exploration_noise/train.total_steps=20000/seed_2
 report-stuck-seed: $(STAMP)
 	$(BIN)/td3lab saturation "$(STUCK_RUN)" --checkpoint actor_ep7 --checkpoint actor_ep8 --checkpoint actor_ep9 \
-	    --checkpoint actor_ep10 --checkpoint actor_final --out results/stage4_stuck_seed
+	    --checkpoint actor_ep10 --checkpoint actor_final --out results/stage4_stuck_seed --readme docs/results.md
 
 # The speed of a study's runs in the mode studies run them (docs/speed.md, "The study mode"): two real runs at once,
 # each in a study's config, under both loops; into results/bench/<date>_study_<cpu>.json beside the bench's other

@@ -158,12 +158,14 @@ def test_the_results_check_catches_a_hand_written_number():
 
 
 def test_the_readme_is_a_product_page_in_the_order_a_newcomer_reads():
-    """Under ~250 lines: what td3lab is, the two commands, the headline with a figure, then the links."""
+    """Under ~250 lines: what td3lab is, the two commands, the claims at the seed study's horizon (td3lab horizon's
+    table) with its figure, then the links; the 300k stages' headline table lives in docs/results.md."""
     assert len(README.splitlines()) <= 250
     heads = [line for line in README.splitlines() if line.startswith("## ")]
     assert heads[:2] == ["## Two commands", "## What the study found"] and "## Documentation" in heads
     found = README.split("## What the study found", 1)[1].split("\n## ", 1)[0]
-    assert "![" in found and "<!-- results:headline:start" in found and "docs/results.md" in found
+    assert "<!-- results:horizon:start" in found and "](results/horizon/horizon.png)" in found
+    assert "docs/results.md" in found and "<!-- results:headline:start" not in README
     assert not re.search(r"\bissue \d+|Stage \d stopped", README)  # no project history
     for page in DOCS:
         assert f"docs/{page.name}" in README, page.name  # every docs page is linked

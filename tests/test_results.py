@@ -182,8 +182,36 @@ def test_committed_loop_comparison_is_what_the_committed_csvs_give(name, tmp_pat
     assert readme_block(name, md, "td3lab compare --readme") in RESULTS_PAGE.read_text()
     headline = (tmp_path / name / "headline.md").read_text()
     assert (REPO / "results" / name / "headline.md").read_text() == headline
-    if name == "loops":  # make report-stage3 writes the README's headline table from it
-        assert readme_block("headline", headline, "td3lab compare --headline") in (REPO / "README.md").read_text()
+    if name == "loops":  # make report-stage3 writes the 300k headline table from it, into the results page
+        assert readme_block("headline", headline, "td3lab compare --headline") in RESULTS_PAGE.read_text()
+
+
+def _make_list(name: str) -> list:
+    """A Makefile variable's comma-separated paths (make report-horizon's studies a loop)."""
+    from pathlib import Path
+
+    line = next(ln for ln in (REPO / "Makefile").read_text().splitlines() if ln.startswith(f"{name} "))
+    return [Path(p) for p in line.split("=", 1)[1].strip().split(",")]
+
+
+def test_the_readme_leads_with_the_committed_horizon_table(tmp_path, monkeypatch):
+    """make report-horizon's table from the committed studies is results/horizon/horizon.md, and it is the README's
+    first table, written by td3lab horizon --readme; no cell reads a 300k study without naming its budget."""
+    from td3lab.analysis.blocks import readme_block
+    from td3lab.analysis.horizon import write_horizon
+
+    monkeypatch.chdir(REPO)  # the captions name the studies by their paths in the repository
+    loops = {"per_step": _make_list("HORIZON_PER_STEP"), "seed_study": _make_list("HORIZON_SEED_STUDY")}
+    _, md = write_horizon(loops, tmp_path / "horizon")
+    assert (REPO / "results" / "horizon" / "horizon.md").read_text() == md
+    readme = (REPO / "README.md").read_text()
+    block = readme_block("horizon", md, "td3lab horizon --readme")
+    assert block in readme
+    first_table = next(i for i, ln in enumerate(readme.splitlines()) if ln.startswith("|"))
+    assert readme.splitlines()[first_table] == md.split("\n\n")[2].splitlines()[0]
+    for row in md.split("\n\n")[2].splitlines()[2:]:
+        for cell in row.split(" | ")[3:]:
+            assert "300k" not in cell or "300k steps" in cell, cell
 
 
 def test_a_run_of_another_episode_budget_is_never_shipped_over_a_shipped_one(tmp_path):

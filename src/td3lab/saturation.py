@@ -20,6 +20,8 @@ from td3lab.enjoy import load_actor
 from td3lab.envs import EpisodeEnv
 from td3lab.evaluation import AT_BOUND_TOL, Evaluator
 
+BLOCK = "saturation"  # its block in a docs page: the results:saturation markers
+
 
 class _Policy:
     """The deterministic actor as the evaluator acts with it; no critic is saved with a snapshot (its value

@@ -124,12 +124,16 @@ def horizon_command(args) -> int:
 def saturation_command(args) -> int:
     import json
 
+    from td3lab.analysis.blocks import check_page, replace_block
+    from td3lab.analysis.load import AnalysisError
     from td3lab.enjoy import EnjoyError
-    from td3lab.saturation import markdown, measure
+    from td3lab.saturation import BLOCK, markdown, measure
 
     try:
+        if args.readme:
+            check_page(args.readme, BLOCK)  # before anything is measured or written: a bad page leaves no output
         rows = [measure(args.run_dir, c, args.episodes) for c in args.checkpoint or ["latest"]]
-    except EnjoyError as e:
+    except (EnjoyError, AnalysisError) as e:
         print(f"td3lab saturation: {e}", file=sys.stderr)
         return 2
     md = markdown(rows)
@@ -138,6 +142,10 @@ def saturation_command(args) -> int:
         (args.out / "saturation.json").write_text(json.dumps({"run_dir": str(args.run_dir), "checkpoints": rows},
                                                              indent=1) + "\n")
         (args.out / "saturation.md").write_text(md)
+    if args.readme:
+        changed = replace_block(args.readme, BLOCK, f"<!-- results:{BLOCK}:start (td3lab saturation --readme) -->\n"
+                                                    f"{md}<!-- results:{BLOCK}:end -->")
+        print(f"{args.readme}: the {BLOCK} block {'updated' if changed else 'already current'}")
     print(md, end="")
     return 0
 
@@ -363,6 +371,8 @@ def build_parser():
     p.add_argument("--checkpoint", action="append", help="a file stem in checkpoints/ (repeatable; default latest)")
     p.add_argument("--episodes", type=int, help="evaluation episodes (default: the run's train.eval_episodes)")
     p.add_argument("--out", type=Path, help="also write saturation.json and saturation.md into this folder")
+    p.add_argument("--readme", type=Path, help="also put the table into this markdown file, between its "
+                                               "results:saturation markers")
     p.set_defaults(func=saturation_command)
     p = sub.add_parser("ship", help="copy a study's completed runs into results/ (CSVs, config, provenance)")
     p.add_argument("study", type=Path, help="a study's runs, e.g. runs/ablation")

@@ -44,8 +44,9 @@ RULES = ("a never is refuted where any study of the loop refutes it, at any budg
          "a comparison with the {control} is read within one study, both trained past the horizon; otherwise "
          f"'{NOT_RUN}', with the verdict of the study that trained furthest, labelled with its budget")
 WORDS = {  # each verdict word the table uses, in one line
-    "refuted": "a run did what the claim says never happens, or the claim's condition failed past its episode",
-    "confirmed": "every check's condition held (a never: past the horizon, beside a control that rose)",
+    "refuted": "a run rose where the claim says never, or the claim's count failed with every run past its episode",
+    "confirmed": "the claim's count held (a never: no run rose, every run past the horizon, beside a control that "
+                 "rose)",
     NOT_YET: "no run did it, but the runs or their control do not show that it never will",
     "not seen": "fewer than half the runs did it, past the horizon",
     "not yet at this budget": "fewer than half did it while a run is short of the horizon",
@@ -209,21 +210,32 @@ def summarized(loaded: dict[str, list[tuple[Path, object]]], files: list[StudyCl
             for label, studies in loaded.items()}
 
 
-def horizon_markdown(claims: StudyClaims, loops: dict[str, list[Study]]) -> str:
+def cells(claims: StudyClaims, loops: dict[str, list[Study]]) -> list[tuple[Claim, Check, list[Cell]]]:
+    """Every check of every claim with its cell under each loop, in the claims file's order."""
+    return [(claim, check, [cell(claims, claim, check, loop) for loop in loops.values()])
+            for claim in claims.claims for check in claim.checks]
+
+
+def horizon_markdown(rows: list[tuple[Claim, Check, list[Cell]]], loops: list[str]) -> str:
     """The table: one row a check of a claim (the study's words on its first row), one column a loop."""
     head = ["configuration", "the seed study's claim", "check", *loops]
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
-    for claim in claims.claims:
-        for i, check in enumerate(claim.checks):
-            cells = [cell(claims, claim, check, loop).markdown() for loop in loops.values()]
-            first = i == 0
-            lines.append("| " + " | ".join([claim.configuration if first else "", claim.words if first else "",
-                                             check.label or "-", *cells]) + " |")
+    for claim, check, row in rows:
+        first = check is claim.checks[0]
+        lines.append("| " + " | ".join([claim.configuration if first else "", claim.words if first else "",
+                                         check.label or "-", *(c.markdown() for c in row)]) + " |")
     return "\n".join(lines) + "\n"
 
 
+def words_line(rows: list[tuple[Claim, Check, list[Cell]]]) -> str:
+    """What each verdict word the table uses means (``WORDS``), in one line."""
+    text = " ".join(c.markdown() for _, _, row in rows for c in row)
+    used = [w for w in WORDS if f"**{w}**" in text or f": {w} (" in text]
+    return "Verdict words: " + "; ".join(f"*{w}*: {WORDS[w]}" for w in used) + "."
+
+
 def horizon_caption(claims: StudyClaims, loops: dict[str, list[Study]]) -> list[str]:
-    out = ["Verdict words: " + "; ".join(f"*{w}*: {m}" for w, m in WORDS.items()) + "."]
+    out = []
     for label, studies in loops.items():
         parts = []
         for s in studies:
@@ -293,8 +305,10 @@ def write_horizon(loops: dict[str, list[Path]], out: Path, claims: str | Path | 
     if len(loaded) > len(LOOP_COLORS):
         raise AnalysisError(f"{len(loaded)} loops given; at most {len(LOOP_COLORS)} (one colour each)")
     studies = summarized(loaded, files)
-    md = "".join(["# The seed study's claims at its horizon, under each loop\n\n", horizon_markdown(study, studies),
-                  "\n", *(f"- {line}\n" for line in horizon_caption(study, studies))])
+    rows = cells(study, studies)
+    md = "".join(["# The seed study's claims at its horizon, under each loop\n\n", words_line(rows), "\n\n",
+                  horizon_markdown(rows, list(studies)), "\n", *(f"- {line}\n" for line in horizon_caption(study,
+                                                                                                       studies))])
     fig = horizon_figure(study, studies)
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
