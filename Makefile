@@ -86,12 +86,11 @@ report-stage3: $(STAMP)
 ATTRIBUTION = warmup:train.warmup=policy update_every:train.update_every=episode \
               truncation_as_terminal:train.truncation_as_terminal=true
 
-# Three seeds a cell, as (switch:seed) in order of priority: the warm-up's seed 0 again (its shipped run was made
-# on an Intel Xeon, the other switches' seed 0 on an AMD EPYC: shipping the new run replaces it, a run of the same
-# budget), then seeds 1 and 2 of each switch. A cell whose runs come from two CPU kinds says so in the comparison's
+# Three seeds a cell, as (switch:seed): seed 0 of each switch, then seeds 1 and 2 (a fresh clone runs all nine
+# sweeps of two runs; every shipped run was made on an AMD EPYC). A cell whose runs come from two CPU kinds says so in the comparison's
 # caption. A pair of 300k-step runs is 60-70 min on 2 cores; completed runs are skipped: rerun to resume.
-ATTRIBUTION_RUNS ?= warmup:0 update_every:1 truncation_as_terminal:1 warmup:1 update_every:2 \
-                    truncation_as_terminal:2 warmup:2
+ATTRIBUTION_RUNS ?= warmup:0 update_every:0 truncation_as_terminal:0 update_every:1 truncation_as_terminal:1 \
+                    warmup:1 update_every:2 truncation_as_terminal:2 warmup:2
 study-attribution: $(STAMP)
 	for r in $(ATTRIBUTION_RUNS); do for s in $(ATTRIBUTION); do if [ "$${s%%:*}" = "$${r%%:*}" ]; then \
 	    $(BIN)/td3lab-train +sweep=attribution study=attribution_$${r%%:*} $${s#*:} \
@@ -112,8 +111,9 @@ report-attribution: $(STAMP)
 # Stage 4: the seed study's loop at the seed study's budget (sweeps/ablation_seed_budget.yaml: 1,000 training
 # episodes, capped at 1.6M env steps), two runs at a time, in the order of priority: (1) baseline and
 # no_exploration_noise, seeds 0-2, a seed at a time; (2) baseline seeds 3 and 4; (3) policy_delay_1 and
-# policy_delay_3, seeds 0-2. About 2-2.5 h a pair on 2 cores; completed runs are skipped, a stopped one resumes
-# from its checkpoint: rerun until all are done, and ship each completed run at once (make ship-stage4).
+# policy_delay_3, seeds 0-2. 148-318 min a run, two at a time on 2 cores (the shipped runs' wall time, median
+# 179); completed runs are skipped, a stopped one resumes from its checkpoint: rerun until all are done, and ship
+# each completed run at once (make ship-stage4).
 STAGE4 = baseline,no_exploration_noise:0 baseline,no_exploration_noise:1 baseline,no_exploration_noise:2 \
          baseline:3,4 policy_delay_1,policy_delay_3:0 policy_delay_1,policy_delay_3:1 policy_delay_1,policy_delay_3:2
 

@@ -2,9 +2,9 @@
 # the groups below only override it. Run `td3lab-train --help` for each field's meaning.
 defaults:
   - td3lab_schema            # the structured config: types and defaults of every field
-  - env: bipedal_walker      # the environment: bipedal_walker | pendulum (or env.id=<any Box-action id>)
+  - env: bipedal_walker      # the environment: bipedal_walker | pendulum | half_cheetah | hopper | walker2d | ant (or env.id=<any Box-action id>)
   - ablation: baseline       # which part of TD3 to switch off: conf/ablation/*.yaml
-  - protocol: per_step       # the training loop: per_step (td3lab's) | seed_study (the seed study's)
+  - protocol: per_step       # the training loop: per_step (td3lab's) | seed_study (the seed study's) | td3_paper (the TD3 paper's 2018 code)
   - override hydra/help: td3lab
   - override hydra/job_logging: stdout   # td3lab writes its own logs; no Hydra log file in the run dir
   - _self_

@@ -1,6 +1,6 @@
 # The study's six configurations on Pendulum-v1, 2 seeds: TD3 learns it in about 15k steps, so the
 # curves and the gaps between ablations mean something; evaluated every 500 steps, so the final score
-# (the mean of the last 10 evaluations) covers the last 5k steps. About 6 minutes on 2 cores.
+# (the mean of the last <=10 evaluations within the last 20% of steps) covers the last 3k steps, about 7 evaluations. About 6 minutes on 2 cores.
 defaults:
   - override /env: pendulum
   - override /hydra/launcher: joblib

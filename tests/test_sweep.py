@@ -328,10 +328,9 @@ def test_each_attribution_run_is_stage_1s_run_with_one_switch_of_the_seed_loop_o
     assert hydra_of["attribution"].launcher == hydra_of["ablation_300k"].launcher
     makefile = (SWEEPS_DIR.parent / "Makefile").read_text().replace("\\\n", " ")
     runs = next(line for line in makefile.splitlines() if line.startswith("ATTRIBUTION_RUNS ?="))
-    # The Makefile's runs: every switch at each of the sweep's seeds, the seed-0 runs of one CPU kind aside.
+    # The Makefile's runs: every switch at each of the sweep's seeds, once each (a fresh clone runs all nine).
     pairs = [r.split(":") for r in runs.split("=", 1)[1].split()]
-    assert {(s, int(k)) for s, k in pairs} | {("update_every", 0), ("truncation_as_terminal", 0)} == \
-        {(s, k) for s in switches for k in range(3)}
+    assert sorted((s, int(k)) for s, k in pairs) == sorted((s, k) for s in switches for k in range(3))
     assert {o.split("=")[0] for o in switches.values()} == {"train.update_every", "train.truncation_as_terminal",
                                                             "train.warmup"}
     for suffix, override in switches.items():
