@@ -110,12 +110,12 @@ report-attribution: $(STAMP)
 
 # Stage 4: the seed study's loop at the seed study's budget (sweeps/ablation_seed_budget.yaml: 1,000 training
 # episodes, capped at 1.6M env steps), two runs at a time, in the order of priority: (1) baseline and
-# no_exploration_noise, seeds 0-2, a seed at a time; (2) baseline seeds 3 and 4; (3) policy_delay_1 and
-# policy_delay_3, seeds 0-2. 148-318 min a run, two at a time on 2 cores (the shipped runs' wall time, median
-# 179); completed runs are skipped, a stopped one resumes from its checkpoint: rerun until all are done, and ship
-# each completed run at once (make ship-stage4).
+# no_exploration_noise, seeds 0-2, a seed at a time (all shipped); then Stage 5's (issue 48): (2) policy_delay_1
+# and policy_delay_3, seeds 0-2; (3) baseline seeds 3 and 4. 148-318 min a run, two at a time on 2 cores (the
+# shipped runs' wall time, median 179); completed runs are skipped, a stopped one resumes from its checkpoint:
+# rerun until all are done, and ship each completed run at once (make ship-stage4).
 STAGE4 = baseline,no_exploration_noise:0 baseline,no_exploration_noise:1 baseline,no_exploration_noise:2 \
-         baseline:3,4 policy_delay_1,policy_delay_3:0 policy_delay_1,policy_delay_3:1 policy_delay_1,policy_delay_3:2
+         policy_delay_1,policy_delay_3:0 policy_delay_1,policy_delay_3:1 policy_delay_1,policy_delay_3:2 baseline:3,4
 
 study-stage4: $(STAMP)
 	for s in $(STAGE4); do \

@@ -94,15 +94,31 @@ def test_a_never_refuted_at_a_short_budget_is_refuted_beside_a_horizon_study_tha
     assert (alone.verdict, alone.counts, alone.note) == ("confirmed", "0 of 2", "control baseline: 2 of 2")
 
 
-def test_a_never_refuted_in_both_names_the_study_that_trained_past_the_horizon(tmp_path, claims):
-    """Both refute: the horizon study's reading (2 of 2, first at episode 4) is the cell's, not short's 1 of 2."""
+def test_a_never_refuted_in_both_reads_the_horizon_study_and_the_loops_first_rise(tmp_path, claims):
+    """Both refute: the horizon study's counts (2 of 2) are the cell's, not short's 1 of 2; the first rise is the
+    loop's earliest, short's episode 2 (named), not long's 4; long's second run rose after episode 6, past the
+    horizon of 5: 1 of 2 by it."""
     short, long = tmp_path / "short", tmp_path / "long"
     run(short, "never", 0, 3, {2: 10.0})
     run(short, "never", 1, 3, {2: -300.0})
     run(long, "never", 0, 6, {2: -300.0, 4: 5.0})
     run(long, "never", 1, 6, {2: -300.0, 6: 5.0})
     c = _cell(claims, [short, long], "never", "evaluations")
-    assert (c.verdict, c.counts, c.study.name, c.note) == ("refuted", "2 of 2", "long", "first at episode 4")
+    assert (c.verdict, c.counts, c.study.name) == ("refuted", "2 of 2", "long")
+    assert c.note == "first at episode 2 (short); 1 of 2 by episode 5"
+
+
+def test_a_never_that_rose_only_past_the_horizon_says_so(tmp_path, claims):
+    """One of two runs first evaluated >= 0 after episode 8, past the horizon of 5: still refuted (a never is
+    refuted at any budget), and the cell says none did by the horizon. The budget in episodes names its cap."""
+    s = tmp_path / "s"
+    for seed in (0, 1):
+        run(s, "never", seed, 8, {4: -300.0, 8: 5.0 if seed else -300.0})
+        for f in (s / "never" / f"seed_{seed}").glob("*.*"):
+            f.write_text(f.read_text().replace('"total_steps": 800', '"total_steps": 1600, "total_episodes": 8'))
+    c = _cell(claims, [s], "never", "evaluations")
+    assert c.markdown() == "**refuted** (1 of 2) · s, 8 episodes (cap 1.6k steps) · first at episode 8; 0 of 2 by " \
+                           "episode 5"
 
 
 def test_a_never_on_the_training_average_names_the_first_episode_its_average_rose(tmp_path, claims):
@@ -122,8 +138,8 @@ def test_a_never_no_study_refutes_short_of_the_horizon_is_not_run_to_it(tmp_path
         run(short, "baseline", seed, 3, {2: 10.0})
     c = _cell(claims, [short], "never", "evaluations")
     assert c.verdict == NOT_RUN and c.study is None
-    assert c.markdown() == ("**not run to the horizon** · at 300 steps (short): not refuted at this budget "
-                            "(0 of 2)")
+    assert c.markdown() == ("**not run to the horizon** · at 300 steps (short; episodes run 3): not refuted at this "
+                            "budget (0 of 2)")
 
 
 def test_a_never_takes_its_control_from_another_study_of_the_loop_and_names_it(tmp_path, claims):
@@ -165,7 +181,7 @@ def test_the_headline_by_an_episode_is_read_from_runs_past_the_horizon(tmp_path,
     c = _cell(claims, [short, long], "baseline", "by episode 5")
     assert (c.verdict, c.counts, c.study.name) == ("refuted", "1 of 2", "long")
     c = _cell(claims, [short], "baseline", "by episode 5")
-    assert c.markdown() == "**not run to the horizon** · at 300 steps (short): confirmed (2 of 2)"
+    assert c.markdown() == "**not run to the horizon** · at 300 steps (short; episodes run 3): confirmed (2 of 2)"
 
 
 def test_learns_is_read_past_the_horizon_only(tmp_path, claims):
@@ -175,7 +191,7 @@ def test_learns_is_read_past_the_horizon_only(tmp_path, claims):
         run(short, "learner", seed, 3, {2: 10.0})
         run(long, "learner", seed, 6, LOW)
     assert _cell(claims, [short], "learner", "learns").markdown() == \
-        "**not run to the horizon** · at 300 steps (short): confirmed (2 of 2)"
+        "**not run to the horizon** · at 300 steps (short; episodes run 3): confirmed (2 of 2)"
     c = _cell(claims, [short, long], "learner", "learns")
     assert (c.verdict, c.counts, c.study.name) == ("not seen", "0 of 2", "long")
 
@@ -191,7 +207,7 @@ def test_a_comparison_is_read_within_one_study_never_across_budgets(tmp_path, cl
         run(long, "learner", seed, 6, {6: b})
     c = _cell(claims, [short, long], "learner", "higher")
     assert c.verdict == NOT_RUN
-    assert c.note.startswith("at 300 steps (short): confirmed (n = 3; mean - baseline 20.0 [")
+    assert c.note.startswith("at 300 steps (short; episodes run 3): confirmed (n = 3; mean - baseline 20.0 [")
     for seed in range(3):
         run(long, "baseline", seed, 6, {6: -100.0})
     c = _cell(claims, [short, long], "learner", "higher")

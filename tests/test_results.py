@@ -4,6 +4,7 @@ CSVs give now (regenerated here and compared number by number)."""
 from __future__ import annotations
 
 import json
+import re
 import shutil
 
 import pandas as pd
@@ -198,7 +199,7 @@ def test_the_readme_leads_with_the_committed_horizon_table(tmp_path, monkeypatch
     """make report-horizon's table from the committed studies is results/horizon/horizon.md, and it is the README's
     first table, written by td3lab horizon --readme; no cell reads a 300k study without naming its budget."""
     from td3lab.analysis.blocks import readme_block
-    from td3lab.analysis.horizon import write_horizon
+    from td3lab.analysis.horizon import load_studies, summarized, write_horizon
 
     monkeypatch.chdir(REPO)  # the captions name the studies by their paths in the repository
     loops = {"per_step": _make_list("HORIZON_PER_STEP"), "seed_study": _make_list("HORIZON_SEED_STUDY")}
@@ -209,9 +210,14 @@ def test_the_readme_leads_with_the_committed_horizon_table(tmp_path, monkeypatch
     assert block in readme
     first_table = next(i for i, ln in enumerate(readme.splitlines()) if ln.startswith("|"))
     assert readme.splitlines()[first_table] == md.split("\n\n")[2].splitlines()[0]
+    # Every cell names the study it reads and that study's budget beside it: a 300k study's cell says 300k steps.
+    budgets = {p.name: s.budget for ss in summarized(load_studies(loops)).values() for s in ss for p in [s.path]}
     for row in md.split("\n\n")[2].splitlines()[2:]:
-        for cell in row.split(" | ")[3:]:
-            assert "300k" not in cell or "300k steps" in cell, cell
+        for cell in row.rstrip(" |").split(" | ")[3:]:
+            named = re.findall(r"(?:· |\()(\w+)(?:, |; )", cell)
+            assert named, cell
+            for name in named:
+                assert f"{name}, {budgets[name]}" in cell or f"{budgets[name]} ({name};" in cell, (name, cell)
 
 
 def test_a_run_of_another_episode_budget_is_never_shipped_over_a_shipped_one(tmp_path):

@@ -12,7 +12,7 @@ import torch
 from helpers import REPO, TRAIN
 
 from td3lab.networks import Actor
-from td3lab.saturation import measure
+from td3lab.saturation import markdown, measure
 
 TD3LAB = str(Path(TRAIN).with_name("td3lab"))
 STUCK = REPO / "results" / "stage4_stuck_seed"
@@ -73,3 +73,7 @@ def test_the_shipped_stuck_seeds_final_actor_measures_as_committed():
     final = next(r for r in committed["checkpoints"] if r["checkpoint"] == "actor_final")
     assert measure(REPO / committed["run_dir"], "actor_final") == final
     assert final["eval_at_bounds"] == 1.0 and final["episodes"] == 10
+    # docs/results.md shows the committed table, as td3lab saturation --readme wrote it from these rows.
+    assert markdown(committed["checkpoints"]) == (STUCK / "saturation.md").read_text()
+    assert "<!-- results:saturation:start (td3lab saturation --readme) -->\n" + markdown(committed["checkpoints"]) + \
+        "<!-- results:saturation:end -->" in (REPO / "docs" / "results.md").read_text()

@@ -1,10 +1,10 @@
 # The seed study's claims (docs/study.md), as data: `td3lab report` and `td3lab compare` check them on the runs of
 # the studies listed here (Stage 1 per-step, Stage 3 under the seed study's loop, Stage 2 at 1M steps, Stage 4
-# under the seed study's loop to its budget, and the attribution runs: td3lab's loop with one switch of the seed
-# study's on, sweeps/attribution.yaml). The words are the study's; each verdict is computed from the checks below
+# under the seed study's loop to its budget, Stage 5's per-step runs to that budget, and the attribution runs:
+# td3lab's loop with one switch of the seed study's on, sweeps/attribution.yaml). The words are the study's; each verdict is computed from the checks below
 # (their rules: src/td3lab/analysis/measures.py).
-studies: [ablation, ablation_seed_study, ablation_1m, ablation_seed_budget, attribution_warmup,
-          attribution_update_every, attribution_truncation_as_terminal]
+studies: [ablation, ablation_seed_study, ablation_1m, ablation_seed_budget, ablation_per_step_budget,
+          attribution_warmup, attribution_update_every, attribution_truncation_as_terminal]
 env: BipedalWalker-v3
 # How a BipedalWalker-v3 episode ends, for the outcome fractions of summary_runs.csv. Reaching the end of the course
 # terminates an episode with about 344 of forward reward, less the torque costs; a fall terminates it with -100 on

@@ -1,13 +1,14 @@
 """The seed study's claims at its horizon, under each training loop, read from every shipped study of that loop:
 one row a check of a claim, one column a loop (``horizon_markdown``), and the figure beside it
 (``horizon_figure``: the training return per episode, one panel a configuration, each loop's seeds from the study
-its cells read, the horizon marked).
+that trained them furthest, the horizon marked).
 
 A loop is one or more studies trained under it, each at its own budget and summarised on its own, so that every
 comparison with a baseline stays inside one study. A cell follows ``RULES``, in this order:
 
-- a never (holds: none) that a study of the loop refutes is refuted, at any budget: the cell names that study and
-  the first training episode a run did it;
+- a never (holds: none) that a study of the loop refutes is refuted, at any budget: the cell names the
+  furthest-trained study that refutes it, and the first training episode a run of any study of the loop did it
+  (and how many did by the horizon, where a rise came after it);
 - a never no study refutes, and a check that needs the horizon (holds: all, majority, any: the headline's "by
   episode 850", "learns"), are read from a study whose runs of the configuration all trained past the horizon; a
   never's control is the loop's baseline trained past it, in the same study or else another of the loop (named);
@@ -32,23 +33,24 @@ from td3lab.analysis.claims import Check, Claim, StudyClaims, find_claims, read_
 from td3lab.analysis.figures import included_runs, seed_group
 from td3lab.analysis.load import AnalysisError, load_runs
 from td3lab.analysis.loops import LOOP_COLORS, summary_row
-from td3lab.analysis.measures import MEASURES, NOT_YET, Case, Evidence
+from td3lab.analysis.measures import MEASURES, NOT_YET, Case, Evidence, episodes_run
 from td3lab.analysis.stats import summarize
 
 BLOCK = "horizon"  # its block in a README: the results:horizon markers
 NOT_RUN = "not run to the horizon"
-RULES = ("a never is refuted where any study of the loop refutes it, at any budget (the cell names the study and "
-         "the first episode a run did it); a never no study refutes, and a check read by an episode or over the "
-         "training ('by episode 850', 'learns'), are read from a study whose runs all trained past the horizon of "
-         "{horizon} episodes, a never against the loop's {control} trained past it (another study's where named); "
-         "a comparison with the {control} is read within one study, both trained past the horizon; otherwise "
-         f"'{NOT_RUN}', with the verdict of the study that trained furthest, labelled with its budget")
+RULES = ("a never is refuted where any study of the loop refutes it, at any budget (the cell names the "
+         "furthest-trained study that does, the first episode a run of the loop did it, and how many did by the "
+         "horizon where a rise came only after it); a never no study refutes, and a check read by an episode or "
+         "over the training ('by episode 850', 'learns'), are read from a study whose runs all trained past the "
+         "horizon of {horizon} episodes, a never against the loop's {control} trained past it (another study's "
+         "where named); a comparison with the {control} is read within one study, both trained past the horizon; "
+         f"otherwise '{NOT_RUN}', with the verdict of the study that trained furthest, labelled with its budget")
 WORDS = {  # each verdict word the table uses, in one line
     "refuted": "a run rose where the claim says never, or the claim's count failed with every run past its episode",
     "confirmed": "the claim's count held (a never: no run rose, every run past the horizon, beside a control that "
                  "rose)",
     NOT_YET: "no run did it, but the runs or their control do not show that it never will",
-    "not seen": "fewer than half the runs did it, past the horizon",
+    "not seen": "fewer runs did it than the claim needs (more than half for 'learns', one for 'at times faster')",
     "not yet at this budget": "fewer than half did it while a run is short of the horizon",
     "inconclusive": "the interval of the difference to the baseline includes 0",
     NOT_RUN: "no study of the loop trained this configuration past the horizon",
@@ -129,16 +131,18 @@ def _past(ev: Evidence, horizon: int) -> bool:
 
 
 def _short(claims: StudyClaims, check: Check, name: str, have: list[Study]) -> Cell:
-    """No study of the loop trained past the horizon: the verdict of the one that trained furthest, by its budget."""
+    """No study of the loop trained past the horizon: the verdict of the one that trained furthest, by its budget
+    and the episodes its runs reached."""
     s = max(have, key=lambda st: reach(st.evidence(name)))
+    ev = s.evidence(name)
     v, text = _judge(claims, check, s, name)
-    return Cell(NOT_RUN, note=f"at {s.budget} ({s.name}): {v} ({_counts(text, s.evidence(name))})")
+    return Cell(NOT_RUN, note=f"at {s.budget} ({s.name}; {episodes_run(ev.runs)}): {v} ({_counts(text, ev)})")
 
 
 def _control(claims: StudyClaims, loop: list[Study], study: Study) -> tuple[Evidence | None, Study | None]:
     """The loop's control trained past the horizon: in ``study`` itself, else the first other study that has it."""
     name = claims.control or "baseline"
-    for s in [study, *[x for x in loop if x is not study]]:
+    for s in [study, *[x for x in loop if x is not study]]:  # the study's own first
         ev = s.evidence(name)
         if _past(ev, claims.horizon):
             return ev, s
@@ -171,9 +175,7 @@ def cell(claims: StudyClaims, claim: Claim, check: Check, loop: list[Study]) -> 
         if refuting:
             # The furthest-trained study that refutes it: its k of n is the most complete reading.
             s, text = max(refuting, key=lambda st: (_past(st[0].evidence(name), horizon), reach(st[0].evidence(name))))
-            first = measure.first(check, s.evidence(name)) if measure.first else {}
-            note = f"first at episode {min(first.values())}" if first else ""
-            return Cell("refuted", _counts(text, s.evidence(name)), s, note)
+            return Cell("refuted", _counts(text, s.evidence(name)), s, _first_note(check, name, horizon, s, refuting))
     past = [s for s in have if _past(s.evidence(name), horizon)]
     if not past:
         return _short(claims, check, name, have)
@@ -184,9 +186,27 @@ def cell(claims: StudyClaims, claim: Claim, check: Check, loop: list[Study]) -> 
     control, where = _control(claims, loop, s)
     v, text = _judge(claims, check, s, name, control)
     m = re.search(r"control \w+: (\d+ of \d+)", text)
-    note = f"control {claims.control}: {m.group(1) if m else 'none past the horizon'}" + (
+    note = f"control {claims.control or 'baseline'}: {m.group(1) if m else 'none past the horizon'}" + (
         f" in {where.name}, {where.budget}" if where is not None and where is not s else "")
     return Cell(v, _counts(text, s.evidence(name)), s, note)
+
+
+def _first_note(check: Check, name: str, horizon: int, study: Study, refuting: list[tuple[Study, str]]) -> str:
+    """Where a refuted never first rose: the earliest episode a run of any refuting study did it (that study named
+    where it is not the cell's), and how many of the cell's runs did by the horizon where some did only after it."""
+    first = MEASURES[check.measure].first
+    if first is None:
+        return ""
+    earliest = min(((e, s) for s, _ in refuting for e in first(check, s.evidence(name)).values()),
+                   key=lambda x: x[0], default=None)
+    if earliest is None:
+        return ""
+    mine = first(check, study.evidence(name))
+    note = f"first at episode {earliest[0]}" + (f" ({earliest[1].name})" if earliest[1] is not study else "")
+    by = sum(e <= horizon for e in mine.values())
+    if by != len(mine):
+        note += f"; {by} of {study.evidence(name).n} by episode {horizon}"
+    return note
 
 
 def load_studies(loops: dict[str, list[Path]]) -> dict[str, list[tuple[Path, object]]]:
@@ -231,7 +251,8 @@ def words_line(rows: list[tuple[Claim, Check, list[Cell]]]) -> str:
     """What each verdict word the table uses means (``WORDS``), in one line."""
     text = " ".join(c.markdown() for _, _, row in rows for c in row)
     used = [w for w in WORDS if f"**{w}**" in text or f": {w} (" in text]
-    return "Verdict words: " + "; ".join(f"*{w}*: {WORDS[w]}" for w in used) + "."
+    return ("Verdict words: " + "; ".join(f"*{w}*: {WORDS[w]}" for w in used) + ". (k of n): of the cell's n "
+            "completed runs, the k that did what the check counts (reached the score, or rose above 0).")
 
 
 def horizon_caption(claims: StudyClaims, loops: dict[str, list[Study]]) -> list[str]:
