@@ -274,3 +274,19 @@ def test_committed_paper_comparison_is_what_the_committed_csvs_give(tmp_path, mo
     pd.testing.assert_frame_equal(pd.read_csv(committed / "paper.csv"), pd.read_csv(out / "paper.csv"),
                                   check_exact=False, rtol=1e-9)
     assert readme_block("td3_paper_curves", md, "td3lab paper --readme") in RESULTS_PAGE.read_text()
+
+
+def test_the_results_page_writes_each_claims_files_rules_once():
+    """docs/results.md's rules block holds every shipped claims file's verdict rules (claims.rules), and each is
+    there once: the blocks that judge claims point to it instead of repeating it."""
+    from td3lab.analysis.blocks import rules_block
+    from td3lab.analysis.claims import find_claims, rules
+
+    page = RESULTS_PAGE.read_text()
+    lines = [rules(c) for c in find_claims((), every=True)]
+    assert [c.path.name for c in find_claims((), every=True)] == ["seed_study.yaml", "td3_paper.yaml"]
+    assert rules_block(lines) in page
+    for line in lines:
+        assert page.count(line) == 1, line
+    assert page.count("written out once under [The verdict rules](#the-verdict-rules)") >= 6
+    assert "## The verdict rules\n" in page

@@ -52,8 +52,15 @@ def report_command(args) -> int:
         for note in report.notes:
             print(f"note: {note}")
         if args.readme:
+            from td3lab.analysis.blocks import update_rules
+            from td3lab.analysis.claims import find_claims, rules
+
             changed = update_readme(args.readme, args.path.name, (out / "summary.md").read_text())
             print(f"{args.readme}: the {args.path.name} table {'updated' if changed else 'already current'}")
+            # The page's rules block (if it has one): every shipped claims file's rules, the blocks' pointers' target.
+            changed = update_rules(args.readme, [rules(c) for c in find_claims((), every=True)])
+            if changed is not None:
+                print(f"{args.readme}: the rules block {'updated' if changed else 'already current'}")
         print(f"report written to {out}/ (figures as .png/.pdf, summary.csv, summary_runs.csv, curves.csv, "
               "summary.md)")
         return 0

@@ -6,15 +6,23 @@
 
 from __future__ import annotations
 
+import re
 from pathlib import Path
 
 from td3lab.analysis.load import AnalysisError
 
+RULES = "rules"  # the block of a page that writes out every claims file's verdict rules, once (rules_block)
+# A report's or comparison's verdict-rules line (claims.rules): in a page's block, a pointer to its rules block.
+_RULES_LINE = re.compile(r"^(- )?Verdict rules \(td3lab\.analysis\.measures; claims from ([^)]+)\): .*$", re.M)
+
 
 def readme_block(study: str, summary_md: str, writer: str = "td3lab report --readme") -> str:
     """The block of a README that shows a study's table: between its two markers, the report's summary.md; the
-    start marker names the command that wrote it (``writer``)."""
+    start marker names the command that wrote it (``writer``). Its verdict-rules line becomes a pointer to the
+    page's rules block, where each claims file's rules are written out once."""
     body = summary_md.split("\n### Columns", 1)[0].strip()
+    body = _RULES_LINE.sub(lambda m: f"{m.group(1) or ''}Verdict rules: {m.group(2)}'s, written out once under "
+                                     "[The verdict rules](#the-verdict-rules).", body)
     if body.startswith("# "):  # the report's own title; the README has its own headings
         body = body.split("\n", 1)[1].strip() if "\n" in body else ""
     body = "\n".join("#" + line if line.startswith("#") else line for line in body.splitlines())  # one level down
@@ -50,6 +58,21 @@ def replace_block(page: Path, name: str, block: str) -> bool:
     if new != text:
         page.write_text(new, encoding="utf-8")
     return new != text
+
+
+def rules_block(lines: list[str], writer: str = "td3lab report --readme") -> str:
+    """The rules block: one claims file's verdict rules a line (claims.rules)."""
+    return f"<!-- results:{RULES}:start ({writer}) -->\n" + "".join(f"- {line}\n" for line in lines) + \
+        f"<!-- results:{RULES}:end -->"
+
+
+def update_rules(page: Path, lines: list[str]) -> bool | None:
+    """Write the rules block into ``page`` where it has its markers (None where it has none)."""
+    start, end = _markers(RULES)
+    text = Path(page).read_text(encoding="utf-8")
+    if start not in text or end not in text:
+        return None
+    return replace_block(page, RULES, rules_block(lines))
 
 
 def update_readme(readme: Path, study: str, summary_md: str, writer: str = "td3lab report --readme") -> bool:
