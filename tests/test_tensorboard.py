@@ -37,7 +37,8 @@ def test_event_files_hold_every_csv_row(tmp_path):
     assert _matches(sc["train/return"], ep["global_step"], ep["return"])
     assert _matches(sc["train/length"], ep["global_step"], ep["length"])
     for tag, col in (("eval/mean", "eval_mean"), ("eval/min", "eval_min"), ("eval/max", "eval_max"),
-                     ("eval/q_estimate", "q_estimate"), ("eval/mc_return", "mc_return")):
+                     ("eval/q_estimate", "q_estimate"), ("eval/mc_return", "mc_return"),
+                     ("eval/at_bounds", "eval_at_bounds")):
         assert _matches(sc[tag], ev["global_step"], ev[col]), tag
     assert _matches(sc["eval/bias"], ev["global_step"], ev["q_estimate"] - ev["mc_return"] - ev["mc_return_tail"])
     assert _matches(sc["losses/critic_loss"], lo["global_step"], lo["critic_loss"])

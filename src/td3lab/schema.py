@@ -135,7 +135,8 @@ def sweep_ablations(multirun_yaml) -> list[str]:
 MIRROR_SCALARS = {
     "episodes": {"train/return": "return", "train/length": "length"},
     "evals": {"eval/mean": "eval_mean", "eval/std": "eval_std", "eval/min": "eval_min", "eval/max": "eval_max",
-              "eval/length_mean": "eval_length_mean", "eval/q_estimate": "q_estimate", "eval/mc_return": "mc_return"},
+              "eval/length_mean": "eval_length_mean", "eval/q_estimate": "q_estimate", "eval/mc_return": "mc_return",
+              "eval/at_bounds": "eval_at_bounds"},
     "losses": {"losses/critic_loss": "critic_loss", "losses/actor_loss": "actor_loss", "losses/q_mean": "q_mean"},
 }
 
