@@ -76,7 +76,6 @@ LOW = {2: -300.0, 4: -300.0, 6: -300.0}
 ROSE = {2: -300.0, 4: 20.0, 6: 40.0}  # evaluates >= 0 first after episode 4, within the horizon of 5
 
 
-@pytest.mark.quick
 def test_a_never_refuted_at_a_short_budget_is_refuted_beside_a_horizon_study_that_does_not_refute(tmp_path, claims):
     """short (3 episodes, short of the horizon): one of two 'never' runs evaluates 10 after episode 2. long (6
     episodes, past it): neither evaluates >= 0, and its baseline rose in 2 of 2, so long alone would confirm it.

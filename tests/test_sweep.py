@@ -63,7 +63,7 @@ def test_every_sweep_composes(sweep):
     assert cfg.study == {"ablation_300k": "ablation", "ablation_stage2": "ablation"}.get(sweep, sweep)
     ablations = cfg.hydra.sweeper.params.ablation.split(",")
     expected = {"ablation": 6, "ablation_300k": 6, "ablation_stage2": 1, "td3_paper": 5, "quick": 6,
-                "quick_walker": 6, "attribution": 2, "ablation_seed_budget": 2,
+                "quick_walker": 6, "attribution": 2, "ablation_seed_budget": 2, "ablation_per_step_budget": 1,
                 "td3_paper_tasks": 1}[sweep]
     assert len(ablations) == expected
     for ablation in ablations:  # every named ablation exists and the sweep's budget composes with it
@@ -73,6 +73,12 @@ def test_every_sweep_composes(sweep):
         assert (cfg4.train.total_episodes, cfg4.train.total_steps, cfg4.train.keep_buffer) == (1000, 1_600_000, True)
         assert (cfg4.train.update_every, cfg4.train.truncation_as_terminal, cfg4.train.warmup) == \
             ("episode", True, "policy")
+    if sweep == "ablation_per_step_budget":  # Stage 5: td3lab's loop to 1,000 episodes, capped at 1.6M steps
+        cfg5 = compose_cfg(["+sweep=ablation_per_step_budget", "ablation=small_tau"])
+        assert (cfg5.train.total_episodes, cfg5.train.total_steps, cfg5.train.keep_buffer) == (1000, 1_600_000, True)
+        per_step = compose_cfg(["ablation=small_tau"]).train
+        assert (cfg5.train.update_every, cfg5.train.truncation_as_terminal, cfg5.train.warmup) == \
+            (per_step.update_every, per_step.truncation_as_terminal, per_step.warmup) != ("episode", True, "policy")
     if sweep == "ablation_stage2":  # it extends Stage 1's own runs: their config but for the budget
         from td3lab.preflight import check_same_run, config_yaml
 
