@@ -75,5 +75,7 @@ def test_the_shipped_stuck_seeds_final_actor_measures_as_committed():
     assert final["eval_at_bounds"] == 1.0 and final["episodes"] == 10
     # docs/results.md shows the committed table, as td3lab saturation --readme wrote it from these rows.
     assert markdown(committed["checkpoints"]) == (STUCK / "saturation.md").read_text()
+    lines = (STUCK / "saturation.md").read_text().splitlines()
+    assert len({line.count("|") for line in lines}) == 1  # every row has the header's columns: no "|" in a cell
     assert "<!-- results:saturation:start (td3lab saturation --readme) -->\n" + markdown(committed["checkpoints"]) + \
         "<!-- results:saturation:end -->" in (REPO / "docs" / "results.md").read_text()

@@ -76,7 +76,8 @@ def measure(run_dir: str | Path, checkpoint: str, episodes: int | None = None) -
 
 def markdown(rows: list[dict]) -> str:
     """A table of checkpoints: the score, how many actions sat at a bound, and layer by layer why."""
-    head = ["checkpoint", "eval mean", "actions at a bound", "output u: min |u| by component",
+    # No "|" in a cell: it would split the markdown table's columns.
+    head = ["checkpoint", "eval mean", "actions at a bound", "output u: smallest abs(u) by component",
             "tanh(u) at +-1 by component", *(f"layer {h['layer']}: dead of {h['units']}, firing" for h in
                                               rows[0]["hidden"])]
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
