@@ -30,7 +30,7 @@ import pandas as pd
 from td3lab.analysis import plots
 from td3lab.analysis.captions import made_by
 from td3lab.analysis.claims import Check, Claim, StudyClaims, find_claims, read_claims, walk_returns
-from td3lab.analysis.figures import included_runs, seed_group
+from td3lab.analysis.figures import included_runs, save_figures, seed_group
 from td3lab.analysis.load import AnalysisError, load_runs
 from td3lab.analysis.loops import LOOP_COLORS, summary_row
 from td3lab.analysis.measures import MEASURES, NOT_YET, Case, Evidence, episodes_run
@@ -333,9 +333,6 @@ def write_horizon(loops: dict[str, list[Path]], out: Path, claims: str | Path | 
     fig = horizon_figure(study, studies)
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    for ext in ("png", "pdf"):
-        fig.savefig(out / f"horizon.{ext}", dpi=plots.STYLE["savefig.dpi"],
-                    metadata={"CreationDate": None} if ext == "pdf" else None)
-    plt.close(fig)
+    save_figures({"horizon": fig}, out)
     (out / "horizon.md").write_text(md)
     return out, md

@@ -15,7 +15,7 @@ import pandas as pd
 from td3lab.analysis import plots
 from td3lab.analysis.captions import made_by
 from td3lab.analysis.claims import StudyClaims, evaluate, find_claims, read_claims, rules, walk_returns
-from td3lab.analysis.figures import SEED_FIGURES, SEED_LEGEND, included_runs, seed_group
+from td3lab.analysis.figures import SEED_FIGURES, SEED_LEGEND, included_runs, save_figures, seed_group
 from td3lab.analysis.load import SEP, AnalysisError, load_runs
 from td3lab.analysis.measures import Evidence, central
 from td3lab.analysis.stats import CONFIDENCE, N_BOOT, summarize
@@ -205,11 +205,7 @@ def write_loops(paths: dict[str, Path], out: Path, claims: str | Path | None = N
     figs = loop_figures(loops, names, study.env)
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    for stem, fig in figs.items():
-        for ext in ("png", "pdf"):
-            fig.savefig(out / f"{stem}.{ext}", dpi=plots.STYLE["savefig.dpi"],
-                        metadata={"CreationDate": None} if ext == "pdf" else None)
-        plt.close(fig)
+    save_figures(figs, out)
     (out / "loops.md").write_text(md)
     (out / "headline.md").write_text("# headline\n\n" + headline_markdown(loops, study, names) + "\n" + "".join(
         f"- {line}\n" for line in headline_caption(loops, names)))

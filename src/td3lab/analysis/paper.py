@@ -24,6 +24,7 @@ import pandas as pd
 from td3lab.analysis import plots
 from td3lab.analysis.blocks import check_page, update_readme
 from td3lab.analysis.captions import made_by
+from td3lab.analysis.figures import save_figures
 from td3lab.analysis.load import SEP, AnalysisError, Runs, load_runs
 from td3lab.analysis.stats import CONFIDENCE, N_BOOT, bootstrap_ci, mean_difference, summarize, two_sample_ci
 
@@ -230,10 +231,7 @@ def write_comparison(path: str | Path, reference: str | Path, out: str | Path,
                  or "no provenance recorded")
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    for ext in ("png", "pdf"):
-        fig.savefig(out / f"paper_curves.{ext}", dpi=plots.STYLE["savefig.dpi"],
-                    metadata={"CreationDate": None} if ext == "pdf" else None)
-    plt.close(fig)
+    save_figures({"paper_curves": fig}, out)
     table.to_csv(out / "paper.csv", index=False)
     (out / "paper.md").write_text(md)
     if readme is not None:
