@@ -13,7 +13,7 @@ TORCH_PIP_ARGS ?=
         study-stage3 ship-stage3 report-stage3 study-td3paper \
         study-attribution ship-attribution report-attribution study-stage4 ship-stage4 report-stage4 \
         study-paper-tasks ship-paper-tasks report-paper-tasks bench-study readme-speed docs-speed report-horizon \
-        report-stuck-seed study-stage5-per-step ship-stage5-per-step
+        report-stuck-seed study-stage5-per-step ship-stage5-per-step test-cluster
 
 setup: $(STAMP)
 
@@ -212,6 +212,19 @@ lint: $(STAMP)
 # About 15 minutes on a quiet 2-core machine, the setup included (measured on fresh clones: 15-17).
 test: $(STAMP) lint
 	$(BIN)/pytest -n auto --dist loadfile --durations=15; rc=$$?; if [ $$rc -eq 5 ]; then echo "pytest collected no tests"; exit 1; fi; exit $$rc
+
+# Sweeps on the real engines (tests/test_cluster.py): tests/cluster.py brings up a single-node Slurm cluster and a
+# Ray head on 127.0.0.1 in a temp dir, runs the tests, and stops every daemon it started by its PID, also when a test
+# fails. As root it installs Debian's slurm-wlm and munge where missing (otherwise it names them and exits 2); Ray
+# comes from the ray extra. Not part of make test (there the same tests skip); .ci/run runs it after make test.
+# About 5 minutes on a quiet 2-core machine.
+RAY_STAMP := $(VENV)/.td3lab-ray-installed
+$(RAY_STAMP): $(STAMP)
+	$(BIN)/python -m pip install --quiet -e ".[ray]"
+	touch $(RAY_STAMP)
+
+test-cluster: $(RAY_STAMP)
+	$(BIN)/python tests/cluster.py -- $(BIN)/pytest tests/test_cluster.py -p no:cacheprovider -v -rs
 
 # The quick tier, for working on the code (the whole suite is make test, which CI runs): about 2 minutes.
 test-quick: $(STAMP)

@@ -33,7 +33,8 @@ FULL_ONLY_MODULES = {"test_analysis", "test_load", "test_stats", "test_curves", 
                      "test_paper", "test_bench", "test_config", "test_learning",
                      "test_packaging",
                      "test_reliability", "test_results", "test_sweep", "test_tensorboard", "test_train", "test_tune",
-                     "test_tiers", "test_loops", "test_mujoco", "test_wandb", "test_horizon", "test_saturation"}
+                     "test_tiers", "test_loops", "test_mujoco", "test_wandb", "test_horizon", "test_saturation",
+                     "test_cluster"}
 
 
 # Small networks and budgets: the tests check behaviour, not learning (test_learning.py does that).

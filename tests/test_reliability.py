@@ -302,3 +302,25 @@ def test_a_damaged_file_is_named_in_one_line_and_nothing_is_overwritten(tmp_cwd,
         with pytest.raises(AnalysisError, match=f"cannot read {re.escape(str(run_dir / name))}: .*; ") as info:
             load_runs(run_dir)
         assert "\n" not in str(info.value)
+
+
+@pytest.mark.parametrize(("executor", "signum", "ends_without_result"), [
+    ("slurm", signal.SIGTERM, True),    # Slurm preempts or requeues (scontrol requeue): the job must leave no result
+    ("slurm", signal.SIGUSR2, False),   # the time-limit signal: submitit's own handler requeues (called first)
+    ("local", signal.SIGTERM, False),   # submitit_local: a SIGTERM is a stop like any other
+    ("", signal.SIGTERM, False),        # no submitit at all
+])
+def test_sigterm_under_submitits_slurm_executor_ends_the_job_without_a_result(monkeypatch, executor, signum,
+                                                                               ends_without_result):
+    """A job that returned after Slurm's SIGTERM would be read by submitit as finished while Slurm requeues it; a
+    SystemExit leaves no result file, so the sweep waits for the requeued job. The previous handler runs first."""
+    monkeypatch.setenv("SUBMITIT_EXECUTOR", executor)
+    calls: list[int] = []
+    stopped = Stopped(signum, "stopped", lambda s, f: calls.append(s))
+    if ends_without_result:
+        with pytest.raises(SystemExit) as info:
+            stopped.hand_over()
+        assert info.value.code == 128 + signal.SIGTERM
+    else:
+        stopped.hand_over()
+    assert calls == [signum]

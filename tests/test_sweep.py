@@ -349,3 +349,82 @@ def test_each_attribution_run_is_stage_1s_run_with_one_switch_of_the_seed_loop_o
             assert stage1["train"].pop("keep_buffer") and not mine["train"].pop("keep_buffer")
             assert mine["train"].pop(name) == getattr(seed_loop, name) != stage1["train"].pop(name)
             assert mine == stage1
+
+
+def _sweep_config(tmp_path: Path, task: list[str], sweeper: str | None = None):
+    """The config Hydra hands the sweep's callbacks: the quick sweep, launched with ``task`` on the command line."""
+    from hydra import compose, initialize_config_dir
+    from omegaconf import OmegaConf, open_dict
+
+    from td3lab.config import register_configs
+    from td3lab.paths import CONF_DIR
+    from td3lab.sweep import register_sweeps
+
+    register_configs()
+    register_sweeps(SWEEPS_DIR)
+    with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
+        cfg = compose(config_name="config", overrides=["+sweep=quick"], return_hydra_config=True)
+    with open_dict(cfg):
+        cfg.hydra.overrides.task = task
+        cfg.hydra.sweep.dir = str(tmp_path / "sweep")
+        if sweeper:
+            cfg.hydra.sweeper = OmegaConf.create({"_target_": sweeper})
+    return cfg
+
+
+def test_a_sweep_that_finds_fewer_records_than_it_launched_jobs_fails_naming_them(tmp_path, capsys):
+    """Two jobs launched (baseline x seeds 0, 1), one record found: the sweep fails and names job 1, where it
+    printed "1 of 1 runs completed" and exited 0 before (a job killed with its node, or one whose run dir
+    landed where the sweep dir is not: "0 of 0 runs completed", exit 0, under Ray)."""
+    from td3lab.sweep import SweepReport, record_job
+
+    cfg = _sweep_config(tmp_path, ["ablation=baseline", "seed=0,1", "train.total_steps=400"])
+    report = SweepReport()
+    report.on_multirun_start(cfg)
+    assert report.expected == ["ablation=baseline seed=0 train.total_steps=400",
+                               "ablation=baseline seed=1 train.total_steps=400"]
+    record_job(cfg.hydra.sweep.dir, 0, {"name": "baseline", "seed": 0, "state": "completed", "global_step": 400,
+                                        "total_steps": 400})
+    with pytest.raises(SystemExit) as info:
+        report.on_multirun_end(cfg)
+    assert info.value.code == 1
+    out, err = capsys.readouterr()
+    assert "1 of 2 runs completed" in out
+    assert "sweep failed: 1 of 2 runs did not complete: baseline seed 1: job 1 (ablation=baseline seed=1 " \
+           "train.total_steps=400) left no record" in err
+
+    record_job(cfg.hydra.sweep.dir, 1, {"name": "baseline", "seed": 1, "state": "completed", "global_step": 400,
+                                        "total_steps": 400})
+    report.on_multirun_end(cfg)  # both records: no exit
+    assert "2 of 2 runs completed" in capsys.readouterr().out
+
+
+def test_a_sweep_with_no_record_fails_under_any_sweeper(tmp_path, capsys):
+    """Under a sweeper whose jobs td3lab cannot list in advance, a sweep that finds no record at all fails."""
+    from td3lab.sweep import SweepReport
+
+    cfg = _sweep_config(tmp_path, ["seed=0,1"], sweeper="some.other.Sweeper")
+    report = SweepReport()
+    report.on_multirun_start(cfg)
+    assert report.expected is None
+    with pytest.raises(SystemExit) as info:
+        report.on_multirun_end(cfg)
+    assert info.value.code == 1
+    out, err = capsys.readouterr()
+    assert "0 of 1 runs completed" in out and "left no record" in err
+
+
+def test_scontrol_lines_become_submitits_job_ids():
+    """One job, an array's running task, and an array's pending tasks (a range with a throttle), as `scontrol
+    show job -o` prints them."""
+    from hydra_plugins.td3lab_launchers.slurm_launcher import parse_scontrol
+
+    text = "\n".join([
+        "JobId=7 JobName=cli UserId=root(0) JobState=RUNNING Reason=None",
+        "JobId=9 ArrayJobId=8 ArrayTaskId=1 JobName=cli JobState=FAILED Reason=NonZeroExitCode",
+        "JobId=8 ArrayJobId=8 ArrayTaskId=2-4%2 JobName=cli JobState=PENDING Reason=JobArrayTaskLimit",
+        "JobId=12 ArrayJobId=12 ArrayTaskId=0,3 JobState=REQUEUED",
+        "",
+    ])
+    assert parse_scontrol(text) == {"7": "RUNNING", "8_1": "FAILED", "8_2": "PENDING", "8_3": "PENDING",
+                                    "8_4": "PENDING", "12_0": "REQUEUED", "12_3": "REQUEUED"}

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import signal
 
 
@@ -13,10 +14,18 @@ class Stopped(Exception):
         self.signum, self.previous_handler = signum, previous_handler
 
     def hand_over(self) -> None:
-        """Call the handler that was installed before td3lab's (submitit's requeue), now that the state is saved."""
+        """Call the handler that was installed before td3lab's (submitit's requeue), now that the state is saved.
+
+        Under submitit's Slurm executor, a SIGTERM is Slurm preempting or requeuing the job (``scontrol
+        requeue``; ``scancel`` sends it too): the job ends without a result, as submitit's own preemption path
+        does, so that the sweep waits for the requeued job rather than reading it as finished (a cancelled job
+        is then reported as ended without a result).
+        """
         h = self.previous_handler
         if callable(h) and h not in (signal.SIG_DFL, signal.SIG_IGN, signal.default_int_handler):
             h(self.signum, None)
+        if self.signum == signal.SIGTERM and os.environ.get("SUBMITIT_EXECUTOR") == "slurm":
+            raise SystemExit(128 + signal.SIGTERM)
 
 
 class StopSignals:

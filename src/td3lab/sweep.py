@@ -44,15 +44,68 @@ def record_job(sweep_dir: str | Path, job_num: int, record: dict[str, Any]) -> N
 
 
 def read_jobs(sweep_dir: str | Path) -> list[dict[str, Any]]:
-    return [json.loads(p.read_text()) for p in sorted((Path(sweep_dir) / JOBS_DIR).glob("*.json"))]
+    """Every job's record, with its number (``job``) from the record's file name."""
+    return [{**json.loads(p.read_text()), "job": int(p.stem)}
+            for p in sorted((Path(sweep_dir) / JOBS_DIR).glob("*.json"))]
+
+
+BASIC_SWEEPER = "hydra._internal.core_plugins.basic_sweeper.BasicSweeper"
+NO_RECORD = "no record"
+
+
+def expected_jobs(config: DictConfig) -> list[str] | None:
+    """The overrides of every job a sweep launches, in the order its jobs are numbered, as Hydra's basic sweeper
+    expands them (its params, then the command line's); None under another sweeper, or a sweep this cannot
+    expand without Hydra's config loader (``glob``)."""
+    from hydra._internal.core_plugins.basic_sweeper import BasicSweeper
+    from hydra.core.override_parser.overrides_parser import OverridesParser
+    from hydra.errors import HydraException
+
+    if OmegaConf.select(config, "hydra.sweeper._target_") != BASIC_SWEEPER:
+        return None
+    params = OmegaConf.select(config, "hydra.sweeper.params") or {}
+    lines = [*(f"{k}={v}" for k, v in params.items()), *config.hydra.overrides.task]
+    try:
+        (batch,) = BasicSweeper.split_arguments(OverridesParser.create().parse_overrides(lines), None)
+    except (HydraException, ValueError):
+        return None
+    return [" ".join(job) for job in batch]
+
+
+def missing_records(jobs: list[dict[str, Any]], expected: list[str] | None,
+                    study: str | None = None) -> list[dict[str, Any]]:
+    """A record for each launched job that wrote none: its process ended before it could report (killed, out of
+    memory, its node lost), or it ran where its sweep dir is not. Without ``expected``, a sweep with no record
+    at all is one such job."""
+    if expected is None:
+        if jobs:
+            return []
+        expected = ["(the sweep's jobs)"]
+    seen = {j["job"] for j in jobs}
+    out = []
+    for num, overrides in enumerate(expected):
+        if num in seen:
+            continue
+        values = dict(kv.split("=", 1) for kv in overrides.split() if "=" in kv)
+        seed = values.get("seed", "")
+        out.append({"job": num, "study": study, "name": values.get("ablation", "-"),
+                    "seed": int(seed) if seed.isdigit() else None, "state": NO_RECORD, "global_step": 0,
+                    "total_steps": "?",
+                    "error": f"job {num} ({overrides}) left no record: its process ended without reporting "
+                             "(killed, out of memory, or its node lost; under a cluster launcher, also a sweep dir "
+                             "the job could not reach); run the same command to resume it"})
+    return out
 
 
 class SweepReport(Callback):
     """Clears the job records when a sweep starts; prints the table at its end and gives the verdict.
 
     Hydra turns an exception in a callback into a warning, but lets SystemExit through: a sweep with a run
-    that did not complete exits 1 from here, the last thing a multirun does.
+    that did not complete exits 1 from here, the last thing a multirun does. A launched job that wrote no
+    record is such a run: the sweep is never read as complete from fewer records than it launched jobs.
     """
+
+    expected: list[str] | None = None
 
     def on_multirun_start(self, config: DictConfig, **kwargs: Any) -> None:
         refused = refused_sweep_keys(config)
@@ -62,10 +115,12 @@ class SweepReport(Callback):
                   "exclude_keys); sweep keys that change what is computed, or launch each value with its own "
                   "study=", file=sys.stderr, flush=True)
             raise SystemExit(2)
+        self.expected = expected_jobs(config)
         shutil.rmtree(Path(config.hydra.sweep.dir) / JOBS_DIR, ignore_errors=True)
 
     def on_multirun_end(self, config: DictConfig, **kwargs: Any) -> None:
         jobs = read_jobs(config.hydra.sweep.dir)
+        jobs += missing_records(jobs, self.expected, config.get("study"))
         print(format_table(jobs, live=False), flush=True)
         if any(j["state"] != COMPLETED for j in jobs):
             print(f"td3lab-train: {failure_summary(jobs)}", file=sys.stderr, flush=True)

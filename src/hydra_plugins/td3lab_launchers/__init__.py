@@ -1,0 +1,1 @@
+"""td3lab's Hydra launchers for clusters: ``hydra/launcher=slurm`` (submitit) and ``hydra/launcher=ray``."""
