@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 import os
 import re
+import signal
 import subprocess
 import time
 from datetime import datetime
@@ -192,8 +193,17 @@ def test_submitit_local_sweep_completes_and_a_killed_run_resumes(tmp_cwd):
         return s is not None and s["global_step"] >= 1300
 
     kill_when(args, tmp_cwd, past_its_checkpoint)
-    # submitit's job processes run in their own sessions: make sure none survived.
-    subprocess.run(["pkill", "-9", "-f", f"submitit.*{tmp_cwd}"], check=False)
+    # submitit's job processes run in their own sessions: make sure none survived, each stopped by its PID.
+    for cmdline in Path("/proc").glob("[0-9]*/cmdline"):
+        try:
+            words = cmdline.read_bytes().decode(errors="replace").split("\0")
+        except OSError:
+            continue
+        if any("submitit" in w for w in words) and any(str(tmp_cwd) in w for w in words):
+            try:
+                os.kill(int(cmdline.parent.name), signal.SIGKILL)
+            except ProcessLookupError:
+                pass
     time.sleep(0.5)
 
     result = run_cli(args, cwd=tmp_cwd)
