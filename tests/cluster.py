@@ -274,7 +274,7 @@ def wait_for(check, timeout_s: float, what: str) -> None:
     raise RuntimeError(f"timed out after {timeout_s:.0f} s waiting for {what}")
 
 
-LOOPBACK = ("127.0.0.1", "::1")
+LOOPBACK = ("127.0.0.1", "::ffff:127.0.0.1", "::1")  # ::ffff:127.0.0.1: 127.0.0.1 on an IPv6 socket
 
 
 class ListenWatch(threading.Thread):

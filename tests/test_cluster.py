@@ -73,9 +73,9 @@ def status(run_dir: Path) -> dict:
 
 
 def mid_run(cwd: Path, seed: int) -> bool:
-    """Past its first checkpoints and far from done: the moment a cluster interrupts it here."""
+    """Past its first checkpoint (600 of 3,000 steps) and still training: the moment a cluster interrupts it here."""
     d = run_dir(cwd, seed)
-    return (d / "checkpoints" / "latest.pt").exists() and 1200 <= status(d).get("global_step", 0) < 2400
+    return (d / "checkpoints" / "latest.pt").exists() and status(d).get("state") == "running"
 
 
 def training_pid(run_dir: Path) -> int:
@@ -114,19 +114,17 @@ def resumed(log_dir: Path, seed: int) -> bool:
 
 
 @needs_slurm
-def test_slurm_preempted_runs_resume_and_the_sweep_completes(tmp_path, reference):
-    """Seed 0 gets the time-limit signal (USR2, what ``--signal=USR2@N`` sends before the limit: submitit requeues);
-    seed 1 gets ``scontrol requeue`` (Slurm sends SIGTERM, then requeues it). Both resume from their checkpoints and
-    the sweep ends with exit 0, its CSVs equal to joblib's. A rerun then skips both."""
+def test_slurm_time_limit_signal_requeues_and_resumes_then_a_rerun_skips(tmp_path, reference):
+    """Seed 1 gets the time-limit signal mid-run (USR2, what ``--signal=USR2@N`` sends before the limit): the run
+    checkpoints, submitit requeues the job, and it resumes from its checkpoint. The sweep ends with exit 0, its run
+    dirs and CSVs equal to joblib's. A rerun skips both runs and rewrites nothing."""
     proc = launch(SLURM_ARGS, tmp_path)
-    wait_until(lambda: mid_run(tmp_path, 0) and mid_run(tmp_path, 1), proc, timeout=240, poll_s=0.2)
-    subprocess.run(["scancel", "--signal=USR2", slurm_job_of(run_dir(tmp_path, 0))], check=True)
-    subprocess.run(["scontrol", "requeue", slurm_job_of(run_dir(tmp_path, 1))], check=True)
+    wait_until(lambda: mid_run(tmp_path, 1), proc, timeout=240, poll_s=0.1)
+    subprocess.run(["scancel", "--signal=USR2", slurm_job_of(run_dir(tmp_path, 1))], check=True)
     code, out = finish(proc)
     assert code == 0, out
     assert "2 of 2 runs completed" in out
-    submitit = tmp_path / "runs" / "quick" / ".submitit"
-    assert resumed(submitit, 0) and resumed(submitit, 1), "each run resumed from its checkpoint, not from step 0"
+    assert resumed(tmp_path / "runs" / "quick" / ".submitit", 1), "the run resumed from its checkpoint"
     assert_same_as(reference, tmp_path)
 
     before = {p: p.stat().st_mtime_ns for d in run_dirs(tmp_path).values() for p in d.glob("*.csv")}
@@ -138,12 +136,28 @@ def test_slurm_preempted_runs_resume_and_the_sweep_completes(tmp_path, reference
 
 
 @needs_slurm
+def test_slurm_scontrol_requeue_is_a_preemption_the_sweep_waits_for(tmp_path, reference):
+    """``scontrol requeue`` mid-run: Slurm sends SIGTERM, then requeues the job. The run checkpoints and its job
+    ends without a result, so the sweep waits for the requeued job, which resumes: exit 0, CSVs equal to joblib's.
+    (When the job returned instead, the sweep read it as finished, ended with the other run and exited 1, "1 of 2
+    runs completed", while Slurm finished the requeued job on its own.)"""
+    proc = launch(SLURM_ARGS, tmp_path)
+    wait_until(lambda: mid_run(tmp_path, 1), proc, timeout=240, poll_s=0.1)
+    subprocess.run(["scontrol", "requeue", slurm_job_of(run_dir(tmp_path, 1))], check=True)
+    code, out = finish(proc)
+    assert code == 0, out
+    assert "2 of 2 runs completed" in out
+    assert resumed(tmp_path / "runs" / "quick" / ".submitit", 1), "the run resumed from its checkpoint"
+    assert_same_as(reference, tmp_path)
+
+
+@needs_slurm
 def test_slurm_a_hard_killed_job_fails_the_sweep_in_bounded_time_and_resumes(tmp_path, reference):
     """``kill -9`` of a job's process: no result file, and without accounting ``sacct`` knows nothing. The sweep
     ends within a bounded time (the launcher's poll and grace, not forever), names the run, exits 1; the same
     command then resumes it from its checkpoint."""
     proc = launch(SLURM_ARGS, tmp_path)
-    wait_until(lambda: mid_run(tmp_path, 1), proc, timeout=240, poll_s=0.2)
+    wait_until(lambda: mid_run(tmp_path, 1), proc, timeout=240, poll_s=0.1)
     os.kill(training_pid(run_dir(tmp_path, 1)), signal.SIGKILL)
     killed_at = time.monotonic()
     code, out = finish(proc, timeout=240)
@@ -169,7 +183,7 @@ def test_ray_sweep_lands_in_the_sweep_dir_and_a_killed_worker_fails_it_then_resu
     (exit 1, the run named); the same command skips the completed run and resumes the other: CSVs equal to
     joblib's."""
     proc = launch(RAY_ARGS, tmp_path)
-    wait_until(lambda: mid_run(tmp_path, 1), proc, timeout=240, poll_s=0.2)
+    wait_until(lambda: mid_run(tmp_path, 1), proc, timeout=240, poll_s=0.1)
     os.kill(training_pid(run_dir(tmp_path, 1)), signal.SIGKILL)
     code, out = finish(proc, timeout=240)
     assert code == 1, out

@@ -294,3 +294,15 @@ def test_the_docs_bench_texts_are_what_the_jsons_they_name_give():
         block = text_block(json.loads((REPO / source).read_text()), source, "docs/speed.md", name)
         assert block in page
         assert "\n```text\nmachine " in block  # the bench's own text, fenced
+
+
+def test_the_cluster_examples_run_cost_is_the_shipped_runs():
+    """docs/studies.md's worked example quotes the wall time of the TD3 paper's loop at 300k steps: the range of the
+    shipped runs' status.json, in minutes."""
+    import json
+
+    walls = [json.loads(p.read_text())["wall_s"] / 60
+             for p in (REPO / "results" / "td3_paper_tasks").glob("baseline/*protocol=td3_paper*/seed_*/status.json")]
+    assert len(walls) == 6
+    quoted = f"under the paper's loop\ntook {round(min(walls))}-{round(max(walls))} minutes"
+    assert quoted in DOCS[REPO / "docs" / "studies.md"]
