@@ -110,6 +110,19 @@ def descendants(pids: set[int]) -> set[int]:
     return out
 
 
+def marked(marker: bytes) -> set[int]:
+    """Every process whose environment holds ``marker`` (``TD3LAB_CLUSTER=<dir>``): what the daemons started, also
+    where it left their process tree (slurmstepd daemonizes, so its parent is init), and every job."""
+    out = set()
+    for environ in Path("/proc").glob("[0-9]*/environ"):
+        try:
+            if marker in environ.read_bytes().split(b"\0"):
+                out.add(int(environ.parent.name))
+        except OSError:
+            continue
+    return out - {os.getpid()}
+
+
 def alive(pid: int) -> bool:
     try:
         state = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
@@ -126,18 +139,20 @@ class Cluster:
         self.procs: list[tuple[str, subprocess.Popen]] = []
         self.seen: set[int] = set()
         self.env: dict[str, str] = {"TD3LAB_CLUSTER": str(root)}
+        self.ray_tmp: Path | None = None
 
     def spawn(self, name: str, cmd: list[str], env: dict[str, str] | None = None) -> subprocess.Popen:
         out = open(self.root / f"{name}.log", "ab")  # noqa: SIM115 (closed with the process)
         proc = subprocess.Popen(cmd, stdout=out, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
-                                env={**os.environ, **(env or {})}, start_new_session=True)
+                                env={**os.environ, **self.env, **(env or {})}, start_new_session=True)
         self.procs.append((name, proc))
         log(f"started {name} (pid {proc.pid})")
         return proc
 
     def watch(self) -> None:
-        """Remember every process below the daemons (slurmstepd, Ray's workers), to stop those left behind."""
-        self.seen |= descendants({p.pid for _, p in self.procs})
+        """Remember every process of the cluster (below the daemons, or marked: slurmstepd, the jobs, Ray's
+        workers), to stop those left behind."""
+        self.seen |= descendants({p.pid for _, p in self.procs}) | marked(f"TD3LAB_CLUSTER={self.root}".encode())
 
     # --- Slurm ---------------------------------------------------------------------------------------------
 
@@ -295,6 +310,7 @@ def main(argv: list[str]) -> int:
         print(__doc__, file=sys.stderr)
         return 2
     command = argv[argv.index("--") + 1:]
+    signal.signal(signal.SIGTERM, lambda *_: sys.exit(143))  # a CI timeout's SIGTERM still stops the daemons
     install_missing()
     before = {(a, p) for a, p, _ in listening()}
     root = Path(tempfile.mkdtemp(prefix="td3lab-cluster-"))
@@ -310,6 +326,7 @@ def main(argv: list[str]) -> int:
         (root / "env.sh").write_text("".join(f"export {k}={v}\n" for k, v in cluster.env.items()))
         log(f"running {' '.join(command)}")
         code = subprocess.run(command, env={**os.environ, **cluster.env}).returncode
+        cluster.watch()
     finally:
         cluster.stop()
         watch.done.set()
@@ -323,6 +340,12 @@ def main(argv: list[str]) -> int:
             code = code or 1
         else:
             log("no socket left listening that was not there before")
+        if code == 0:
+            for d in (root, cluster.ray_tmp):
+                if d is not None:
+                    shutil.rmtree(d, ignore_errors=True)
+        else:
+            log(f"the daemons' logs are in {root}")
     return code
 
 

@@ -1,7 +1,7 @@
 """Sweeps on the real engines: a single-node Slurm cluster and a Ray head, brought up on 127.0.0.1 by
 ``make test-cluster`` (tests/cluster.py). Without them (``make test`` on a laptop) every test here skips.
 
-Each sweep is two Pendulum runs of 3,000 steps; every one is compared with the same two runs under the joblib
+Each sweep is two Pendulum runs of 4,000 steps; every one is compared with the same two runs under the joblib
 launcher: the same run dirs, and CSVs equal apart from ``wall_s``.
 """
 
@@ -26,7 +26,7 @@ needs_slurm = pytest.mark.skipif(not SLURM, reason="no Slurm cluster: make test-
 needs_ray = pytest.mark.skipif(not RAY, reason="no Ray head: make test-cluster brings one up on 127.0.0.1 "
                                                "(pip install -e '.[ray]')")
 
-SWEEP = ["+sweep=quick", "ablation=baseline", "seed=0,1", *TINY, "train.total_steps=3000",
+SWEEP = ["+sweep=quick", "ablation=baseline", "seed=0,1", *TINY, "train.total_steps=4000",
          "train.checkpoint_every=600"]
 SLURM_ARGS = [*SWEEP, "hydra/launcher=slurm", "hydra.launcher.partition=debug", "hydra.launcher.mem_gb=1"]
 RAY_ARGS = [*SWEEP, "hydra/launcher=ray"]
@@ -73,7 +73,7 @@ def status(run_dir: Path) -> dict:
 
 
 def mid_run(cwd: Path, seed: int) -> bool:
-    """Past its first checkpoint (600 of 3,000 steps) and still training: the moment a cluster interrupts it here."""
+    """Past its first checkpoint (600 of 4,000 steps) and still training: the moment a cluster interrupts it here."""
     d = run_dir(cwd, seed)
     return (d / "checkpoints" / "latest.pt").exists() and status(d).get("state") == "running"
 
