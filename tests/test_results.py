@@ -61,10 +61,12 @@ def test_committed_report_equals_what_the_committed_csvs_give(summary_csv, tmp_p
 
 @pytest.mark.parametrize("summary_csv", COMMITTED, ids=[p.parts[-3] for p in COMMITTED])
 def test_the_results_page_shows_the_committed_table(summary_csv):
-    from td3lab.analysis.blocks import readme_block
+    from td3lab.analysis.blocks import link_from, readme_block
 
     study = summary_csv.parent.parent.name
-    assert readme_block(study, (summary_csv.parent / "summary.md").read_text()) in RESULTS_PAGE.read_text()
+    summary = summary_csv.parent / "summary.md"
+    block = readme_block(study, summary.read_text(), runs_link=link_from(RESULTS_PAGE, summary))
+    assert block in RESULTS_PAGE.read_text()
 
 
 def test_update_readme_replaces_only_the_block(tmp_path):
@@ -290,3 +292,24 @@ def test_the_results_page_writes_each_claims_files_rules_once():
         assert page.count(line) == 1, line
     assert page.count("written out once under [The verdict rules](#the-verdict-rules)") >= 6
     assert "## The verdict rules\n" in page
+
+
+def test_a_pages_block_prints_each_table_once_and_links_the_runs():
+    """A report's summary.md repeats its table's rows under each claims section, and lists every run; on the
+    results page the table is printed once and the runs' table is a link to the report."""
+    from td3lab.analysis.blocks import readme_block
+
+    head = "| configuration | n | mean |\n|---|---|---|"
+    summary = "\n\n".join([
+        "# s", f"{head}\n| baseline | 3 | 1.0 |\n| small_tau | 3 | 2.0 |", "- Runs counted: 6",
+        "| configuration | seed | state | final score |\n|---|---|---|---|\n| baseline | 0 | completed | 1.0 |",
+        "#### The study's claims", f"{head}\n| small_tau | 3 | 2.0 |", "- **small_tau**: refuted",
+        "### Columns", "- n: runs"])
+    block = readme_block("s", summary, runs_link="../results/s/report/summary.md")
+    assert block.count(head) == 1
+    assert "| baseline | 0 | completed |" not in block
+    assert "Each run's row (its final score, first eval >= 0, dips, value bias, commits): " \
+           "[../results/s/report/summary.md](../results/s/report/summary.md)." in block
+    assert "##### The study's claims\n\n- **small_tau**: refuted" in block and "Columns" not in block
+    kept = readme_block("s", summary)  # no link: the runs' table stays
+    assert "| baseline | 0 | completed |" in kept and kept.count(head) == 1

@@ -39,7 +39,7 @@ def _analysis(command: str, work, figures: bool = True) -> int:
 
 def report_command(args) -> int:
     def work() -> int:
-        from td3lab.analysis.blocks import check_page, update_readme
+        from td3lab.analysis.blocks import check_page, link_from, update_readme
         from td3lab.analysis.report import write_report
 
         if args.readme:
@@ -55,7 +55,8 @@ def report_command(args) -> int:
             from td3lab.analysis.blocks import update_rules
             from td3lab.analysis.claims import find_claims, rules
 
-            changed = update_readme(args.readme, args.path.name, (out / "summary.md").read_text())
+            changed = update_readme(args.readme, args.path.name, (out / "summary.md").read_text(),
+                                    runs_link=link_from(args.readme, out / "summary.md"))
             print(f"{args.readme}: the {args.path.name} table {'updated' if changed else 'already current'}")
             # The page's rules block (if it has one): every shipped claims file's rules, the blocks' pointers' target.
             changed = update_rules(args.readme, [rules(c) for c in find_claims((), every=True)])

@@ -16,11 +16,31 @@ RULES = "rules"  # the block of a page that writes out every claims file's verdi
 _RULES_LINE = re.compile(r"^(- )?Verdict rules \(td3lab\.analysis\.measures; claims from ([^)]+)\): .*$", re.M)
 
 
-def readme_block(study: str, summary_md: str, writer: str = "td3lab report --readme") -> str:
-    """The block of a README that shows a study's table: between its two markers, the report's summary.md; the
-    start marker names the command that wrote it (``writer``). Its verdict-rules line becomes a pointer to the
-    page's rules block, where each claims file's rules are written out once."""
-    body = summary_md.split("\n### Columns", 1)[0].strip()
+def _tables_once(body: str, runs_link: str | None) -> str:
+    """``body`` with each table printed once: a later table with the first one's header (a claims section's rows
+    of it) is left out; with ``runs_link``, the table of runs (one row a seed) becomes a line that links to it."""
+    paragraphs, first, out = body.split("\n\n"), None, []
+    for para in paragraphs:
+        header = para.split("\n", 1)[0]
+        if header.startswith("|"):
+            if first is None:
+                first = header
+            elif header == first:
+                continue
+            elif runs_link and "| seed | state |" in header:
+                para = f"Each run's row (its final score, first eval >= 0, dips, value bias, commits): [{runs_link}]" \
+                       f"({runs_link})."
+        out.append(para)
+    return "\n\n".join(out)
+
+
+def readme_block(study: str, summary_md: str, writer: str = "td3lab report --readme",
+                 runs_link: str | None = None) -> str:
+    """The block of a README that shows a study's table: between its two markers, the report's summary.md, each
+    table once (``_tables_once``: the table of runs becomes a link to ``runs_link``, the report's summary.md, where
+    given); the start marker names the command that wrote it (``writer``). Its verdict-rules line becomes a pointer
+    to the page's rules block, where each claims file's rules are written out once."""
+    body = _tables_once(summary_md.split("\n### Columns", 1)[0].strip(), runs_link)
     body = _RULES_LINE.sub(lambda m: f"{m.group(1) or ''}Verdict rules: {m.group(2)}'s, written out once under "
                                      "[The verdict rules](#the-verdict-rules).", body)
     if body.startswith("# "):  # the report's own title; the README has its own headings
@@ -75,7 +95,15 @@ def update_rules(page: Path, lines: list[str]) -> bool | None:
     return replace_block(page, RULES, rules_block(lines))
 
 
-def update_readme(readme: Path, study: str, summary_md: str, writer: str = "td3lab report --readme") -> bool:
+def update_readme(readme: Path, study: str, summary_md: str, writer: str = "td3lab report --readme",
+                  runs_link: str | None = None) -> bool:
     """Replace the study's block in ``readme`` (it must have the two markers), written by ``writer``; whether
     anything changed."""
-    return replace_block(readme, study, readme_block(study, summary_md, writer))
+    return replace_block(readme, study, readme_block(study, summary_md, writer, runs_link))
+
+
+def link_from(page: Path, target: Path) -> str:
+    """``target`` as a markdown link from ``page``: relative to the page's folder, with '/' separators."""
+    import os
+
+    return Path(os.path.relpath(Path(target).resolve(), Path(page).resolve().parent)).as_posix()
