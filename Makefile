@@ -13,7 +13,7 @@ TORCH_PIP_ARGS ?=
         study-stage3 ship-stage3 report-stage3 study-td3paper \
         study-attribution ship-attribution report-attribution study-stage4 ship-stage4 report-stage4 \
         study-paper-tasks ship-paper-tasks report-paper-tasks bench-study readme-speed docs-speed report-horizon \
-        report-stuck-seed study-stage5-per-step ship-stage5-per-step test-cluster
+        report-stuck-seed study-stage5-per-step ship-stage5-per-step test-cluster mutation
 
 setup: $(STAMP)
 
@@ -225,6 +225,20 @@ $(RAY_STAMP): $(STAMP)
 
 test-cluster: $(RAY_STAMP)
 	$(BIN)/python tests/cluster.py -- $(BIN)/pytest tests/test_cluster.py -p no:cacheprovider -v -rs
+
+# Mutation testing: mutmut 3 over the modules behind every verdict and every update ([tool.mutmut] in
+# pyproject.toml: which modules, which tests), each mutant against the tests that reach it; then tests/mutation.py's
+# report (a module: mutants, killed, timed out, survived; every survivor with its reason) into results/mutation/.
+# Not part of make test.
+MUTATION_STAMP := $(VENV)/.td3lab-mutation-installed
+$(MUTATION_STAMP): $(STAMP)
+	$(BIN)/python -m pip install --quiet -e ".[mutation]"
+	touch $(MUTATION_STAMP)
+
+mutation: $(MUTATION_STAMP)
+	rm -rf mutants
+	$(BIN)/mutmut run --max-children 2
+	$(BIN)/python tests/mutation.py --out results/mutation
 
 # The quick tier, for working on the code (the whole suite is make test, which CI runs): about 2 minutes.
 test-quick: $(STAMP)

@@ -28,7 +28,7 @@ TRAIN = str(Path(sys.executable).with_name("td3lab-train"))
 QUICK_MODULES = {"test_td3", "test_td3_fast", "test_td3_reference", "test_buffer", "test_protocol", "test_loop",
                  "test_progress", "test_extending", "test_budget", "test_readme", "test_envs",
                  "test_rundir", "test_ablations", "test_claims", "test_schedule",
-                 "test_evaluation", "test_losses"}
+                 "test_evaluation", "test_losses", "test_mutation"}
 FULL_ONLY_MODULES = {"test_analysis", "test_load", "test_stats", "test_curves", "test_figures", "test_report",
                      "test_paper", "test_bench", "test_config", "test_learning",
                      "test_packaging",
