@@ -438,3 +438,41 @@ def test_scontrol_lines_become_submitits_job_ids():
     ])
     assert parse_scontrol(text) == {"7": "RUNNING", "8_1": "FAILED", "8_2": "PENDING", "8_3": "PENDING",
                                     "8_4": "PENDING", "12_0": "REQUEUED", "12_3": "REQUEUED"}
+
+
+def test_the_slurm_launcher_waits_on_every_job_and_hands_back_the_dead_ones_empty(tmp_path, monkeypatch):
+    """Four jobs, read by scontrol poll by poll (the first poll fails, as a restarting controller does): one writes
+    its result; one dies (FAILED, no result); one is requeued (PENDING) and writes its result on its second run;
+    one ends COMPLETED but its result only appears on the shared filesystem a poll later. The wait ends with the
+    three results and one empty return, never raising out of the wait for the others."""
+    from types import SimpleNamespace
+
+    from hydra_plugins.td3lab_launchers import slurm_launcher
+    from hydra_plugins.td3lab_launchers.slurm_launcher import SlurmLauncher
+
+    def job(job_id):
+        result = tmp_path / f"{job_id}_result.pkl"
+        return SimpleNamespace(job_id=job_id, paths=SimpleNamespace(result_pickle=result, stderr=tmp_path / "err"),
+                               results=lambda: [f"return of {job_id}"])
+
+    jobs = [job("5_0"), job("5_1"), job("5_2"), job("5_3")]
+    polls = iter([None,
+                  {"5_0": "RUNNING", "5_1": "RUNNING", "5_2": "RUNNING", "5_3": "RUNNING"},
+                  {"5_0": "COMPLETED", "5_1": "FAILED", "5_2": "COMPLETED", "5_3": "COMPLETED"},
+                  {"5_0": "COMPLETED", "5_1": "FAILED", "5_2": "PENDING", "5_3": "COMPLETED"},
+                  {"5_0": "COMPLETED", "5_1": "FAILED", "5_2": "RUNNING", "5_3": "COMPLETED"}])
+    moments = {2: ["5_0"], 3: ["5_3"], 4: ["5_2"]}  # poll number: the results that exist from then on
+    calls = []
+
+    def states():
+        calls.append(1)
+        for job_id in moments.get(len(calls), []):
+            (tmp_path / f"{job_id}_result.pkl").touch()
+        return next(polls, {"5_0": "COMPLETED", "5_1": "FAILED", "5_2": "COMPLETED", "5_3": "COMPLETED"})
+
+    monkeypatch.setattr(slurm_launcher, "slurm_states", states)
+    launcher = SlurmLauncher.__new__(SlurmLauncher)
+    launcher.poll_s, launcher.result_grace_s = 0.01, 1.0
+    returns = launcher.wait(jobs, ["#0", "#1", "#2", "#3"], [["seed=0"], ["seed=1"], ["seed=2"], ["seed=3"]])
+    assert returns[0] == "return of 5_0" and returns[2] == "return of 5_2" and returns[3] == "return of 5_3"
+    assert returns[1].overrides == ["seed=1"] and returns[1].return_value is None

@@ -52,10 +52,17 @@ def parse_scontrol(text: str) -> dict[str, str]:
     return states
 
 
-def slurm_states() -> dict[str, str]:
-    out = subprocess.run(["scontrol", "show", "job", "-o"], capture_output=True, text=True)
+def slurm_states() -> dict[str, str] | None:
+    """Every job's state, or None where scontrol did not answer (a controller restarting): nothing is read as
+    ended from a failed call."""
+    try:
+        out = subprocess.run(["scontrol", "show", "job", "-o"], capture_output=True, text=True, timeout=60)
+    except (OSError, subprocess.TimeoutExpired) as e:
+        log.warning(f"scontrol show job: {e}; the jobs' states are read again in a moment")
+        return None
     if out.returncode != 0:
-        raise RuntimeError(f"scontrol show job failed: {out.stderr.strip()}")
+        log.warning(f"scontrol show job failed ({out.stderr.strip()}); the jobs' states are read again in a moment")
+        return None
     return parse_scontrol(out.stdout)
 
 
@@ -95,6 +102,8 @@ class SlurmLauncher(submitit_launcher.SlurmLauncher):
                     continue
                 if job.paths.result_pickle.exists():
                     returns[i] = self._result(job, labels[i], overrides[i])
+                    continue
+                if states is None:
                     continue
                 state = states.get(job.job_id, GONE).split("+")[0]
                 if state not in ENDED and state != GONE:
