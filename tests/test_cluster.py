@@ -203,3 +203,10 @@ def test_ray_extra_installs_cleanly():
     check = subprocess.run([sys.executable, "-m", "pip", "check"], capture_output=True, text=True)
     assert check.returncode == 0, check.stdout + check.stderr
     assert shutil.which("ray", path=str(Path(sys.executable).parent))
+
+
+def test_the_docs_give_the_command_these_tests_run():
+    """docs/studies.md's "From two cores to a cluster" shows the sweep these tests launch, word for word."""
+    from helpers import REPO
+
+    assert " ".join(["td3lab-train", *SLURM_ARGS]) in (REPO / "docs" / "studies.md").read_text()
