@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import json
 import os
+import secrets
 import shutil
 import signal
 import socket
@@ -234,7 +235,13 @@ class Cluster:
         d = Path(tempfile.mkdtemp(prefix="ray", dir="/tmp"))  # Ray's socket paths must stay short
         self.ray_tmp = d
         # Ray binds its gRPC servers to every interface unless this is set (then to --node-ip-address only).
-        env = {"RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER": "0", "RAY_USAGE_STATS_ENABLED": "0"}
+        # Ray 2.61 starts a head with token authentication on by default: the cluster's token is made here, in the
+        # temp dir, and the tests' drivers read it from RAY_AUTH_TOKEN_PATH (Ray 2.60 accepts the same two keys).
+        token = d / "auth_token"
+        token.write_text(secrets.token_hex(32))
+        token.chmod(0o600)
+        env = {"RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER": "0", "RAY_USAGE_STATS_ENABLED": "0", "RAY_AUTH_MODE": "token",
+               "RAY_AUTH_TOKEN_PATH": str(token)}
         self.spawn("ray", [str(ray), "start", "--head", "--block", "--node-ip-address=127.0.0.1",
                            f"--port={port}", "--num-cpus=2", "--include-dashboard=false", "--disable-usage-stats",
                            f"--temp-dir={d}", f"--ray-client-server-port={free_port()}",
