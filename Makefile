@@ -77,8 +77,7 @@ ship-stage3: $(STAMP)
 # Its own report, then every claim under both loops side by side (results/loops: loops.md, loops_eval.png).
 report-stage3: $(STAMP)
 	$(BIN)/td3lab report results/ablation_seed_study --out results/ablation_seed_study/report --readme docs/results.md
-	$(BIN)/td3lab compare per_step=results/ablation seed_study=results/ablation_seed_study --out results/loops \
-	    --readme docs/results.md --headline docs/results.md
+	$(BIN)/td3lab compare per_step=results/ablation seed_study=results/ablation_seed_study --out results/loops
 
 # Attribution (issue 17): the configurations whose verdict flips between the loops, under td3lab's loop with one of
 # the seed loop's switches on at a time (sweeps/attribution.yaml), one study a switch; seed by seed, the switch most

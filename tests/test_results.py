@@ -182,11 +182,13 @@ def test_committed_loop_comparison_is_what_the_committed_csvs_give(name, tmp_pat
     monkeypatch.chdir(REPO)  # the captions name the studies by their paths in the repository
     _, md = write_loops({label: Path(p) for label, p in LOOPS[name].items()}, tmp_path / name)
     assert (REPO / "results" / name / "loops.md").read_text() == md
-    assert readme_block(name, md, "td3lab compare --readme") in RESULTS_PAGE.read_text()
+    if name == "loops":  # the claims of Stage 1 and Stage 3 side by side: on the page, a link, as each is above
+        assert "(../results/loops/loops.md)" in RESULTS_PAGE.read_text()
+        assert "<!-- results:loops:start" not in RESULTS_PAGE.read_text()
+    else:
+        assert readme_block(name, md, "td3lab compare --readme") in RESULTS_PAGE.read_text()
     headline = (tmp_path / name / "headline.md").read_text()
     assert (REPO / "results" / name / "headline.md").read_text() == headline
-    if name == "loops":  # make report-stage3 writes the 300k headline table from it, into the results page
-        assert readme_block("headline", headline, "td3lab compare --headline") in RESULTS_PAGE.read_text()
 
 
 def _make_list(name: str) -> list:
@@ -281,17 +283,20 @@ def test_committed_paper_comparison_is_what_the_committed_csvs_give(tmp_path, mo
 def test_the_results_page_writes_each_claims_files_rules_once():
     """docs/results.md's rules block holds every shipped claims file's verdict rules (claims.rules), and each is
     there once: the blocks that judge claims point to it instead of repeating it."""
-    from td3lab.analysis.blocks import rules_block
+    from td3lab.analysis.blocks import READING, rules_block
     from td3lab.analysis.claims import find_claims, rules
+    from td3lab.analysis.horizon import WORDS, reading_lines
 
     page = RESULTS_PAGE.read_text()
-    lines = [rules(c) for c in find_claims((), every=True)]
+    lines = reading_lines() + [rules(c) for c in find_claims((), every=True)]
     assert [c.path.name for c in find_claims((), every=True)] == ["seed_study.yaml", "td3_paper.yaml"]
     assert rules_block(lines) in page
     for line in lines:
         assert page.count(line) == 1, line
-    assert page.count("written out once under [The verdict rules](#the-verdict-rules)") >= 6
-    assert "## The verdict rules\n" in page
+    assert all(f"*{word}*: " in lines[0] for word in WORDS)  # every verdict word defined, once
+    assert "under-covers" in lines[1] and page.count("under-covers") == 1  # the small-n note, once
+    assert page.count(f"under {READING}") >= 6  # each stage's block points to it
+    assert "## How to read a verdict\n" in page and "#how-to-read-a-verdict" in READING
 
 
 def test_a_pages_block_prints_each_table_once_and_links_the_runs():
@@ -308,8 +313,37 @@ def test_a_pages_block_prints_each_table_once_and_links_the_runs():
     block = readme_block("s", summary, runs_link="../results/s/report/summary.md")
     assert block.count(head) == 1
     assert "| baseline | 0 | completed |" not in block
-    assert "Each run's row (its final score, first eval >= 0, dips, value bias, commits): " \
-           "[../results/s/report/summary.md](../results/s/report/summary.md)." in block
+    assert "Each run's row and line (its final score, first eval >= 0, dips, how its last episodes end, value bias, " \
+           "commits): [../results/s/report/summary.md](../results/s/report/summary.md)." in block
     assert "##### The study's claims\n\n- **small_tau**: refuted" in block and "Columns" not in block
     kept = readme_block("s", summary)  # no link: the runs' table stays
     assert "| baseline | 0 | completed |" in kept and kept.count(head) == 1
+
+
+def test_a_pages_block_leaves_each_seeds_line_and_the_small_n_notes_to_the_report():
+    """On the results page a claim's line ends at its counts: each seed's line stays in the linked summary.md, and
+    what the table's columns show (dips) is not said again; the caption's two small-n notes become one pointer to
+    How to read a verdict, which keeps the block's n."""
+    from td3lab.analysis.blocks import READING, readme_block
+
+    claim = ("- **small_tau** (the study: never rises above 0): **refuted** (2 of 3 evaluated >= 0; n=3); 0 of 3 "
+             "evaluated >= 300; P(> baseline) 0.44; dips 3.0 a run (baseline 0.3); 1 of 3 seeds walk to the end in "
+             "their last 20% of episodes. seed 0: first eval >= 0 "
+             "at 180k, final 85.5, 8 dips, walks 7%, falls 93%, stands 0%, times out 0%; seed 1: first eval >= 0 "
+             "never, final -107.5, 0 dips, walks 0%, falls 0%, stands 100%, times out 0%.")
+    caption = "\n".join(["- Runs counted: 6",
+                         "- Intervals: 95% percentile bootstrap over runs (2000 resamples, seed 0).",
+                         "- With fewer than 5 runs (here n = 1-3) a percentile interval on n runs is close to [min, "
+                         "max] of the runs and under-covers; judge on counts too.",
+                         "- Below 4 runs a cell the IQM (a 25% trimmed mean) trims no run and is the mean: those "
+                         "cells give the mean.", "- Made by td3lab commits abc1234"])
+    summary = "\n\n".join(["# s", "| configuration | n |\n|---|---|\n| small_tau | 3 |", caption,
+                           "#### The study's claims", claim])
+    block = readme_block("s", summary, runs_link="../results/s/report/summary.md")
+    assert "- **small_tau** (the study: never rises above 0): **refuted** (2 of 3 evaluated >= 0; n=3); 1 of 3 " \
+           "seeds walk to the end in their last 20% of episodes.\n" in block + "\n"  # dips: the table's column
+    assert "seed 0:" not in block and "seed 1:" not in block and "first eval >= 0 at 180k" not in block
+    assert (f"- Intervals: 95% percentile bootstrap over runs (2000 resamples, seed 0); at n = 1-3 about [min, max] "
+            f"of the runs, and the IQM is the mean below 4 runs: {READING}.\n- Made by td3lab commits abc1234") in block
+    assert "under-covers" not in block and "Below 4 runs a cell" not in block
+    assert "seed 0: first eval >= 0 at 180k" in readme_block("s", summary)  # no report to link: the lines stay

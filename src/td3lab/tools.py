@@ -54,12 +54,14 @@ def report_command(args) -> int:
         if args.readme:
             from td3lab.analysis.blocks import update_rules
             from td3lab.analysis.claims import find_claims, rules
+            from td3lab.analysis.horizon import reading_lines
 
             changed = update_readme(args.readme, args.path.name, (out / "summary.md").read_text(),
                                     runs_link=link_from(args.readme, out / "summary.md"))
             print(f"{args.readme}: the {args.path.name} table {'updated' if changed else 'already current'}")
-            # The page's rules block (if it has one): every shipped claims file's rules, the blocks' pointers' target.
-            changed = update_rules(args.readme, [rules(c) for c in find_claims((), every=True)])
+            # The page's rules block (if it has one): how to read a verdict, then every shipped claims file's rules;
+            # the blocks' pointers' target.
+            changed = update_rules(args.readme, reading_lines() + [rules(c) for c in find_claims((), every=True)])
             if changed is not None:
                 print(f"{args.readme}: the rules block {'updated' if changed else 'already current'}")
         print(f"report written to {out}/ (figures as .png/.pdf, summary.csv, summary_runs.csv, curves.csv, "

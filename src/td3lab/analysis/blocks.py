@@ -12,8 +12,19 @@ from pathlib import Path
 from td3lab.analysis.load import AnalysisError
 
 RULES = "rules"  # the block of a page that writes out every claims file's verdict rules, once (rules_block)
+READING = "[How to read a verdict](#how-to-read-a-verdict)"  # the page's section that says how, once
 # A report's or comparison's verdict-rules line (claims.rules): in a page's block, a pointer to its rules block.
 _RULES_LINE = re.compile(r"^(- )?Verdict rules \(td3lab\.analysis\.measures; claims from ([^)]+)\): .*$", re.M)
+# A claim's line ends with each seed's line (captions._seed_line), which the report's summary.md keeps.
+_SEED_LINES = re.compile(r"(?<=\.) seed \d+: first eval >= 0 .*$", re.M)
+# What a claim's line repeats of the table's columns after its counts (captions._shown): eval >= solved,
+# P(> baseline) and dips.
+_TABLE_ECHO = re.compile(r"(?<=n=\d\))(; \d+ of \d+ evaluated >= [\d.]+)?(; P\(> baseline\) [\d.-]+)?"
+                         r"(; dips [\d.-]+ a run( \(baseline [\d.-]+\))?)?")
+# The caption's two notes on small n (captions.what_covers): on a page, said once under READING.
+_SMALL_N = re.compile(r"^- With fewer than 5 runs \(here n = ([0-9-]+)\) .*\n", re.M)
+_IQM_NOTE = re.compile(r"^- Below 4 runs a cell the IQM .*\n", re.M)
+_INTERVALS = re.compile(r"^(- Intervals: .*)\.$", re.M)
 
 
 def _tables_once(body: str, runs_link: str | None) -> str:
@@ -28,8 +39,8 @@ def _tables_once(body: str, runs_link: str | None) -> str:
             elif header == first:
                 continue
             elif runs_link and "| seed | state |" in header:
-                para = f"Each run's row (its final score, first eval >= 0, dips, value bias, commits): [{runs_link}]" \
-                       f"({runs_link})."
+                para = f"Each run's row and line (its final score, first eval >= 0, dips, how its last episodes end, " \
+                       f"value bias, commits): [{runs_link}]({runs_link})."
         out.append(para)
     return "\n\n".join(out)
 
@@ -38,11 +49,19 @@ def readme_block(study: str, summary_md: str, writer: str = "td3lab report --rea
                  runs_link: str | None = None) -> str:
     """The block of a README that shows a study's table: between its two markers, the report's summary.md, each
     table once (``_tables_once``: the table of runs becomes a link to ``runs_link``, the report's summary.md, where
-    given); the start marker names the command that wrote it (``writer``). Its verdict-rules line becomes a pointer
-    to the page's rules block, where each claims file's rules are written out once."""
+    given, and a claim's line then ends at its counts: each seed's line is there, and the table shows the rest); the
+    start marker names the command that wrote it (``writer``). Its verdict-rules line and its notes on small n
+    become pointers to the page's rules block, where each claims file's rules and how to read them are written out
+    once."""
     body = _tables_once(summary_md.split("\n### Columns", 1)[0].strip(), runs_link)
-    body = _RULES_LINE.sub(lambda m: f"{m.group(1) or ''}Verdict rules: {m.group(2)}'s, written out once under "
-                                     "[The verdict rules](#the-verdict-rules).", body)
+    body = _RULES_LINE.sub(lambda m: f"{m.group(1) or ''}Verdict rules: {m.group(2)}'s, under {READING}.", body)
+    if runs_link:  # each seed's line is in the report's summary.md, which the block links; the table is above
+        body = _TABLE_ECHO.sub("", _SEED_LINES.sub("", body))
+    small = _SMALL_N.search(body)
+    if small:
+        body = _IQM_NOTE.sub("", _SMALL_N.sub("", body))
+        body = _INTERVALS.sub(lambda m: f"{m.group(1)}; at n = {small.group(1)} about [min, max] of the runs, and "
+                                        f"the IQM is the mean below 4 runs: {READING}.", body, count=1)
     if body.startswith("# "):  # the report's own title; the README has its own headings
         body = body.split("\n", 1)[1].strip() if "\n" in body else ""
     body = "\n".join("#" + line if line.startswith("#") else line for line in body.splitlines())  # one level down

@@ -34,7 +34,7 @@ from td3lab.analysis.figures import included_runs, save_figures, seed_group
 from td3lab.analysis.load import AnalysisError, load_runs
 from td3lab.analysis.loops import LOOP_COLORS, summary_row
 from td3lab.analysis.measures import MEASURES, NOT_YET, Case, Evidence, episodes_run
-from td3lab.analysis.stats import summarize
+from td3lab.analysis.stats import CONFIDENCE, summarize
 
 BLOCK = "horizon"  # its block in a README: the results:horizon markers
 NOT_RUN = "not run to the horizon"
@@ -253,6 +253,17 @@ def words_line(rows: list[tuple[Claim, Check, list[Cell]]]) -> str:
     used = [w for w in WORDS if f"**{w}**" in text or f": {w} (" in text]
     return ("Verdict words: " + "; ".join(f"*{w}*: {WORDS[w]}" for w in used) + ". (k of n): of the cell's n "
             "completed runs, the k that did what the check counts (reached the score, or rose above 0).")
+
+
+def reading_lines() -> list[str]:
+    """How to read any verdict of a results page, once: every verdict word (``WORDS``) and what an interval and an
+    IQM are worth at the small n of these studies (captions.what_covers says the same for one table)."""
+    return ["Verdict words: " + "; ".join(f"*{w}*: {WORDS[w]}" for w in WORDS) + "; a verdict 'at this budget' "
+            "is read at its study's budget, and may change past it.",
+            f"Intervals: {CONFIDENCE:.0%} percentile bootstrap over runs. With fewer than 5 runs a percentile "
+            "interval on n runs is close to [min, max] of the runs and under-covers: judge on the counts (k of n) "
+            "too. Below 4 runs the IQM (a 25% trimmed mean) trims no run and is the mean, and a difference to the "
+            "baseline is of the two sides' means."]
 
 
 def horizon_caption(claims: StudyClaims, loops: dict[str, list[Study]]) -> list[str]:
