@@ -9,13 +9,38 @@ STAMP  := $(VENV)/.td3lab-installed
 TORCH_VERSION  ?= 2.13.0
 TORCH_PIP_ARGS ?=
 
-.PHONY: setup quickstart test test-quick lint clean study ship report study-stage2 ship-stage2 report-stage2 \
+.PHONY: setup setup-analysis quickstart test test-quick lint clean study ship report study-stage2 ship-stage2 report-stage2 \
         study-stage3 ship-stage3 report-stage3 study-td3paper \
         study-attribution ship-attribution report-attribution study-stage4 ship-stage4 report-stage4 \
         study-paper-tasks ship-paper-tasks report-paper-tasks bench-study readme-speed docs-speed report-horizon \
         report-stuck-seed study-stage5-per-step ship-stage5-per-step test-cluster mutation
 
 setup: $(STAMP)
+
+# The analysis alone, for make report* (docs/troubleshooting.md, "Can I read a study without torch?"): the libraries
+# td3lab.analysis imports, at pyproject.toml's ranges, and td3lab without its training stack (no torch, gymnasium,
+# hydra, mujoco or wandb). A full install (make setup) holds them already.
+ANALYSIS_STAMP := $(VENV)/.td3lab-analysis
+ANALYSIS_LIBS  := pandas numpy scipy matplotlib pyyaml omegaconf
+define ANALYSIS_REQUIREMENTS
+import re, sys, tomllib
+libs = set(sys.argv[1:])
+for dep in tomllib.load(open("pyproject.toml", "rb"))["project"]["dependencies"]:
+    if re.match(r"[A-Za-z0-9_.-]+", dep).group(0).lower() in libs:
+        print(dep)
+endef
+export ANALYSIS_REQUIREMENTS
+
+setup-analysis: $(ANALYSIS_STAMP)
+
+$(ANALYSIS_STAMP): pyproject.toml
+	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
+	if [ ! -f $(STAMP) ]; then \
+	    $(BIN)/python -m pip install --quiet --upgrade pip && \
+	    $(BIN)/python -c "$$ANALYSIS_REQUIREMENTS" $(ANALYSIS_LIBS) > $(VENV)/analysis-requirements.txt && \
+	    $(BIN)/python -m pip install --quiet -r $(VENV)/analysis-requirements.txt && \
+	    $(BIN)/python -m pip install --quiet --no-deps -e . ; fi
+	touch $(ANALYSIS_STAMP)
 
 # torch first, pinned to the CPU build on this disk; the project's own range is then already satisfied.
 $(STAMP): pyproject.toml
@@ -41,7 +66,7 @@ study: $(STAMP)
 ship: $(STAMP)
 	$(BIN)/td3lab ship runs/ablation --to results/ablation
 
-report: $(STAMP)
+report: $(ANALYSIS_STAMP)
 	$(BIN)/td3lab report results/ablation --out results/ablation/report --readme docs/results.md
 
 # The TD3 paper's own ablation (issue 20): its two rows Stage 1 lacks, single_critic and ddpg_like, with Stage 1's
@@ -63,7 +88,7 @@ study-stage2: $(STAMP)
 ship-stage2: $(STAMP)
 	$(BIN)/td3lab ship runs/ablation --to results/ablation_1m --only baseline
 
-report-stage2: $(STAMP)
+report-stage2: $(ANALYSIS_STAMP)
 	$(BIN)/td3lab report results/ablation_1m --out results/ablation_1m/report --readme docs/results.md
 
 # Stage 3 (issue 17): Stage 1's six configurations x 3 seeds x 300k steps under the seed study's loop
@@ -75,7 +100,7 @@ ship-stage3: $(STAMP)
 	$(BIN)/td3lab ship runs/ablation_seed_study --to results/ablation_seed_study
 
 # Its own report, then every claim under both loops side by side (results/loops: loops.md, loops_eval.png).
-report-stage3: $(STAMP)
+report-stage3: $(ANALYSIS_STAMP)
 	$(BIN)/td3lab report results/ablation_seed_study --out results/ablation_seed_study/report --readme docs/results.md
 	$(BIN)/td3lab compare per_step=results/ablation seed_study=results/ablation_seed_study --out results/loops
 
@@ -101,7 +126,7 @@ ship-attribution: $(STAMP)
 
 # The attributed configurations under both loops and each switch shipped so far, side by side (results/attribution:
 # loops.md, loops_eval.png); the other claims are named as not compared.
-report-attribution: $(STAMP)
+report-attribution: $(ANALYSIS_STAMP)
 	loops=""; for s in $(ATTRIBUTION); do d=results/attribution_$${s%%:*}; \
 	    if [ -d $$d ]; then loops="$$loops $${s%%:*}=$$d"; fi; done; \
 	$(BIN)/td3lab compare per_step=results/ablation $$loops seed_study=results/ablation_seed_study \
@@ -138,7 +163,7 @@ ship-stage5-per-step: $(STAMP)
 	$(BIN)/td3lab ship runs/ablation_per_step_budget --to results/ablation_per_step_budget
 	$(BIN)/td3lab ship runs/ablation --to results/ablation_1m --only policy_delay_1 --only policy_delay_3
 
-report-stage4: $(STAMP)
+report-stage4: $(ANALYSIS_STAMP)
 	$(BIN)/td3lab report results/ablation_seed_budget --out results/ablation_seed_budget/report --readme docs/results.md
 
 # td3lab beside the TD3 paper's own learning curves (sweeps/td3_paper_tasks.yaml, docs/results.md): the baseline on
@@ -151,14 +176,14 @@ study-paper-tasks: $(STAMP)
 ship-paper-tasks: $(STAMP)
 	$(BIN)/td3lab ship runs/td3_paper_tasks --to results/td3_paper_tasks
 
-report-paper-tasks: $(STAMP)
+report-paper-tasks: $(ANALYSIS_STAMP)
 	$(BIN)/td3lab paper results/td3_paper_tasks --out results/td3_paper_tasks/report --readme docs/results.md
 
 # The seed study's claims at its horizon (850 episodes) under each loop, from every shipped study of that loop
 # (td3lab horizon's rules): the README's first table and its figure. A study of a loop shipped later joins its list.
 HORIZON_PER_STEP   = results/ablation,results/ablation_1m
 HORIZON_SEED_STUDY = results/ablation_seed_study,results/ablation_seed_budget
-report-horizon: $(STAMP)
+report-horizon: $(ANALYSIS_STAMP)
 	$(BIN)/td3lab horizon per_step=$(HORIZON_PER_STEP) seed_study=$(HORIZON_SEED_STUDY) --out results/horizon \
 	    --readme README.md
 

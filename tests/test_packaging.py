@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import re
 import subprocess
 import sys
 import sysconfig
@@ -48,3 +49,38 @@ def test_wheel_in_a_fresh_venv_trains_and_reports(tmp_path):
                             cwd=elsewhere, capture_output=True, text=True, timeout=300)
     assert report.returncode == 0, report.stderr
     assert (elsewhere / "rep" / "summary.csv").is_file()
+
+
+def test_the_analysis_install_regenerates_a_shipped_report_byte_identical_without_the_training_stack(tmp_path):
+    """make setup-analysis (what every make report* target installs) holds the analysis's libraries at
+    pyproject.toml's ranges and td3lab without its dependencies: no torch, gymnasium or hydra, and from it
+    td3lab report writes Stage 2's shipped report, every file byte for byte."""
+    venv = tmp_path / "venv"
+    setup = subprocess.run(["make", "setup-analysis", f"VENV={venv}", f"PYTHON={sys.executable}"], cwd=REPO,
+                           capture_output=True, text=True, timeout=900)
+    assert setup.returncode == 0, setup.stdout + setup.stderr
+    wanted = (venv / "analysis-requirements.txt").read_text().split()
+    assert sorted(re.match(r"[\w.-]+", w).group(0).lower() for w in wanted) == \
+        ["matplotlib", "numpy", "omegaconf", "pandas", "pyyaml", "scipy"]
+    for heavy in ("torch", "gymnasium", "hydra"):
+        probe = subprocess.run([str(venv / "bin" / "python"), "-c", f"import {heavy}"], capture_output=True)
+        assert probe.returncode != 0, f"{heavy} is installed in the analysis venv"
+    shipped = REPO / "results" / "ablation_1m" / "report"
+    out = tmp_path / "report"
+    report = subprocess.run([str(venv / "bin" / "td3lab"), "report", "results/ablation_1m", "--out", str(out)],
+                            cwd=REPO, capture_output=True, text=True, timeout=600)
+    assert report.returncode == 0, report.stdout + report.stderr
+    names = sorted(p.name for p in shipped.iterdir())
+    assert sorted(p.name for p in out.iterdir()) == names and "summary.md" in names and "eval_returns.png" in names
+    for name in names:
+        assert (out / name).read_bytes() == (shipped / name).read_bytes(), name
+
+
+def test_every_report_target_installs_only_the_analysis():
+    """The make report* targets that read CSVs depend on the analysis install, not the training stack's; the one
+    that runs actors (report-stuck-seed, td3lab saturation) needs torch."""
+    makefile = (REPO / "Makefile").read_text()
+    targets = dict(re.findall(r"^(report[\w-]*): (\S+)$", makefile, re.M))
+    assert set(targets) >= {"report", "report-stage2", "report-stage3", "report-attribution", "report-stage4",
+                            "report-paper-tasks", "report-horizon", "report-stuck-seed"}
+    assert {t for t, stamp in targets.items() if stamp != "$(ANALYSIS_STAMP)"} == {"report-stuck-seed"}
