@@ -306,3 +306,44 @@ def test_the_cluster_examples_run_cost_is_the_shipped_runs():
     assert len(walls) == 6
     quoted = f"under the paper's loop\ntook {round(min(walls))}-{round(max(walls))} minutes"
     assert quoted in DOCS[REPO / "docs" / "studies.md"]
+
+
+# The times page's make targets whose wall time a shipped study records: the study's folders under results/ and,
+# where the target trains only some of its configurations, those.
+TIMED_TARGETS = {
+    "make study": (["ablation"], {"baseline", "no_target_noise", "no_exploration_noise", "small_tau",
+                                  "policy_delay_1", "policy_delay_3"}),
+    "make study-td3paper": (["ablation"], {"single_critic", "ddpg_like"}),
+    "make study-stage2": (["ablation_1m"], None),
+    "make study-stage3": (["ablation_seed_study"], None),
+    "make study-attribution": (["attribution_warmup", "attribution_update_every",
+                                "attribution_truncation_as_terminal"], None),
+    "make study-stage4": (["ablation_seed_budget"], None),
+    "make study-paper-tasks": (["td3_paper_tasks"], None),
+}
+
+
+def _shipped_statuses(studies: list[str], names: set | None) -> list[dict]:
+    import json
+
+    out = [json.loads(p.read_text()) for s in studies for p in (REPO / "results" / s).glob("**/seed_*/status.json")]
+    return [s for s in out if names is None or s["name"] in names]
+
+
+@pytest.mark.parametrize("target", list(TIMED_TARGETS))
+def test_the_times_page_quotes_each_study_targets_shipped_wall_times(target):
+    """docs/troubleshooting.md's row of a study target gives the wall time a run of its shipped runs took, as
+    their status.json records it: the range and the median, in minutes (and Stage 4's steps, which its episode
+    budget decides)."""
+    import statistics
+
+    runs = _shipped_statuses(*TIMED_TARGETS[target])
+    assert len(runs) >= 3, target
+    minutes = [s["wall_s"] / 60 for s in runs]
+    row = next(line for line in DOCS[REPO / "docs" / "troubleshooting.md"].splitlines()
+               if line.startswith(f"| `{target}` |"))
+    quoted = f"{round(min(minutes))}-{round(max(minutes))} minutes a run (median {round(statistics.median(minutes))}"
+    assert quoted in row, (target, quoted)
+    if target == "make study-stage4":
+        steps = [s["global_step"] for s in runs]
+        assert f"stopped at {min(steps):,}-{max(steps):,} steps" in row
