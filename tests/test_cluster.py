@@ -105,9 +105,26 @@ def slurm_job_of(run_dir: Path) -> str:
     return f"{env['SLURM_ARRAY_JOB_ID']}_{env['SLURM_ARRAY_TASK_ID']}"
 
 
-def resumed(log_dir: Path, seed: int) -> bool:
-    text = "".join(p.read_text(errors="replace") for p in log_dir.rglob("*_log.*"))
-    return f"seed_{seed}{os.sep}checkpoints{os.sep}latest.pt at step" in text
+def job_logs(cwd: Path) -> str:
+    """Every Slurm job's stdout and stderr of the quick sweep under ``cwd`` (submitit's log files), one text."""
+    return "".join(p.read_text(errors="replace") for p in (cwd / "runs" / "quick" / ".submitit").rglob("*_log.*"))
+
+
+def resumed(cwd: Path, seed: int) -> bool:
+    return f"seed_{seed}{os.sep}checkpoints{os.sep}latest.pt at step" in job_logs(cwd)
+
+
+def preempt_seed_1_mid_run(cwd: Path, reference: dict, command: list[str]) -> None:
+    """Launch the Slurm sweep, run ``command`` + seed 1's job id once seed 1 is mid-run, and check the sweep
+    ends with exit 0, both runs completed, seed 1 resumed from its checkpoint, and CSVs equal to joblib's."""
+    proc = launch(SLURM_ARGS, cwd)
+    wait_until(lambda: mid_run(cwd, 1), proc, timeout=240, poll_s=0.1)
+    subprocess.run([*command, slurm_job_of(run_dir(cwd, 1))], check=True)
+    code, out = finish(proc)
+    assert code == 0, out
+    assert "2 of 2 runs completed" in out
+    assert resumed(cwd, 1), "the run resumed from its checkpoint"
+    assert_same_as(reference, cwd)
 
 
 # --- Slurm -----------------------------------------------------------------------------------------------------
@@ -118,20 +135,12 @@ def test_slurm_time_limit_signal_requeues_and_resumes_then_a_rerun_skips(tmp_pat
     """Seed 1 gets the time-limit signal mid-run (USR2, what ``--signal=USR2@N`` sends before the limit): the run
     checkpoints, submitit requeues the job, and it resumes from its checkpoint. The sweep ends with exit 0, its run
     dirs and CSVs equal to joblib's. A rerun skips both runs and rewrites nothing."""
-    proc = launch(SLURM_ARGS, tmp_path)
-    wait_until(lambda: mid_run(tmp_path, 1), proc, timeout=240, poll_s=0.1)
-    subprocess.run(["scancel", "--signal=USR2", slurm_job_of(run_dir(tmp_path, 1))], check=True)
-    code, out = finish(proc)
-    assert code == 0, out
-    assert "2 of 2 runs completed" in out
-    assert resumed(tmp_path / "runs" / "quick" / ".submitit", 1), "the run resumed from its checkpoint"
-    assert_same_as(reference, tmp_path)
+    preempt_seed_1_mid_run(tmp_path, reference, ["scancel", "--signal=USR2"])
 
     before = {p: p.stat().st_mtime_ns for d in run_dirs(tmp_path).values() for p in d.glob("*.csv")}
     again = run_cli(SLURM_ARGS, cwd=tmp_path)
     assert again.returncode == 0, again.stdout + again.stderr
-    logs = "".join(p.read_text(errors="replace") for p in (tmp_path / "runs" / "quick" / ".submitit").rglob("*_log.*"))
-    assert logs.count("already completed") == 2  # printed by the jobs, on the cluster
+    assert job_logs(tmp_path).count("already completed") == 2  # printed by the jobs, on the cluster
     assert {p: p.stat().st_mtime_ns for p in before} == before
 
 
@@ -141,14 +150,7 @@ def test_slurm_scontrol_requeue_is_a_preemption_the_sweep_waits_for(tmp_path, re
     ends without a result, so the sweep waits for the requeued job, which resumes: exit 0, CSVs equal to joblib's.
     (When the job returned instead, the sweep read it as finished, ended with the other run and exited 1, "1 of 2
     runs completed", while Slurm finished the requeued job on its own.)"""
-    proc = launch(SLURM_ARGS, tmp_path)
-    wait_until(lambda: mid_run(tmp_path, 1), proc, timeout=240, poll_s=0.1)
-    subprocess.run(["scontrol", "requeue", slurm_job_of(run_dir(tmp_path, 1))], check=True)
-    code, out = finish(proc)
-    assert code == 0, out
-    assert "2 of 2 runs completed" in out
-    assert resumed(tmp_path / "runs" / "quick" / ".submitit", 1), "the run resumed from its checkpoint"
-    assert_same_as(reference, tmp_path)
+    preempt_seed_1_mid_run(tmp_path, reference, ["scontrol", "requeue"])
 
 
 @needs_slurm
@@ -169,7 +171,7 @@ def test_slurm_a_hard_killed_job_fails_the_sweep_in_bounded_time_and_resumes(tmp
 
     again = run_cli(SLURM_ARGS, cwd=tmp_path)
     assert again.returncode == 0, again.stdout + again.stderr
-    assert resumed(tmp_path / "runs" / "quick" / ".submitit", 1)
+    assert resumed(tmp_path, 1)
     assert_same_as(reference, tmp_path)
 
 
