@@ -5,12 +5,11 @@ hand, and the difference of the means beside it; the paper's loop as a protocol.
 from __future__ import annotations
 
 import re
-import subprocess
 from pathlib import Path
 
 import pandas as pd
 import pytest
-from helpers import REPO, TINY, TRAIN, compose_cfg, fake_run
+from helpers import REPO, TINY, compose_cfg, fake_run
 
 from td3lab import train
 from td3lab.analysis import load_runs
@@ -18,7 +17,6 @@ from td3lab.analysis.paper import STEPS, by_loop, comparison, load_reference, ma
 from td3lab.config import ConfigError
 
 REFERENCE = REPO / "results" / "td3_paper_reference" / "learning_curves.csv"
-TD3LAB = str(Path(TRAIN).with_name("td3lab"))
 
 
 def test_the_reference_is_the_papers_ten_seeds_a_task_every_5000_steps():
@@ -97,6 +95,8 @@ def test_the_verdict_is_the_overlap_of_the_two_intervals(tmp_path):
     assert table.loc[100_000, "verdict"] == "consistent" and table.loc[300_000, "verdict"] == "below"
     assert table.loc[100_000, "mean"] == 5500.0 and table.loc[100_000, "n"] == 3
     assert round(table.loc[300_000, "paper_mean"]) == 7697 and table.loc[300_000, "paper_n"] == 10
+    assert round(table.loc[300_000, "paper_std"]) == 727  # over the paper's ten seeds themselves (ddof 0)
+    assert table.loc[300_000, "paper_lo"] < table.loc[300_000, "paper_mean"] < table.loc[300_000, "paper_hi"]
     ref = values_at(paper.evals[paper.evals["env_id"] == "HalfCheetah-v1"], 100_000)
     inside = sum(ref.min() <= v <= ref.max() for v in (5000.0, 5500.0, 6000.0))
     assert table.loc[100_000, "in_range"] == inside and table.loc[300_000, "in_range"] == 0
@@ -107,13 +107,15 @@ def test_the_verdict_is_the_overlap_of_the_two_intervals(tmp_path):
     assert set(one["verdict"]) == {"too few seeds"} and set(one["n"]) == {1}  # wholly below, but one seed
 
 
-def test_td3lab_paper_writes_the_table_the_figure_and_the_block(tmp_path):
+def test_td3lab_paper_writes_the_table_the_figure_and_the_block(tmp_path, capsys):
+    """``td3lab paper`` (in this process): the table, the figure and the page's block, its writer named; a path with
+    no run of the reference's tasks, or a page without its markers, exits 2 naming what is allowed, before
+    anything is written."""
     root = _mine(tmp_path, {s: [5000.0, 5500.0, 6000.0] for s in STEPS})
     page = tmp_path / "results.md"
     page.write_text("a\n<!-- results:td3_paper_curves:start (x) -->\nold\n<!-- results:td3_paper_curves:end -->\n")
-    r = subprocess.run([TD3LAB, "paper", str(root), "--reference", str(REFERENCE), "--out", str(tmp_path / "out"),
-                        "--readme", str(page)], capture_output=True, text=True, timeout=300)
-    assert r.returncode == 0, r.stderr
+    assert _td3lab_paper(str(root), "--reference", str(REFERENCE), "--out", str(tmp_path / "out"),
+                         "--readme", str(page)) == 0
     md = (tmp_path / "out" / "paper.md").read_text()
     assert md.count("| HalfCheetah (HalfCheetah-v5 / HalfCheetah-v1) | baseline |") == 3
     assert "5500 [" in md and "(10) |" in md and "Verdict rule: consistent where" in md
@@ -121,16 +123,24 @@ def test_td3lab_paper_writes_the_table_the_figure_and_the_block(tmp_path):
     assert md.count(" | **consistent**; difference -14 [") == 1  # 100k: 5500 against the paper's 5514
     assert "- Difference: beside each verdict, the difference of the means (td3lab minus the paper)" in md
     assert (tmp_path / "out" / "paper_curves.png").stat().st_size > 10_000
-    assert "\nold\n" not in page.read_text() and "| HalfCheetah (" in page.read_text()
-    assert "<!-- results:td3_paper_curves:start (td3lab paper --readme) -->" in page.read_text()  # its writer named
-    none = subprocess.run([TD3LAB, "paper", str(REPO / "results" / "ablation"), "--reference", str(REFERENCE),
-                           "--out", str(tmp_path / "none")], capture_output=True, text=True, timeout=300)
-    assert none.returncode == 2 and "no completed td3lab run" in none.stderr and not (tmp_path / "none").exists()
-    bad_page = subprocess.run([TD3LAB, "paper", str(root), "--reference", str(REFERENCE), "--out",
-                               str(tmp_path / "bad"), "--readme", str(tmp_path / "nowhere.md")],
-                              capture_output=True, text=True, timeout=300)
-    assert bad_page.returncode == 2 and "nowhere.md: no such file" in bad_page.stderr
+    block = page.read_text().split("<!-- results:td3_paper_curves:start (td3lab paper --readme) -->\n", 1)
+    assert block[0] == "a\n" and block[1].endswith("<!-- results:td3_paper_curves:end -->\n")  # its writer named
+    assert "\nold\n" not in block[1] and md.split("\n\n", 1)[1].strip() in block[1]  # the table, the title dropped
+    capsys.readouterr()
+    assert _td3lab_paper(str(REPO / "results" / "ablation"), "--reference", str(REFERENCE),
+                         "--out", str(tmp_path / "none")) == 2
+    assert (f"no completed td3lab run under {REPO / 'results' / 'ablation'} of a task the reference curves hold "
+            "(Ant-v1, HalfCheetah-v1, Hopper-v1, Walker2d-v1) at 100,000, 200,000, 300,000 steps"
+            in capsys.readouterr().err)
+    assert not (tmp_path / "none").exists()
+    assert _td3lab_paper(str(root), "--reference", str(REFERENCE), "--out", str(tmp_path / "bad"),
+                         "--readme", str(tmp_path / "nowhere.md")) == 2
+    assert "nowhere.md: no such file" in capsys.readouterr().err
     assert not (tmp_path / "bad").exists()  # checked before anything is written
+    nested = tmp_path / "a" / "b"  # an --out whose parents do not exist yet, written twice
+    for _ in range(2):
+        assert _td3lab_paper(str(root), "--reference", str(REFERENCE), "--out", str(nested)) == 0
+    assert (nested / "paper.md").read_text() == md
 
 
 def test_the_papers_loop_is_a_protocol_with_the_papers_start_steps():
@@ -180,3 +190,91 @@ def test_the_loops_are_named_alike_in_every_task(tmp_path):
         ("Hopper-v5", "baseline · protocol=td3_paper")]
     one_loop = load_runs(root / "baseline" / "hc_paper")  # a single loop: the labels load_runs gives
     assert by_loop(one_loop) is one_loop
+
+
+def _td3lab_paper(*argv: str) -> int:
+    """``td3lab paper ...`` in this process (the CLI's own entry point), so that mutmut sees what it runs."""
+    from td3lab.tools import main
+
+    with pytest.raises(SystemExit) as done:
+        main(["paper", *argv])
+    return done.value.code
+
+
+def test_td3lab_paper_writes_each_cell_as_worked_by_hand(tmp_path):
+    """td3lab's seeds at 1, 2 and 3 against ten paper seeds at 10, at every step: td3lab's mean 2 with the interval
+    [1, 3] (a resample of all 1s or all 3s has probability 1/27 > 2.5%, so the ends are the values themselves),
+    its range 1 to 3; the paper's 10 [10, 10] over 10 seeds, std 0, range 10 to 10; none of td3lab's three within
+    it; td3lab's interval lies wholly below, so below, with the difference 2 - 10 = -8 and its interval
+    [1 - 10, 3 - 10]. The table's header and each row, whole."""
+    root = _mine(tmp_path / "mine", {s: [1.0, 2.0, 3.0] for s in STEPS})
+    csv = _reference(tmp_path / "ref", [10.0] * 10)
+    assert _td3lab_paper(str(root), "--reference", str(csv), "--out", str(tmp_path / "out")) == 0
+    md = (tmp_path / "out" / "paper.md").read_text().splitlines()
+    head = ["task", "configuration", "step", "td3lab: mean [95% CI] (n)", "td3lab: range", "paper: mean [95% CI] (n)",
+            "paper: std", "paper: range", "td3lab seeds in the paper's range",
+            "verdict; difference of means, td3lab - paper [95% CI]"]
+    at = md.index("| " + " | ".join(head) + " |")
+    assert md[at + 1] == "|" + "---|" * 10
+    row = ("| HalfCheetah (HalfCheetah-v5 / HalfCheetah-v1) | baseline | {}k | 2 [1, 3] (3) | 1 to 3 | 10 [10, 10] "
+           "(10) | 0 | 10 to 10 | 0 of 3 | **below**; difference -8 [-9, -7] |")
+    assert md[at + 2:at + 5] == [row.format(k) for k in (100, 200, 300)]
+    assert md[:at] == ["# td3lab beside the TD3 paper's learning curves", ""]
+    assert "- The paper: its authors' published curves (sfujim/TD3, learning_curves/), gym v1 tasks, 10 seeds, each " \
+           "an evaluation of 10 deterministic episodes every 5,000 steps; results/td3_paper_reference/." in md
+    assert md[-1] == "- td3lab: no provenance recorded"  # hand-written runs have no provenance.json
+    csv_rows = pd.read_csv(tmp_path / "out" / "paper.csv")
+    assert csv_rows.columns.tolist()[:5] == ["env_id", "configuration", "step", "n", "mean"]
+    assert csv_rows["step"].tolist() == list(STEPS) and set(csv_rows["verdict"]) == {"below"}
+    assert set(csv_rows["diff"]) == {-8.0} and set(csv_rows["paper_std"]) == {0.0}
+    assert (tmp_path / "out" / "paper_curves.png").stat().st_size > 10_000
+
+
+def test_intervals_that_touch_are_consistent_and_a_difference_ending_at_0_does_not_exclude_it(tmp_path):
+    """The rule's boundaries. td3lab's three seeds at 5 (interval [5, 5]) against ten paper seeds at 5: the
+    intervals meet at one point, which is an overlap: consistent, not below and not above; the difference is 0
+    [0, 0], which holds 0. td3lab's 4, 5 and 5.5 against ten at 5.5: the intervals meet at 5.5 (consistent) and
+    the difference's interval, [4 - 5.5, 5.5 - 5.5] = [-1.5, 0], ends at 0: it does not exclude 0. Every seed at 5
+    lies within the paper's range [5, 5], and two seeds, the fewest the rule reads, get a verdict."""
+    touch = comparison(load_runs(_mine(tmp_path / "five", {s: [5.0, 5.0, 5.0] for s in STEPS})),
+                       load_reference(_reference(tmp_path / "ref5", [5.0] * 10)))
+    assert set(touch["verdict"]) == {"consistent"} and set(touch["diff_lo"]) == set(touch["diff_hi"]) == {0.0}
+    assert "excludes 0" not in markdown(touch)
+    assert set(touch["in_range"]) == {3}  # a seed at the paper's lowest and highest value lies within its range
+    two = comparison(load_runs(_mine(tmp_path / "two", {s: [5.0, 5.0] for s in STEPS})),
+                     load_reference(_reference(tmp_path / "ref5b", [5.0] * 10)))
+    assert set(two["verdict"]) == {"consistent"} and set(two["diff"]) == {0.0}  # two seeds are enough (MIN_SEEDS)
+    edge = comparison(load_runs(_mine(tmp_path / "edge", {s: [4.0, 5.0, 5.5] for s in STEPS})),
+                      load_reference(_reference(tmp_path / "ref55", [5.5] * 10)))
+    assert set(edge["verdict"]) == {"consistent"}
+    assert set(edge["diff_lo"]) == {-1.5} and set(edge["diff_hi"]) == {0.0}
+    assert "excludes 0" not in markdown(edge)
+
+
+def test_the_reference_is_a_study_of_completed_runs_in_the_files_order(tmp_path):
+    """load_reference: one run a task and seed, in the order the file first names them (seed 3 before seed 1),
+    each completed at its last step and named as the paper; no episodes and no losses (the paper published
+    evaluations only), one configuration. A file without a column names the first missing one and the columns
+    allowed; a file that cannot be read says so."""
+    from td3lab.analysis.load import AnalysisError
+    from td3lab.analysis.paper import PAPER
+
+    csv = tmp_path / "ref.csv"
+    pd.DataFrame([{"env": "Hopper-v1", "seed": s, "step": step, "eval_return": 1.0}
+                  for s in (3, 1) for step in (0, 5000)]).to_csv(csv, index=False)
+    paper = load_reference(csv)
+    runs = paper.runs
+    assert runs["run_dir"].tolist() == [f"{PAPER}/Hopper-v1/seed_3", f"{PAPER}/Hopper-v1/seed_1"]
+    assert runs["seed"].tolist() == [3, 1] and set(runs["env_id"]) == {"Hopper-v1"}
+    assert set(runs["configuration"]) == set(runs["name"]) == {PAPER} and set(runs["state"]) == {"completed"}
+    assert runs["global_step"].tolist() == runs["total_steps"].tolist() == [5000, 5000]
+    for empty in (paper.episodes, paper.losses):
+        assert empty.empty and empty.columns.tolist() == ["run_dir", "env_id", "configuration", "seed"]
+    assert paper.varying == [] and paper.order == [PAPER]
+    assert set(paper.evals["configuration"]) == {PAPER}
+    pd.DataFrame({"env": ["Hopper-v1"], "seed": [0]}).to_csv(tmp_path / "short.csv", index=False)
+    with pytest.raises(AnalysisError, match=re.escape(f"{tmp_path / 'short.csv'}: no column eval_return (columns: "
+                                                      "env, seed, step, eval_return)")):
+        load_reference(tmp_path / "short.csv")
+    with pytest.raises(AnalysisError, match=re.escape(f"cannot read the reference curves {tmp_path / 'none.csv'}: ")):
+        load_reference(tmp_path / "none.csv")

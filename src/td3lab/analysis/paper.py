@@ -163,7 +163,7 @@ def markdown(table: pd.DataFrame) -> str:
     return "\n".join(lines) + "\n"
 
 
-def figure(mine: Runs, paper: Runs, table: pd.DataFrame) -> plt.Figure:
+def figure(mine: Runs, paper: Runs, table: pd.DataFrame) -> plt.Figure:  # pragma: no mutate block (its look only)
     """One panel a task: the paper's ten seeds as their mean and range (grey), td3lab's seeds as thin lines and
     their mean bold, one colour a configuration, to the last step td3lab's runs reached."""
     envs = [e for e in mine.envs if e in set(table["env_id"])]
