@@ -15,6 +15,7 @@ comparison cannot rule out, and where that interval excludes 0 under a "consiste
 
 from __future__ import annotations
 
+from dataclasses import replace
 from pathlib import Path
 
 import matplotlib.pyplot as plt
@@ -30,6 +31,7 @@ from td3lab.analysis.stats import CONFIDENCE, N_BOOT, bootstrap_ci, mean_differe
 
 STEPS = (100_000, 200_000, 300_000)
 PAPER = "TD3 paper (2018 code, gym v1)"
+NO_PROVENANCE = "no provenance recorded"  # runs without a provenance.json (hand-written ones)
 MIN_SEEDS = 2  # one seed's "interval" is its value: no verdict from it
 VERDICT_RULE = ("consistent where the 95% percentile-bootstrap interval of td3lab's mean over its seeds overlaps "
                 "the paper's (over its 10 seeds); below or above where it lies wholly on one side; "
@@ -83,12 +85,12 @@ def by_loop(mine: Runs) -> Runs:
     by_dir = dict(zip(mine.runs["run_dir"], labels, strict=True))
     old = dict(zip(mine.runs["configuration"], labels, strict=True))
 
-    def relabel(df: pd.DataFrame) -> pd.DataFrame:
-        return df.assign(configuration=df["run_dir"].map(by_dir)) if len(df) else df
+    def relabel(df: pd.DataFrame) -> pd.DataFrame:  # load_runs's logs hold run_dir even when empty
+        return df.assign(configuration=df["run_dir"].map(by_dir))
 
     order = list(dict.fromkeys(old[c] for c in mine.order if c in old))
-    return Runs(mine.runs.assign(configuration=labels), relabel(mine.episodes), relabel(mine.evals),
-                relabel(mine.losses), mine.varying, order, mine.duplicates, mine.swept)
+    return replace(mine, runs=mine.runs.assign(configuration=labels), episodes=relabel(mine.episodes),
+                   evals=relabel(mine.evals), losses=relabel(mine.losses), order=order)
 
 
 def values_at(evals: pd.DataFrame, step: int) -> pd.Series:
@@ -217,7 +219,8 @@ def write_comparison(path: str | Path, reference: str | Path, out: str | Path,
                             f"curves hold ({', '.join(sorted(set(paper.runs['env_id'])))}) at "
                             f"{', '.join(f'{s:,}' for s in STEPS)} steps")
     _, per_run = summarize(mine.where(mine.runs["env_id"].isin(table["env_id"])), n_boot=50)
-    origin = made_by(per_run.assign(included=per_run["state"] == "completed")) or "no provenance recorded"
+    counted = per_run.assign(included=per_run["state"] == "completed")
+    origin = made_by(counted) or NO_PROVENANCE
     md = "".join(["# td3lab beside the TD3 paper's learning curves\n\n", markdown(table), "\n",
                   f"- Verdict rule: {VERDICT_RULE}. Intervals: {CONFIDENCE:.0%} percentile bootstrap over seeds "
                   f"({n_boot} resamples); at n = 3 td3lab's is about [min, max].\n",
@@ -227,8 +230,7 @@ def write_comparison(path: str | Path, reference: str | Path, out: str | Path,
                   "results/td3_paper_reference/.\n",
                   f"- td3lab: {origin}\n"])
     fig = figure(mine, paper, table)
-    plots.footer(fig, made_by(per_run.assign(included=per_run["state"] == "completed"), short=True)
-                 or "no provenance recorded")
+    plots.footer(fig, made_by(counted, short=True) or NO_PROVENANCE)
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     save_figures({"paper_curves": fig}, out)
