@@ -278,3 +278,89 @@ def test_the_reference_is_a_study_of_completed_runs_in_the_files_order(tmp_path)
         load_reference(tmp_path / "short.csv")
     with pytest.raises(AnalysisError, match=re.escape(f"cannot read the reference curves {tmp_path / 'none.csv'}: ")):
         load_reference(tmp_path / "none.csv")
+
+
+def test_a_loop_without_the_warmup_key_is_the_seed_studys_and_each_loop_keeps_its_own_name(tmp_path):
+    """by_loop's three names. Runs written before train.warmup_updates existed (no such key in their config):
+    update_every=step is the per-step loop, update_every=episode the seed study's (its blocks skip the warm-up's
+    steps). Beside a run that sets warmup_updates=true (the paper's loop), the older runs stay what they were: a
+    missing key is not true. Every log's rows take their run's new label; the order follows the labels."""
+    root = tmp_path / "tasks"
+
+    def runs(sub: str, extra: str) -> None:
+        for seed in range(2):
+            d = fake_run(root, "baseline", seed, env="HalfCheetah-v5", total=300_000, episodes=300, sub=sub,
+                         evals=[(step, 5000.0 + seed) for step in STEPS])
+            (d / "config.yaml").write_text((d / "config.yaml").read_text() + extra)
+
+    runs("step", "  update_every: step\n")
+    runs("episode", "  update_every: episode\n")
+    old = by_loop(load_runs(root))
+    assert dict(zip(old.runs["run_dir"].map(lambda d: Path(d).parent.name), old.runs["configuration"],
+                    strict=True)) == {"step": "baseline · protocol=per_step",
+                                      "episode": "baseline · protocol=seed_study"}
+    assert old.order == ["baseline · protocol=seed_study", "baseline · protocol=per_step"]  # load_runs's order
+    for log in (old.evals, old.episodes):
+        assert set(log["configuration"]) == set(old.runs["configuration"])
+        assert (log["configuration"] == log["run_dir"].map(dict(zip(old.runs["run_dir"], old.runs["configuration"],
+                                                                    strict=True)))).all()
+    runs("paper", "  update_every: episode\n  warmup_updates: true\n")
+    three = by_loop(load_runs(root))
+    assert sorted(set(three.runs["configuration"])) == ["baseline · protocol=per_step",
+                                                        "baseline · protocol=seed_study",
+                                                        "baseline · protocol=td3_paper"]
+    assert set(three.runs.loc[three.runs["run_dir"].str.contains("/episode/"), "configuration"]) == {
+        "baseline · protocol=seed_study"}
+
+
+def test_a_task_without_reference_and_a_step_without_evaluation_are_passed_over_not_the_end(tmp_path):
+    """A study whose first task (BipedalWalker) the paper did not train, then HalfCheetah: the rows are
+    HalfCheetah's. Runs that did not evaluate at 100k (their evaluations at 200k and 300k only): rows at 200k and
+    300k. A reference of one seed a task: its one value is the paper's mean, range and interval, over n = 1."""
+    root = tmp_path / "tasks"
+    for seed in range(2):
+        fake_run(root, "baseline", seed, env="BipedalWalker-v3", total=300_000, episodes=300, sub="a_walker",
+                 evals=[(step, 100.0) for step in STEPS])
+        fake_run(root, "baseline", seed, env="HalfCheetah-v5", total=300_000, episodes=300, sub="b_cheetah",
+                 evals=[(200_000, 1.0 + seed), (300_000, 3.0 + seed)])
+    mine = load_runs(root)
+    assert mine.envs[0] == "BipedalWalker-v3"  # the task without reference comes first
+    table = comparison(mine, load_reference(_reference(tmp_path / "ref", [10.0])))
+    assert table["env_id"].tolist() == ["HalfCheetah-v5"] * 2 and table["step"].tolist() == [200_000, 300_000]
+    assert table["mean"].tolist() == [1.5, 3.5] and set(table["paper_n"]) == {1}
+    assert set(table["paper_env"]) == {"HalfCheetah-v1"} and set(table["paper_mean"]) == {10.0}
+    assert set(table["paper_lo"]) == set(table["paper_hi"]) == set(table["paper_min"]) == {10.0}
+    assert set(table["verdict"]) == {"below"} and table["diff"].tolist() == [-8.5, -6.5]
+
+
+def test_a_difference_whose_interval_starts_between_0_and_1_excludes_0(tmp_path):
+    """The flag reads 'excludes 0' for any interval wholly above 0, however close: the mirror of the test above,
+    divided by 250. td3lab's -4, -8 and -13.6 (interval [-13.6, -4]) against ten paper seeds from -16 to -12 (mean
+    -14, interval about [-14.9, -13.1]): the intervals overlap, consistent. The difference, -8.53 + 14 = 5.47, has
+    its interval's lower end at 175 / 250 = 0.7 (the resamples of td3lab's three at -13.6 alone, against the
+    paper's resampled mean): above 0, below 1; the cell rounds it to 1 and says so."""
+    mine = load_runs(_mine(tmp_path / "mine", {s: [-4.0, -8.0, -13.6] for s in STEPS}))
+    paper = load_reference(_reference(tmp_path, [-12.0, -12.0, -13.0, -13.0, -14.0, -14.0, -15.0, -15.0, -16.0,
+                                                 -16.0]))
+    table = comparison(mine, paper)
+    assert set(table["verdict"]) == {"consistent"} and table["diff_lo"].round(6).tolist() == [0.7] * 3
+    assert markdown(table).count("| **consistent**; difference 5 [1, 10] (excludes 0) |") == 3
+
+
+def test_every_interval_is_a_bootstrap_of_the_resamples_asked_for(tmp_path):
+    """write_comparison's n_boot reaches every interval: one resample makes each interval a single value (its
+    resample's mean, or difference of means), td3lab's, the paper's and the difference's alike, where the default
+    resamples give td3lab's [1, 2, 3] the interval [1, 3]; the page names the count."""
+    from td3lab.analysis.paper import write_comparison
+
+    root = _mine(tmp_path / "mine", {s: [1.0, 2.0, 3.0] for s in STEPS})
+    csv = _reference(tmp_path / "ref", [9.0, 10.0, 11.0] * 3 + [10.0])
+    _, md = write_comparison(root, csv, tmp_path / "one", n_boot=1)
+    one = pd.read_csv(tmp_path / "one" / "paper.csv")
+    for lo, hi in (("lo", "hi"), ("paper_lo", "paper_hi"), ("diff_lo", "diff_hi")):
+        assert (one[lo] == one[hi]).all(), lo
+    assert "(1 resamples)" in md
+    _, md = write_comparison(root, csv, tmp_path / "many")
+    many = pd.read_csv(tmp_path / "many" / "paper.csv")
+    assert set(many["lo"]) == {1.0} and set(many["hi"]) == {3.0} and (many["paper_lo"] < many["paper_hi"]).all()
+    assert (many["diff_lo"] < many["diff_hi"]).all()

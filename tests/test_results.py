@@ -271,6 +271,11 @@ def test_committed_paper_comparison_is_what_the_committed_csvs_give(tmp_path, mo
         assert "No run of the paper's tasks has been shipped yet." in block
         return
     monkeypatch.chdir(REPO)  # make report-paper-tasks runs from the repository's root with these relative paths
+    import td3lab.analysis.paper as paper
+    from td3lab.analysis.figures import save_figures
+
+    drawn = {}
+    monkeypatch.setattr(paper, "save_figures", lambda figs, out: drawn.update(figs) or save_figures(figs, out))
     out, md = write_comparison(Path("results/td3_paper_tasks"), Path("results/td3_paper_reference/learning_curves.csv"),
                                tmp_path / "report")
     committed = shipped / "report"
@@ -278,6 +283,11 @@ def test_committed_paper_comparison_is_what_the_committed_csvs_give(tmp_path, mo
     pd.testing.assert_frame_equal(pd.read_csv(committed / "paper.csv"), pd.read_csv(out / "paper.csv"),
                                   check_exact=False, rtol=1e-9)
     assert readme_block("td3_paper_curves", md, "td3lab paper --readme") in RESULTS_PAGE.read_text()
+    # The figure's footer: the page's provenance line, short (the same runs' commits, CPU and torch).
+    commits, cpu, torch = re.search(r"^- td3lab: Made by td3lab commits (.+?) on (.+?), torch (\S+), gymnasium ",
+                                    md, re.M).groups()
+    footer = " ".join(drawn["paper_curves"].get_supxlabel().split())
+    assert footer == f"runs made by td3lab {commits} on {cpu}, torch {torch}"
 
 
 def test_the_results_page_writes_each_claims_files_rules_once():
