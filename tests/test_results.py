@@ -6,6 +6,7 @@ from __future__ import annotations
 import json
 import re
 import shutil
+from pathlib import Path
 
 import pandas as pd
 import pytest
@@ -174,8 +175,6 @@ SHIPPED_LOOPS = [name for name in LOOPS if (REPO / "results" / name / "loops.md"
 
 @pytest.mark.parametrize("name", SHIPPED_LOOPS)
 def test_committed_loop_comparison_is_what_the_committed_csvs_give(name, tmp_path, monkeypatch):
-    from pathlib import Path
-
     from td3lab.analysis.blocks import readme_block
     from td3lab.analysis.loops import write_loops
 
@@ -193,8 +192,6 @@ def test_committed_loop_comparison_is_what_the_committed_csvs_give(name, tmp_pat
 
 def _make_list(name: str) -> list:
     """A Makefile variable's comma-separated paths (make report-horizon's studies a loop)."""
-    from pathlib import Path
-
     line = next(ln for ln in (REPO / "Makefile").read_text().splitlines() if ln.startswith(f"{name} "))
     return [Path(p) for p in line.split("=", 1)[1].strip().split(",")]
 
@@ -237,11 +234,92 @@ def test_a_run_of_another_episode_budget_is_never_shipped_over_a_shipped_one(tmp
         result.conflicts[0]
 
 
+
+def _status(run: Path, **change) -> None:
+    """Edit a run's status.json: ``key=None`` removes the key (runs written before it existed)."""
+    status = json.loads((run / "status.json").read_text())
+    for key, value in change.items():
+        status.pop(key, None) if value is None else status.update({key: value})
+    (run / "status.json").write_text(json.dumps(status))
+
+
+def test_ship_passes_over_what_it_cannot_ship_and_ships_the_rest(tmp_path):
+    """In the study's sorted order: a run not started (no status.json yet: skipped without a line), a running one
+    (not shipped, named), one already shipped (said so) and a new one (shipped): each is passed over, none ends the
+    study. A ``.seed_0.shipping`` folder left by a ship that crashed midway is cleared, not an error."""
+    study, dest = tmp_path / "runs", tmp_path / "results"
+    for name in ("a_unstarted", "b_running", "c_shipped", "d_new"):
+        fake_run(study, name, 0, evals=[(600, 10.0)], total=600)
+    (study / "a_unstarted" / "seed_0" / "status.json").unlink()
+    _status(study / "b_running" / "seed_0", state="running", global_step=300)
+    ship(study, dest, set(), only={"c_shipped"})
+    (dest / "d_new" / ".seed_0.shipping").mkdir(parents=True)
+    (dest / "d_new" / ".seed_0.shipping" / "half.csv").write_text("torn")
+    assert ship(study, dest, set()).lines == ["b_running/seed_0: running at step 300, not shipped",
+                                              "c_shipped/seed_0: already shipped",
+                                              "d_new/seed_0: shipped (completed at step 600, last eval 10.0)"]
+    assert sorted(p.name for p in (dest / "d_new").iterdir()) == ["seed_0"]
+    assert not (dest / "a_unstarted").exists() and not (dest / "b_running").exists()
+
+
+def test_ship_writes_the_sweeps_order_unless_the_shipped_one_names_as_many(tmp_path):
+    """results/<study>/multirun.yaml, the study's order of configurations: copied where the destination has none
+    (into a destination that already holds runs), or names fewer of the sweep's ablations; kept where it names all
+    of them, the same ones (its own text stays) or more (Stage 2's sweep of the baseline alone keeps Stage 1's)."""
+    study, dest = tmp_path / "runs", tmp_path / "results"
+    fake_run(study, "baseline", 0, evals=[(600, 10.0)], total=600)
+    fake_run(dest, "small_tau", 0, evals=[(600, 10.0)], total=600)  # the destination is there already
+
+    def sweep(where: Path, names: str, seeds: str = "0") -> str:
+        text = f"hydra:\n  sweeper:\n    params:\n      ablation: {names}\n      seed: {seeds}\n"
+        (where / "multirun.yaml").write_text(text)
+        return text
+
+    source = sweep(study, "baseline,small_tau")
+    ship(study, dest, set())
+    assert (dest / "multirun.yaml").read_text() == source  # none there: copied
+    fewer = sweep(dest, "baseline")
+    ship(study, dest, set())
+    assert (dest / "multirun.yaml").read_text() == source != fewer  # it named fewer: replaced
+    same = sweep(dest, "small_tau,baseline", seeds="0,1,2")
+    ship(study, dest, set())
+    assert (dest / "multirun.yaml").read_text() == same  # the same names: kept as shipped
+    more = sweep(dest, "baseline,small_tau,no_tpsn")
+    ship(study, dest, set())
+    assert (dest / "multirun.yaml").read_text() == more
+
+
+def test_a_runs_budget_is_its_status_and_its_config_where_the_status_predates_it(tmp_path):
+    """_budget: a status.json's total_steps and total_episodes, and where it has none (runs from before the key),
+    the config's train.total_steps and train.total_episodes. Both statuses at 400 steps ship over each other even
+    where the configs differ; a shipped status without the key reads its config's 400 against a new 600; episodes
+    alike; with neither, the run is "an unknown-step run"."""
+    study, dest = tmp_path / "runs", tmp_path / "results"
+    src = fake_run(study, "baseline", 0, evals=[(400, 10.0)], total=400)
+    ship(study, dest, set())
+    shipped = dest / "baseline" / "seed_0"
+    (src / "config.yaml").write_text((src / "config.yaml").read_text().replace("total_steps: 400", "total_steps: 600"))
+    _status(src, last_eval=11.0)  # changed, the same status budget
+    assert ship(study, dest, set()).lines == ["baseline/seed_0: shipped (completed at step 400, last eval 11.0)"]
+    _status(shipped, total_steps=None)
+    (shipped / "config.yaml").write_text((src / "config.yaml").read_text().replace("total_steps: 600",
+                                                                                   "total_steps: 400"))
+    _status(src, total_steps=600, last_eval=12.0)
+    (conflict,) = ship(study, dest, set()).conflicts
+    assert conflict == f"{shipped} holds a 400-step run; {src} is a 600-step run: left as shipped"
+    _status(shipped, total_steps=600, total_episodes=3)
+    (src / "config.yaml").write_text((src / "config.yaml").read_text() + "  total_episodes: 3\n")
+    assert ship(study, dest, set()).lines[0].startswith("baseline/seed_0: shipped")  # 3 episodes from its config
+    _status(shipped, total_steps=None, total_episodes=None, last_eval=1.0)
+    (shipped / "config.yaml").write_text("name: baseline\nseed: 0\n")
+    _status(src, last_eval=13.0)
+    (conflict,) = ship(study, dest, set()).conflicts
+    assert conflict == f"{shipped} holds an unknown-step run; {src} is a 600-step, 3-episode run: left as shipped"
+
 def test_enjoy_plays_a_shipped_runs_final_actor_when_it_has_no_latest(tmp_path):
     """As the README suggests: td3lab enjoy results/ablation/baseline/seed_0 (no latest.pt there) takes the final
     actor, and says so."""
     import subprocess
-    from pathlib import Path
 
     from helpers import TRAIN
 
@@ -258,8 +336,6 @@ def test_committed_paper_comparison_is_what_the_committed_csvs_give(tmp_path, mo
     """make report-paper-tasks (td3lab paper results/td3_paper_tasks ...) regenerates results/td3_paper_tasks/report
     and docs/results.md's td3_paper_curves block: both equal what the committed runs and reference give now; before
     any run of the paper's tasks is shipped, the block says so."""
-    from pathlib import Path
-
     from td3lab.analysis.blocks import readme_block
     from td3lab.analysis.paper import write_comparison
 
