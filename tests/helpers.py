@@ -133,6 +133,32 @@ EV_HEAD = ("global_step,episode,eval_mean,eval_std,eval_min,eval_max,eval_length
 EP_HEAD = "episode,global_step,return,length,terminated,wall_s\n"
 
 
+
+def td3lab(*argv, cwd: Path | None = None) -> subprocess.CompletedProcess:
+    """``td3lab ARGV`` in this process (td3lab.tools.main, the console script's own entry point): its exit code and
+    printed text as subprocess.run gives them. mutmut sees the code it runs (a subprocess it does not), and no
+    interpreter starts. ``cwd``: the folder it runs from, restored after."""
+    import contextlib
+    import io
+
+    from td3lab.tools import main
+
+    out, err, here = io.StringIO(), io.StringIO(), os.getcwd()
+    try:
+        if cwd is not None:
+            os.chdir(cwd)
+        with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+            try:
+                main([str(a) for a in argv])
+                code = 0
+            except SystemExit as done:  # argparse's errors and the commands' exit codes
+                code = done.code if isinstance(done.code, int) else 0 if done.code is None else 1
+                if isinstance(done.code, str):
+                    err.write(done.code + "\n")
+    finally:
+        os.chdir(here)
+    return subprocess.CompletedProcess(["td3lab", *map(str, argv)], code, out.getvalue(), err.getvalue())
+
 def fake_run(root: Path, name: str, seed: int, *, evals: list[tuple[int, float]], env: str = "Pendulum-v1",
              state: str = "completed", total: int = 1200, tau: float = 0.005, episodes: int = 6,
              error: str | None = None, sub: str = "", window: int = 2) -> Path:

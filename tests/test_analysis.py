@@ -13,7 +13,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 import pytest
-from helpers import REPO, TRAIN, run_cli
+from helpers import REPO, TRAIN, run_cli, td3lab
 
 from td3lab.analysis import load_runs, summarize
 from td3lab.analysis.figures import figures
@@ -53,7 +53,7 @@ def _one(study: Path, name: str, seed: int) -> Path:
 
 def test_report_writes_every_file_with_the_right_rows(study, tmp_path):
     out = tmp_path / "report"
-    result = subprocess.run([TD3LAB, "report", str(study), "--out", str(out)], capture_output=True, text=True)
+    result = td3lab("report", str(study), "--out", str(out))
     assert result.returncode == 0, result.stderr
     for name in ("training_returns", "eval_returns", "final_scores", "value_bias", "performance_profile"):
         for ext in ("png", "pdf"):
@@ -110,8 +110,7 @@ def test_a_sweep_over_a_key_is_one_command_and_separate_configurations(tmp_cwd):
     assert result.returncode == 0, result.stderr
     dirs = sorted((tmp_cwd / "runs" / "quick" / "baseline").glob("*/seed_0"))
     assert len(dirs) == 2 and "agent.tau=0.001" in str(dirs[0]) and "agent.tau=0.005" in str(dirs[1])
-    report = subprocess.run([TD3LAB, "report", str(tmp_cwd / "runs" / "quick"), "--out", str(tmp_cwd / "r")],
-                            capture_output=True, text=True)
+    report = td3lab("report", str(tmp_cwd / "runs" / "quick"), "--out", str(tmp_cwd / "r"))
     assert report.returncode == 0, report.stderr
     assert pd.read_csv(tmp_cwd / "r" / "summary.csv")["configuration"].tolist() == [
         "baseline · agent.tau=0.001", "baseline · agent.tau=0.005"]

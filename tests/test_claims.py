@@ -3,13 +3,12 @@ file on a small study checked end to end, bad claims files refused by field, and
 
 from __future__ import annotations
 
-import subprocess
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
 import pytest
-from helpers import REPO, TRAIN, fake_run
+from helpers import REPO, fake_run, td3lab
 
 from td3lab.analysis.claims import Claim, StudyClaims, evaluate, find_claims, read_claims, walk_returns
 from td3lab.analysis.load import AnalysisError, load_runs
@@ -17,7 +16,6 @@ from td3lab.analysis.measures import Evidence, reached, train_first_reached
 from td3lab.analysis.stats import dips, iqm, iqm_trims, outcomes, summarize
 
 SEED = read_claims(REPO / "sweeps" / "claims" / "seed_study.yaml")
-TD3LAB = str(Path(TRAIN).with_name("td3lab"))
 NAN = np.nan
 ROW = pd.Series({"iqm": 100.0, "iqm_lo": 50.0, "iqm_hi": 150.0, "iqm_diff_vs_baseline": NAN})
 
@@ -383,8 +381,7 @@ def _made_up_study(tmp_path: Path) -> tuple[Path, Path]:
 def test_a_made_up_claims_file_on_a_small_study_is_checked_by_hand(tmp_path):
     root, claims = _made_up_study(tmp_path)
     out = tmp_path / "report"
-    r = subprocess.run([TD3LAB, "report", str(root), "--out", str(out), "--claims", str(claims)],
-                       capture_output=True, text=True, timeout=300)
+    r = td3lab("report", str(root), "--out", str(out), "--claims", str(claims))
     assert r.returncode == 0, r.stderr
     md = (out / "summary.md").read_text()
     lines = [ln for ln in md.split("### The study's claims")[1].split("\n\n")[1].splitlines()]
@@ -420,8 +417,7 @@ def test_two_claims_files_are_two_sections_and_must_agree_on_walk_return(tmp_pat
     second = tmp_path / "second.yaml"
     second.write_text(MADE_UP.replace("claims:", "title: A second look\nclaims:"))
     out = tmp_path / "report"
-    r = subprocess.run([TD3LAB, "report", str(root), "--out", str(out), "--claims", str(claims), "--claims",
-                        str(second)], capture_output=True, text=True, timeout=300)
+    r = td3lab("report", str(root), "--out", str(out), "--claims", str(claims), "--claims", str(second))
     assert r.returncode == 0, r.stderr
     md = (out / "summary.md").read_text()
     assert md.count("- **quick** (the study: reaches -200 in every seed)") == 2
@@ -455,8 +451,7 @@ def test_td3lab_report_refuses_a_bad_claims_file_and_writes_nothing(tmp_path):
     root, claims = _made_up_study(tmp_path)
     claims.write_text(MADE_UP.replace("holds: none", "holds: never"))
     out = tmp_path / "report"
-    r = subprocess.run([TD3LAB, "report", str(root), "--out", str(out), "--claims", str(claims)],
-                       capture_output=True, text=True, timeout=300)
+    r = td3lab("report", str(root), "--out", str(out), "--claims", str(claims))
     assert r.returncode == 2 and r.stderr.startswith(f"td3lab report: {claims}: claims[1].checks[0].holds = "
                                                      "'never': one of none, all, majority"), r.stderr
     assert not out.exists()  # nothing written

@@ -8,12 +8,10 @@ import subprocess
 from pathlib import Path
 
 import pytest
-from helpers import EP_HEAD, EV_HEAD, TRAIN
+from helpers import EP_HEAD, EV_HEAD, td3lab
 
 from td3lab.analysis.claims import read_claims
 from td3lab.analysis.horizon import NOT_RUN, cell, load_studies, summarized
-
-TD3LAB = str(Path(TRAIN).with_name("td3lab"))
 
 # The horizon is 5 episodes of 100 steps. "never" never evaluates >= 0; "learner" learns; the baseline's headline
 # is "every run evaluates >= 0 by episode 5".
@@ -223,7 +221,7 @@ def test_a_comparison_without_a_baseline_in_any_study_says_so(tmp_path, claims):
 
 
 def _cli(args, cwd: Path) -> subprocess.CompletedProcess:
-    return subprocess.run([TD3LAB, "horizon", *args], capture_output=True, text=True, timeout=300, cwd=cwd)
+    return td3lab("horizon", *args, cwd=cwd)
 
 
 def test_td3lab_horizon_writes_the_table_and_the_figure_and_its_readme_block(tmp_path):

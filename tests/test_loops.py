@@ -3,21 +3,15 @@ rules are checked by hand in test_claims.py)."""
 
 from __future__ import annotations
 
-import subprocess
-from pathlib import Path
-
-from helpers import REPO, TRAIN
-
-TD3LAB = str(Path(TRAIN).with_name("td3lab"))
+from helpers import REPO, td3lab
 
 
 def test_compare_writes_the_table_the_figure_and_the_readme_block(tmp_path):
     readme = tmp_path / "README.md"
     readme.write_text("intro\n<!-- results:loops:start (x) -->\nold\n<!-- results:loops:end -->\nafter\n")
     out = tmp_path / "loops"
-    result = subprocess.run([TD3LAB, "compare", f"per_step={REPO / 'results' / 'ablation'}",
-                             f"again={REPO / 'results' / 'ablation'}", "--out", str(out), "--readme", str(readme)],
-                            capture_output=True, text=True, timeout=300)
+    result = td3lab("compare", f"per_step={REPO / 'results' / 'ablation'}", f"again={REPO / 'results' / 'ablation'}",
+                    "--out", str(out), "--readme", str(readme))
     assert result.returncode == 0, result.stderr
     md = (out / "loops.md").read_text()
     rows = {line.split(" | ")[0].strip("| "): line for line in md.splitlines() if line.startswith("| ")}
@@ -38,8 +32,7 @@ def test_compare_writes_the_table_the_figure_and_the_readme_block(tmp_path):
     for stem in ("loops_eval", "loops_training"):  # two columns (the loops) of 2.9 in, 2.3 in of legend, 200 dpi
         assert mpimg.imread(out / f"{stem}.png").shape[1] == 1620
 
-    bad = subprocess.run([TD3LAB, "compare", "no_equals_sign", "--out", str(tmp_path / "x")], capture_output=True,
-                         text=True, timeout=60)
+    bad = td3lab("compare", "no_equals_sign", "--out", str(tmp_path / "x"))
     assert bad.returncode == 2 and "is not LABEL=PATH" in bad.stderr and not (tmp_path / "x").exists()
 
 
@@ -60,8 +53,7 @@ def test_compare_keeps_the_configurations_every_loop_ran_and_names_the_others(tm
     # Five loops, as `make report-attribution` compares: td3lab's, three switches and the seed study's.
     loops = [f"per_step={REPO / 'results' / 'ablation'}", f"warmup={part}", f"update_every={part}",
              f"truncation_as_terminal={pending}", f"seed_study={REPO / 'results' / 'ablation'}"]
-    result = subprocess.run([TD3LAB, "compare", *loops, "--out", str(out)], capture_output=True, text=True,
-                            timeout=300)
+    result = td3lab("compare", *loops, "--out", str(out))
     assert result.returncode == 0, result.stderr
     md = (out / "loops.md").read_text()
     rows = [line.split(" | ")[0].strip("| ") for line in md.splitlines() if line.startswith("| ")][1:]
@@ -81,14 +73,12 @@ def test_compare_keeps_the_configurations_every_loop_ran_and_names_the_others(tm
     for stem in ("loops_eval", "loops_training"):  # five columns of 2.9 in, 2.3 in of legend, 200 dpi; two rows
         shape = mpimg.imread(out / f"{stem}.png").shape
         assert shape[1] == 3360 and shape[0] < mpimg.imread(REPO / "results" / "loops" / f"{stem}.png").shape[0]
-    many = subprocess.run([TD3LAB, "compare", *(f"l{i}={part}" for i in range(9)), "--out", str(tmp_path / "z")],
-                          capture_output=True, text=True, timeout=300)
+    many = td3lab("compare", *(f"l{i}={part}" for i in range(9)), "--out", str(tmp_path / "z"))
     assert many.returncode == 2 and "9 loops compared; at most 8" in many.stderr and not (tmp_path / "z").exists()
 
     other = tmp_path / "other"
     shutil.copytree(REPO / "results" / "ablation" / "baseline", other / "baseline")
-    bad = subprocess.run([TD3LAB, "compare", f"part={part}", f"other={other}", "--out", str(tmp_path / "y")],
-                         capture_output=True, text=True, timeout=300)
+    bad = td3lab("compare", f"part={part}", f"other={other}", "--out", str(tmp_path / "y"))
     assert bad.returncode == 2 and "no configuration of seed_study.yaml has completed runs under every loop" in \
         bad.stderr and not (tmp_path / "y").exists()
 

@@ -7,11 +7,10 @@ from __future__ import annotations
 
 import json
 import subprocess
-from pathlib import Path
 
 import pandas as pd
 import pytest
-from helpers import REPO, TRAIN, fake_run, report_of
+from helpers import REPO, fake_run, report_of, td3lab
 
 from td3lab.analysis import load_runs
 from td3lab.analysis.captions import caption, cpu_kinds
@@ -22,7 +21,6 @@ from td3lab.analysis.tables import markdown_table
 
 SEED_CLAIMS = REPO / "sweeps" / "claims" / "seed_study.yaml"
 
-TD3LAB = str(Path(TRAIN).with_name("td3lab"))
 
 
 def _study(tmp_path, n_base: int, n_other: int, cpus=None):
@@ -100,7 +98,6 @@ def test_a_study_from_one_cpu_kind_adds_no_line(tmp_path):
 def test_the_analysis_reads_and_reports_a_study_without_torch_gymnasium_or_hydra(tmp_path):
     """As docs/troubleshooting.md says: a laptop with the analysis's libraries alone reads a study and writes its
     report (torch, gymnasium and hydra made unimportable here)."""
-    import subprocess
     import sys
 
     from helpers import REPO
@@ -313,8 +310,7 @@ def test_the_final_score_window_is_configurable(tmp_path):
     root = tmp_path / "s"
     fake_run(root, "baseline", 0, evals=[(s, float(s)) for s in range(100, 1201, 100)])  # 12 evaluations
     out = tmp_path / "r"
-    result = subprocess.run([TD3LAB, "report", str(root), "--out", str(out), "--final-evals", "3",
-                             "--final-fraction", "0.5"], capture_output=True, text=True)
+    result = td3lab("report", str(root), "--out", str(out), "--final-evals", "3", "--final-fraction", "0.5")
     assert result.returncode == 0, result.stderr
     r = pd.read_csv(out / "summary_runs.csv").iloc[0]
     assert r["final_evals"] == 3 and r["final_score"] == 1100.0  # 1000, 1100, 1200
@@ -322,5 +318,5 @@ def test_the_final_score_window_is_configurable(tmp_path):
 
 
 def test_report_on_nothing(tmp_path):
-    empty = subprocess.run([TD3LAB, "report", str(tmp_path / "missing")], capture_output=True, text=True)
+    empty = td3lab("report", str(tmp_path / "missing"))
     assert empty.returncode == 2 and "does not exist" in empty.stderr and "Traceback" not in empty.stderr
