@@ -261,8 +261,8 @@ $(MUTATION_STAMP): $(STAMP)
 
 mutation: $(MUTATION_STAMP)
 	rm -rf mutants
-	$(BIN)/mutmut run --max-children 2
-	$(BIN)/python tests/mutation.py --out results/mutation
+	start=$$(date +%s) && $(BIN)/mutmut run --max-children 2 && \
+	$(BIN)/python tests/mutation.py --out results/mutation --docs docs/extending.md --seconds $$(( $$(date +%s) - start ))
 
 # The quick tier, for working on the code (the whole suite is make test, which CI runs): about 2 minutes.
 test-quick: $(STAMP)

@@ -7,12 +7,17 @@ with its changed lines and why it stays alive) and ``report.json``. The reason c
 tests/mutation_survivors.yaml (mutant name: "equivalent: why" or "alive: why"); a survivor without one reads
 "unexplained". A module's score is its killed mutants (timeouts included: a mutant that makes a test hang is
 caught) over its mutants that are not equivalent. A mutant no test reaches ("no tests") counts as not killed.
+With ``--docs PAGE`` it also writes the table into PAGE's ``results:mutation`` block (``docs_block``), with the
+commit, the CPU and the run's wall time (``--seconds``, which make mutation measures) that the report records.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import os
+import platform
+import subprocess
 import sys
 from collections import Counter
 from pathlib import Path
@@ -71,19 +76,56 @@ def table(rows: list[dict]) -> str:
     return "\n".join(lines)
 
 
+def machine() -> dict:
+    """The commit the mutants were made from, the CPU and its cores, and mutmut's version: what a score is read at."""
+    from importlib.metadata import version
+
+    commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True).stdout.strip()
+    info = Path("/proc/cpuinfo")
+    names = [line.split(":", 1)[1].strip() for line in (info.read_text().splitlines() if info.exists() else [])
+             if line.startswith("model name")]
+    return {"commit": commit or "not recorded", "cpu": (names or [platform.processor()])[0] or "not recorded",
+            "cores": os.cpu_count() or 1, "mutmut": version("mutmut")}
+
+
+def provenance(meta: dict) -> str:
+    took = f"{meta['seconds'] / 60:.0f} minutes" if meta.get("seconds") else "time not recorded"
+    return (f"mutmut {meta['mutmut']} at commit {meta['commit']}, on {meta['cpu']} ({meta['cores']} cores), "
+            f"{took} for `make mutation`")
+
+
+def docs_block(rows: list[dict], meta: dict) -> str:
+    """The docs' results:mutation block: the per-module table and where it was measured, from report.json."""
+    caught = sum(r["killed"] + r["timed out"] for r in rows)
+    scored = sum(r["mutants"] - r["equivalent"] for r in rows)
+    return ("<!-- results:mutation:start (make mutation) -->\n"
+            f"{table(rows)}\n\n"
+            f"All modules: {caught} of the {scored} mutants that are not equivalent killed "
+            f"({100 * caught / scored:.1f}%); {provenance(meta)}. Each survivor and why it stays alive: "
+            "[results/mutation/report.md](../results/mutation/report.md).\n"
+            "<!-- results:mutation:end -->")
+
+
 def main(argv: list[str]) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--out", type=Path, required=True)
+    parser.add_argument("--docs", type=Path, help="a page with results:mutation markers for the table")
+    parser.add_argument("--seconds", type=float, help="the mutmut run's wall time")
     args = parser.parse_args(argv)
     by_module = results()
     if not by_module:
         print("mutation: no mutmut results under mutants/ (run mutmut run first)", file=sys.stderr)
         return 2
+    if args.docs is not None:
+        from td3lab.analysis.blocks import check_page
+
+        check_page(args.docs, "mutation")  # before anything is written
     reasons = yaml.safe_load(SURVIVORS_FILE.read_text()) if SURVIVORS_FILE.exists() else {}
     rows = summarise(by_module, reasons or {})
+    meta = machine() | {"seconds": args.seconds}
     md = ["# Mutation testing: how we know the tests bite", "",
           "`make mutation` (mutmut 3 over the modules behind every verdict and every update; tests/mutation.py "
-          "writes this file).", "", table(rows), "", "## The mutants that stay alive", ""]
+          f"writes this file): {provenance(meta)}.", "", table(rows), "", "## The mutants that stay alive", ""]
     for r in rows:
         for name in r["alive"]:
             lines = "; ".join(f"`{line}`" for line in changed_lines(name, r["module"])) or "(a line removed)"
@@ -91,8 +133,11 @@ def main(argv: list[str]) -> int:
                       f"{(reasons or {}).get(name, 'unexplained')}")
     args.out.mkdir(parents=True, exist_ok=True)
     (args.out / "report.md").write_text("\n".join(md) + "\n")
-    (args.out / "report.json").write_text(json.dumps(
-        [{k: v for k, v in r.items() if k != "alive"} | {"alive": r["alive"]} for r in rows], indent=1) + "\n")
+    (args.out / "report.json").write_text(json.dumps({"machine": meta, "modules": rows}, indent=1) + "\n")
+    if args.docs is not None:
+        from td3lab.analysis.blocks import replace_block
+
+        replace_block(args.docs, "mutation", docs_block(rows, meta))
     print(table(rows))
     return 0
 

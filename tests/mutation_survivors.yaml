@@ -1,0 +1,19 @@
+# Why each mutant that make mutation leaves alive stays alive: "equivalent: why" (no input tells it from the
+# code) or "alive: why" (left on purpose). tests/mutation.py puts the reason beside the mutant in
+# results/mutation/report.md; a survivor without one reads "unexplained". Names are mutmut's (module.x_function
+# __mutmut_N), as `mutmut results` lists them at the commit the report names.
+
+# analysis/paper.py
+td3lab.analysis.paper.x_load_reference__mutmut_22: "equivalent: zip's strict over two columns of one table, always the same length"
+td3lab.analysis.paper.x_load_reference__mutmut_25: "equivalent: zip's strict over two columns of one table, always the same length"
+td3lab.analysis.paper.x_load_reference__mutmut_30: "equivalent: zip's strict over two columns of one table, always the same length"
+td3lab.analysis.paper.x_load_reference__mutmut_39: "equivalent: groupby(sort=None) is falsy, as sort=False: the file's order either way"
+td3lab.analysis.paper.x_comparison__mutmut_37: "equivalent: to_numpy(None) of evaluation means, already floats"
+td3lab.analysis.paper.x_comparison__mutmut_42: "equivalent: to_numpy(None) of evaluation means, already floats"
+
+# ship.py
+td3lab.ship.x_ship__mutmut_109: "equivalent here: checkpoints are saved on the CPU, so map_location=None loads them where 'cpu' does (a run trained on cuda differs; no GPU in CI)"
+td3lab.ship.x_ship__mutmut_112: "equivalent here: checkpoints are saved on the CPU, so map_location=None loads them where 'cpu' does (a run trained on cuda differs; no GPU in CI)"
+td3lab.ship.x_ship__mutmut_110: "equivalent: a checkpoint holds tensors, numbers and plain containers, which weights_only=True (torch's default) loads as False does"
+td3lab.ship.x_ship__mutmut_113: "equivalent: a checkpoint holds tensors, numbers and plain containers, which weights_only=True (torch's default) loads as False does"
+td3lab.ship.x_ship__mutmut_118: "equivalent: a checkpoint holds tensors, numbers and plain containers, which weights_only=True (torch's default) loads as False does"
