@@ -211,6 +211,22 @@ def test_several_dips_without_a_baseline_is_inconclusive():
     assert v.endswith("several dips: inconclusive") and "no baseline to compare with" in counts
 
 
+
+@pytest.mark.parametrize("dips, at_least, expected, text", [
+    ([1, 2, 3], 2, "confirmed", "2.0 dips a run"),  # the mean count a run, 2.0, reaches 2: at_least is >=
+    ([1, 2, 3], 2.5, "not seen", "2.0 dips a run"),
+    ([0, 0, 1], 0.3, "confirmed", "0.3 dips a run"),  # 1/3 >= 0.3
+])
+def test_a_dips_check_is_confirmed_at_the_mean_count_a_run_given(tmp_path, dips, at_least, expected, text):
+    """The dips measure (no baseline: a count of the configuration's own), confirmed where the mean count of dips
+    a run reaches at_least, else not seen; its evidence is that mean."""
+    claims = tmp_path / "dips.yaml"
+    claims.write_text(f"studies: [s]\nenv: Pendulum-v1\nhorizon: 5\ncontrol: baseline\nclaims:\n"
+                      f"  - configuration: bumpy\n    words: dips a run\n    checks:\n"
+                      f"      - {{measure: dips, at_least: {at_least}}}\n")
+    v, counts = _verdict("bumpy", _runs(3, dips=dips), _evals([[(5000, 10, 5.0)]] * 3), claims=read_claims(claims))
+    assert v == expected and counts.startswith(text)
+
 def test_a_dip_is_counted_from_the_first_evaluation_above_zero():
     """Best so far minus more than 100: -300 after -150 is 150 below, but before any evaluation above 0; 0.0 is
     not above 0; after 10.0, -90.0 is exactly 100 below (not a dip) and -90.1 is one."""

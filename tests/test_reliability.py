@@ -11,6 +11,7 @@ import shutil
 import signal
 import subprocess
 import uuid
+from datetime import datetime, timedelta
 from pathlib import Path
 
 import pytest
@@ -236,6 +237,10 @@ def test_a_damaged_only_checkpoint_keeps_failing_it_never_restarts_silently(tmp_
             train.run(cfg, run_dir)
         after = _status(run_dir)
         assert after["state"] == "failed" and after["global_step"] == 1000  # the counters the run had
+        assert "no checkpoint loads" in after["error"]  # the reason, in the status a reader sees
+        stamped = datetime.fromisoformat(after["updated_at"])
+        assert stamped.utcoffset() == timedelta(0) and stamped > datetime.fromisoformat(status["updated_at"])
+        status = after  # the second failure stamps its own time
     assert {n: (run_dir / f"{n}.csv").read_bytes() for n in before} == before
 
 

@@ -134,3 +134,31 @@ def test_budgets_are_named_and_compared_alike(tmp_path):
                             "small_tau · train.total_steps=300"}
     small = s.loc["small_tau · train.total_steps=300"]
     assert small["baseline"] == "baseline · train.total_steps=300" and small["iqm_diff_vs_baseline"] == 20.0
+
+
+def test_final_score_of_a_run_dir_is_what_a_tuner_reads(tmp_path):
+    """final_score_of (a tuning sweeper's objective): a run that ended at its episode budget, at step 600 of 1,200,
+    evaluated every 100 steps at the step's value, scores its evaluations within the last 20% of the 600 steps it
+    ran (>= 480: 500 and 600), 550; a status written before global_step existed reads its total_steps (600: 550
+    again). A failed run is NaN (a result: the configuration fails); a running one, one without evaluations or
+    without a status is None (ask again)."""
+    import json
+
+    from td3lab.analysis.stats import final_score_of
+
+    run = fake_run(tmp_path, "a", 0, evals=[(s, float(s)) for s in range(100, 601, 100)], total=1200)
+    status = json.loads((run / "status.json").read_text())
+    assert (status["global_step"], status["total_steps"]) == (600, 1200) and final_score_of(run) == 550.0
+    assert final_score_of(str(run)) == 550.0  # a path as a string, as the sweeper's row holds it
+    (run / "status.json").write_text(json.dumps({**{k: v for k, v in status.items() if k != "global_step"},
+                                                 "total_steps": 600}))
+    assert final_score_of(run) == 550.0
+    (run / "status.json").write_text(json.dumps({**status, "state": "failed"}))
+    assert np.isnan(final_score_of(run))
+    (run / "status.json").write_text(json.dumps({**status, "state": "running"}))
+    assert final_score_of(run) is None
+    (run / "status.json").write_text(json.dumps(status))
+    (run / "evals.csv").write_text((run / "evals.csv").read_text().splitlines()[0] + "\n")
+    assert final_score_of(run) is None
+    (run / "status.json").unlink()
+    assert final_score_of(run) is None
