@@ -21,3 +21,23 @@ def test_a_modules_score_counts_timeouts_as_caught_and_leaves_the_equivalent_out
     assert abs(row["score"] - 7 / 9) < 1e-12
     assert row["alive"] == ["m.x_f__mutmut_8", "m.x_f__mutmut_9", "m.x_f__mutmut_10"]
     assert table([row]).splitlines()[2] == "| `src/m.py` | 10 | 6 | 1 | 2 | 1 | 0 | 1 | 77.8% |"
+
+
+def test_the_docs_table_is_the_committed_reports_and_covers_every_module_mutmut_mutates():
+    """docs/extending.md's "How we know the tests bite" block is what tests/mutation.py writes from the committed
+    results/mutation/report.json (its table, its totals, its commit and time); report.md holds the same table; the
+    report has a row for each module [tool.mutmut] mutates, and a reason for every mutant left alive."""
+    import json
+    import tomllib
+
+    from helpers import REPO
+    from mutation import docs_block
+
+    report = json.loads((REPO / "results" / "mutation" / "report.json").read_text())
+    rows, meta = report["modules"], report["machine"]
+    assert docs_block(rows, meta) in (REPO / "docs" / "extending.md").read_text()
+    md = (REPO / "results" / "mutation" / "report.md").read_text()
+    assert table(rows) in md and f"at commit {meta['commit']}, on {meta['cpu']}" in md
+    config = tomllib.loads((REPO / "pyproject.toml").read_text())["tool"]["mutmut"]
+    assert sorted(r["module"] for r in rows) == sorted(config["only_mutate"])
+    assert "unexplained" not in md

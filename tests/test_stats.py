@@ -62,6 +62,15 @@ def test_final_score_never_reaches_back_past_the_last_20_percent():
     steps = np.arange(1000, 100001, 1000)  # 100 evaluations: the last 10 are all in the last 20%
     assert final_score(np.arange(100.0), steps, 100000) == pytest.approx(np.mean(np.arange(90.0, 100.0)))
     assert final_score([1.0, 3.0]) == 2.0  # without steps: the last 10
+    assert final_score([7.0]) == final_score([7.0], [5000], 20000) == 7.0  # one evaluation is its own score
+    assert np.isnan(final_score([])) and np.isnan(final_score([], [], 20000))  # none: no score
+    # The window is the last 20% of the run's end step, not of its last evaluation: a run that ran to 20k with
+    # its evaluations at 5k-10k has none at or after 16k, so the last (10k) stands alone; read from its last
+    # evaluation's step, 8k-10k would hold two.
+    assert final_score([10, 20], [5000, 10000], 20000) == 20.0 and final_score([10, 20], [5000, 10000]) == 20.0
+    assert final_score([10, 20, 30], [8000, 9000, 10000], 20000) == 30.0
+    assert final_score([10, 20, 30], [8000, 9000, 10000]) == 20.0  # end step: its last evaluation's, 8k-10k
+    assert final_score([10, 20, 30], [8000, 9000, 10000], 20000, last_frac=0.6) == 20.0  # 8k and later
 
 
 def test_dips_and_the_normalised_area():
