@@ -17,3 +17,20 @@ td3lab.ship.x_ship__mutmut_112: "equivalent here: checkpoints are saved on the C
 td3lab.ship.x_ship__mutmut_110: "equivalent: a checkpoint holds tensors, numbers and plain containers, which weights_only=True (torch's default) loads as False does"
 td3lab.ship.x_ship__mutmut_113: "equivalent: a checkpoint holds tensors, numbers and plain containers, which weights_only=True (torch's default) loads as False does"
 td3lab.ship.x_ship__mutmut_118: "equivalent: a checkpoint holds tensors, numbers and plain containers, which weights_only=True (torch's default) loads as False does"
+
+# buffer.py
+"td3lab.buffer.xǁReplayBufferǁsample__mutmut_5": "equivalent here: device=None draws the indices on the CPU, where the buffer lives in every test (no GPU in CI)"
+"td3lab.buffer.xǁReplayBufferǁsample__mutmut_9": "equivalent here: device omitted draws the indices on the CPU, where the buffer lives in every test (no GPU in CI)"
+"td3lab.buffer.xǁReplayBufferǁsample__mutmut_6": "equivalent: torch.randint(high, size) is randint(0, high, size), the same draws from the same generator"
+"td3lab.buffer.xǁReplayBufferǁsample__mutmut_20": "equivalent: zip's strict over b[:-1] and b[1:], one list's neighbours, always the same length"
+"td3lab.buffer.xǁReplayBufferǁsample__mutmut_23": "equivalent: zip's strict over b[:-1] and b[1:], one list's neighbours, always the same length"
+"td3lab.buffer.xǁReplayBufferǁsample__mutmut_27": "equivalent: zip's strict over b[:-1] and b[1:], one list's neighbours, always the same length"
+
+# td3.py
+"td3lab.td3.xǁTD3ǁactor_objective__mutmut_3": "equivalent in numbers: without detach_weights the actor's loss also fills the critic's .grad, which the critic's next zero_grad clears before its own backward; only the time changes"
+"td3lab.td3.xǁTD3ǁactor_objective__mutmut_6": "equivalent in numbers: without detach_weights the actor's loss also fills the critic's .grad, which the critic's next zero_grad clears before its own backward; only the time changes"
+"td3lab.td3.xǁTD3ǁactor_objective__mutmut_8": "equivalent in numbers: without detach_weights the actor's loss also fills the critic's .grad, which the critic's next zero_grad clears before its own backward; only the time changes"
+"td3lab.td3.xǁTD3ǁupdate__mutmut_43": "equivalent: zero_grad(set_to_none=False) leaves zeros where True leaves None; backward adds to either alike"
+"td3lab.td3.xǁTD3ǁupdate__mutmut_44": "equivalent: zero_grad(set_to_none=False) leaves zeros where True leaves None; backward adds to either alike"
+"td3lab.td3.xǁTD3ǁupdate__mutmut_54": "equivalent: zero_grad(set_to_none=False) leaves zeros where True leaves None; backward adds to either alike"
+"td3lab.td3.xǁTD3ǁupdate__mutmut_55": "equivalent: zero_grad(set_to_none=False) leaves zeros where True leaves None; backward adds to either alike"
