@@ -292,6 +292,7 @@ def test_a_loop_without_the_warmup_key_is_the_seed_studys_and_each_loop_keeps_it
             d = fake_run(root, "baseline", seed, env="HalfCheetah-v5", total=300_000, episodes=300, sub=sub,
                          evals=[(step, 5000.0 + seed) for step in STEPS])
             (d / "config.yaml").write_text((d / "config.yaml").read_text() + extra)
+            (d / "losses.csv").write_text("global_step,updates,critic_loss,actor_loss,q_mean\n2000,1000,1.0,0.1,-0.3\n")
 
     runs("step", "  update_every: step\n")
     runs("episode", "  update_every: episode\n")
@@ -300,7 +301,7 @@ def test_a_loop_without_the_warmup_key_is_the_seed_studys_and_each_loop_keeps_it
                     strict=True)) == {"step": "baseline · protocol=per_step",
                                       "episode": "baseline · protocol=seed_study"}
     assert old.order == ["baseline · protocol=seed_study", "baseline · protocol=per_step"]  # load_runs's order
-    for log in (old.evals, old.episodes):
+    for log in (old.evals, old.episodes, old.losses):
         assert set(log["configuration"]) == set(old.runs["configuration"])
         assert (log["configuration"] == log["run_dir"].map(dict(zip(old.runs["run_dir"], old.runs["configuration"],
                                                                     strict=True)))).all()

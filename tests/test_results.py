@@ -315,6 +315,9 @@ def test_a_runs_budget_is_its_status_and_its_config_where_the_status_predates_it
     _status(src, last_eval=13.0)
     (conflict,) = ship(study, dest, set()).conflicts
     assert conflict == f"{shipped} holds an unknown-step run; {src} is a 600-step, 3-episode run: left as shipped"
+    (shipped / "config.yaml").write_text("- not a mapping\n")  # a config that cannot be read: the status alone
+    _status(src, last_eval=14.0)
+    assert ship(study, dest, set()).conflicts == [conflict]
 
 def test_enjoy_plays_a_shipped_runs_final_actor_when_it_has_no_latest(tmp_path):
     """As the README suggests: td3lab enjoy results/ablation/baseline/seed_0 (no latest.pt there) takes the final
