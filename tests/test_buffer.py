@@ -2,7 +2,10 @@
 
 from __future__ import annotations
 
+import re
+
 import numpy as np
+import pytest
 import torch
 
 from td3lab.buffer import ReplayBuffer
@@ -35,6 +38,28 @@ def test_ring_overwrites_the_oldest_and_state_round_trips():
     other = ReplayBuffer(obs_dim=2, act_dim=1, capacity=4)
     other.load_state_dict(buf.state_dict())
     assert torch.equal(other.data, buf.data) and (other.ptr, other.size) == (2, 4)
+
+
+def test_each_column_is_its_field_whole_and_a_state_that_does_not_fit_is_refused():
+    """column(k): field k of the stored rows, all its width (obs 2, action 1, reward 1, next_obs 2, not_done 1).
+    A checkpointed buffer with more rows than the capacity, or rows of another width (another env), is refused
+    naming both shapes, and the buffer keeps what it held."""
+    buf = ReplayBuffer(obs_dim=2, act_dim=1, capacity=4)
+    _fill(buf, 3)
+    i = torch.tensor([[0.0], [1.0], [2.0]])
+    assert torch.equal(buf.column(0), i.repeat(1, 2)) and torch.equal(buf.column(1), -i)
+    assert torch.equal(buf.column(2), 10 * i) and torch.equal(buf.column(3), (i + 0.5).repeat(1, 2))
+    assert torch.equal(buf.column(4), torch.tensor([[0.0], [1.0], [1.0]]))  # row 0 terminated (0 % 3 == 0)
+    big = ReplayBuffer(obs_dim=2, act_dim=1, capacity=8)
+    _fill(big, 6)
+    wide = ReplayBuffer(obs_dim=3, act_dim=1, capacity=4)
+    for _ in range(2):
+        wide.add(np.zeros(3, np.float32), np.zeros(1, np.float32), 0.0, np.zeros(3, np.float32), terminated=False)
+    before = buf.data.clone()
+    for other, shape in ((big, "(6, 7)"), (wide, "(2, 9)")):
+        with pytest.raises(ValueError, match=re.escape(f"checkpoint buffer {shape} does not fit (4, 7)")):
+            buf.load_state_dict(other.state_dict())
+        assert torch.equal(buf.data, before) and (buf.ptr, buf.size) == (3, 3)
 
 
 def test_after_the_ring_wraps_every_stored_row_is_sampled_both_ways():

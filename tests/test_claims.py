@@ -293,6 +293,23 @@ def test_overestimation_is_the_value_bias_difference_to_the_baseline(mine, base,
     assert f"(difference {diff} [" in counts
 
 
+@pytest.mark.parametrize("mine, base", [
+    ([10.0, 12.0, 14.0], None),  # no baseline run at all
+    ([10.0, 12.0, 14.0], [NAN, NAN, NAN]),  # baseline runs that logged no value bias (no losses.csv)
+    ([NAN, NAN, NAN], [-5.0, -4.0, -6.0]),  # and the configuration's own
+])
+def test_overestimation_without_a_value_bias_on_either_side_is_inconclusive(mine, base):
+    """value_bias_vs_baseline needs a value bias on both sides: a side with none (no runs, or NaNs only, which
+    are dropped) is inconclusive, saying why, not a difference to nothing."""
+    td3 = read_claims(REPO / "sweeps" / "claims" / "td3_paper.yaml")
+    runs = _runs(len(mine)).assign(value_bias=mine)
+    base_runs = None if base is None else _runs(len(base), prefix="b").assign(value_bias=base)
+    v, counts = _verdict("single_critic", runs, _evals([[(5000, 10, 1.0)]] * len(mine)), ROW, base_runs,
+                         None if base is None else _evals([[(5000, 10, 1.0)]] * len(base), prefix="b"), claims=td3)
+    assert v.split(", ")[-1] == "overestimates: inconclusive"
+    assert "no baseline value bias to compare with" in counts
+
+
 def test_the_baseline_headline_counts_evaluations_and_the_training_average_by_episode_850():
     """Three parts: an evaluation mean >= 300, an evaluation whose every episode is >= 300 (its min), and the
     100-episode training average at 300, each by episode 850."""

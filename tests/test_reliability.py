@@ -272,11 +272,38 @@ def test_an_extension_that_cannot_load_a_buffer_changes_nothing(tmp_path):
     RunDir(run_dir).save_checkpoint({**state, "buffer": None})  # as if resumed with keep_buffer=false at the end
     (run_dir / "checkpoints" / "previous.pt").unlink()
     files = {p.name: p.read_bytes() for p in run_dir.iterdir() if p.is_file() and p.name != ".lock"}
-    with pytest.raises(ConfigError, match="train.keep_buffer=true"):
+    with pytest.raises(ConfigError, match=re.escape(
+            f"train.total_steps=2000 is not allowed: at most 1000: the run in {run_dir} completed without its "
+            "replay buffer (only a run started with train.keep_buffer=true can be extended)")):
         train.run(compose_cfg([*ARGS, "train.total_steps=2000", "train.keep_buffer=true"]), run_dir)
     assert {p.name: p.read_bytes() for p in run_dir.iterdir() if p.is_file() and p.name != ".lock"} == files
     assert ckpt.exists()
 
+
+
+def test_a_checkpoint_of_another_version_or_missing_a_part_is_named_and_nothing_resumes(tmp_path):
+    """Trainer.check_checkpoint, through a resume: a latest.pt that is not a dict, one of another version and a
+    previous.pt lacking parts each fail with what is wrong, in the one line that names every file tried."""
+    import torch
+
+    from td3lab.loop import CHECKPOINT_VERSION
+
+    run_dir = tmp_path / "run"
+    cfg = compose_cfg([*ARGS, "train.total_steps=1000"])
+    train.run(cfg, run_dir)
+    (run_dir / "status.json").write_text(json.dumps({**_status(run_dir), "state": "running"}))
+    ckpt = run_dir / "checkpoints"
+    for latest, reason in (([1, 2], f"not a td3lab checkpoint of version {CHECKPOINT_VERSION}"),
+                           ({"version": CHECKPOINT_VERSION + 1}, f"not a td3lab checkpoint of version "
+                                                                  f"{CHECKPOINT_VERSION}")):
+        torch.save(latest, ckpt / "latest.pt")
+        torch.save({"version": CHECKPOINT_VERSION, "agent": {}, "loop": {}}, ckpt / "previous.pt")
+        with pytest.raises(NoLoadableCheckpoint) as e:
+            train.run(cfg, run_dir)
+        assert f"latest.pt (ValueError: {reason})" in str(e.value)
+        assert "previous.pt (ValueError: checkpoint lacks ['buffer', 'csv_offsets', 'rng'])" in str(e.value)
+        for aside in ckpt.glob("latest.pt.bad-*"):
+            aside.unlink()
 
 DAMAGE = {  # a file td3lab reads back, broken, and what its one line must say to do
     "config.yaml": (b"agent: [unclosed\n", "restore it (the run's .hydra/config.yaml"),
