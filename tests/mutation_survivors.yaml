@@ -55,3 +55,6 @@ td3lab.analysis.paper.x_by_loop__mutmut_51: "equivalent: load_runs gives the run
 td3lab.analysis.paper.x_write_comparison__mutmut_35: "equivalent: summarize runs here for its per-run table, whose provenance columns do not depend on the resamples"
 td3lab.analysis.paper.x_write_comparison__mutmut_42: "equivalent: summarize runs here for its per-run table, whose provenance columns do not depend on the resamples"
 td3lab.analysis.paper.x_write_comparison__mutmut_100: "equivalent: to_csv(index=None) is falsy, as index=False: no index column"
+
+# td3_fast.py
+"td3lab.td3_fast.xǁFlatAdamǁload_state_dict__mutmut_41": "equivalent: every parameter of one torch Adam holds the same step count, so the second's is the first's"

@@ -103,3 +103,30 @@ def test_flatten_parameters_makes_views_of_one_tensor():
         assert torch.equal(p, b) and p.untyped_storage().data_ptr() == flat.untyped_storage().data_ptr()
     flat.zero_()
     assert all(float(p.detach().abs().sum()) == 0 for p in net.parameters())
+
+
+def test_an_optimizer_state_that_does_not_cover_the_network_is_refused():
+    """FlatAdam.load_state_dict takes torch.optim.Adam's per-parameter format whole: a state of another network
+    (another count of parameters) or one that covers only some of them is refused saying which, and the moments
+    stay as they were; a state with no moments yet (Adam before its first step) zeroes them."""
+    import copy
+
+    torch.manual_seed(0)
+    fast = FastTD3(OBS, ACT, LOW, HIGH, CFG)
+    update_per_step(fast, _batches(1)[0])
+    opt, state = fast.critic_opt, fast.state_dict()["critic_opt"]  # the critic steps every update
+    n = len(state["param_groups"][0]["params"])
+    before = (opt.exp_avg.clone(), opt.exp_avg_sq.clone(), opt.steps.clone())
+    fewer = copy.deepcopy(state)
+    fewer["param_groups"][0]["params"] = fewer["param_groups"][0]["params"][:-1]
+    with pytest.raises(ValueError, match=f"optimizer state has {n - 1} parameters, the network {n}"):
+        opt.load_state_dict(fewer)
+    some = copy.deepcopy(state)
+    del some["state"][sorted(some["state"])[-1]]
+    with pytest.raises(ValueError, match="optimizer state covers only some of the network's parameters"):
+        opt.load_state_dict(some)
+    for now, was in zip((opt.exp_avg, opt.exp_avg_sq, opt.steps), before, strict=True):
+        assert torch.equal(now, was)
+    assert float(opt.steps.max()) == 1.0 and opt.exp_avg.abs().sum() > 0
+    opt.load_state_dict({**copy.deepcopy(state), "state": {}})
+    assert float(opt.steps.abs().max()) == 0.0 and float(opt.exp_avg.abs().max()) == float(opt.exp_avg_sq.max()) == 0
