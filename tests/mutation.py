@@ -26,6 +26,7 @@ import yaml
 
 KILLED, TIMEOUT, SURVIVED, NO_TESTS = "killed", "timeout", "survived", "no tests"
 SURVIVORS_FILE = Path("tests/mutation_survivors.yaml")
+NOT_MEASURED = "Not measured yet: `make mutation` writes this table."  # the docs block before any report
 
 
 def status_of(exit_code: int | None) -> str:

@@ -58,3 +58,10 @@ td3lab.analysis.paper.x_write_comparison__mutmut_100: "equivalent: to_csv(index=
 
 # td3_fast.py
 "td3lab.td3_fast.xǁFlatAdamǁload_state_dict__mutmut_41": "equivalent: every parameter of one torch Adam holds the same step count, so the second's is the first's"
+
+# loop.py
+"td3lab.loop.xǁTrainerǁload_state_dict__mutmut_59": "alive: the CUDA RNG state is restored only from a checkpoint written on a GPU (its rng.cuda is not None); no GPU in CI"
+"td3lab.loop.xǁTrainerǁload_state_dict__mutmut_60": "alive: the CUDA RNG state is restored only from a checkpoint written on a GPU (its rng.cuda is not None); no GPU in CI"
+"td3lab.loop.xǁTrainerǁload_state_dict__mutmut_61": "alive: the CUDA RNG state is restored only from a checkpoint written on a GPU (its rng.cuda is not None); no GPU in CI"
+"td3lab.loop.xǁTrainerǁload_state_dict__mutmut_62": "alive: the CUDA RNG state is restored only from a checkpoint written on a GPU (its rng.cuda is not None); no GPU in CI"
+"td3lab.loop.xǁTrainerǁload_state_dict__mutmut_63": "alive: the CUDA RNG state is restored only from a checkpoint written on a GPU (its rng.cuda is not None); no GPU in CI"

@@ -26,16 +26,21 @@ def test_a_modules_score_counts_timeouts_as_caught_and_leaves_the_equivalent_out
 def test_the_docs_table_is_the_committed_reports_and_covers_every_module_mutmut_mutates():
     """docs/extending.md's "How we know the tests bite" block is what tests/mutation.py writes from the committed
     results/mutation/report.json (its table, its totals, its commit and time); report.md holds the same table; the
-    report has a row for each module [tool.mutmut] mutates, and a reason for every mutant left alive."""
+    report has a row for each module [tool.mutmut] mutates, and a reason for every mutant left alive. Before any
+    report is committed, the block says so and shows no table."""
     import json
     import tomllib
 
     from helpers import REPO
-    from mutation import docs_block
+    from mutation import NOT_MEASURED, docs_block
 
+    page = (REPO / "docs" / "extending.md").read_text()
+    if not (REPO / "results" / "mutation" / "report.json").exists():  # no make mutation committed yet: no table
+        assert NOT_MEASURED in page and "| `src/td3lab/" not in page
+        return
     report = json.loads((REPO / "results" / "mutation" / "report.json").read_text())
     rows, meta = report["modules"], report["machine"]
-    assert docs_block(rows, meta) in (REPO / "docs" / "extending.md").read_text()
+    assert docs_block(rows, meta) in page
     md = (REPO / "results" / "mutation" / "report.md").read_text()
     assert table(rows) in md and f"at commit {meta['commit']}, on {meta['cpu']}" in md
     config = tomllib.loads((REPO / "pyproject.toml").read_text())["tool"]["mutmut"]
