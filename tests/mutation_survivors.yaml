@@ -65,3 +65,13 @@ td3lab.analysis.paper.x_write_comparison__mutmut_100: "equivalent: to_csv(index=
 "td3lab.loop.xǁTrainerǁload_state_dict__mutmut_61": "alive: the CUDA RNG state is restored only from a checkpoint written on a GPU (its rng.cuda is not None); no GPU in CI"
 "td3lab.loop.xǁTrainerǁload_state_dict__mutmut_62": "alive: the CUDA RNG state is restored only from a checkpoint written on a GPU (its rng.cuda is not None); no GPU in CI"
 "td3lab.loop.xǁTrainerǁload_state_dict__mutmut_63": "alive: the CUDA RNG state is restored only from a checkpoint written on a GPU (its rng.cuda is not None); no GPU in CI"
+
+# analysis/measures.py
+td3lab.analysis.measures.x__value_bias_vs_baseline__mutmut_2: "equivalent: to_numpy(None) of a float column is already float"
+td3lab.analysis.measures.x__value_bias_vs_baseline__mutmut_8: "equivalent: to_numpy(None) of a float column is already float"
+
+# analysis/stats.py
+td3lab.analysis.stats.x_final_score__mutmut_5: "equivalent: np.asarray without dtype=float, of evaluation means that are floats, or ints whose mean numpy takes as a float"
+td3lab.analysis.stats.x_final_score__mutmut_7: "equivalent: np.asarray without dtype=float, of evaluation means that are floats, or ints whose mean numpy takes as a float"
+td3lab.analysis.stats.x_final_score__mutmut_15: "equivalent: steps compared with a float threshold as ints or floats alike"
+td3lab.analysis.stats.x_final_score__mutmut_17: "equivalent: steps compared with a float threshold as ints or floats alike"
