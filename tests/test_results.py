@@ -436,3 +436,6 @@ def test_a_pages_block_leaves_each_seeds_line_and_the_small_n_notes_to_the_repor
             f"of the runs, and the IQM is the mean below 4 runs: {READING}.\n- Made by td3lab commits abc1234") in block
     assert "under-covers" not in block and "Below 4 runs a cell" not in block
     assert "seed 0: first eval >= 0 at 180k" in readme_block("s", summary)  # no report to link: the lines stay
+    ten = readme_block("s", summary.replace("2 of 3 evaluated >= 0; n=3", "9 of 12 evaluated >= 0; n=12"),
+                       runs_link="../results/s/report/summary.md")
+    assert "(9 of 12 evaluated >= 0; n=12); 1 of 3 seeds walk" in ten  # n of two digits: the echo goes too

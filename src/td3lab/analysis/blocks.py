@@ -19,7 +19,7 @@ _RULES_LINE = re.compile(r"^(- )?Verdict rules \(td3lab\.analysis\.measures; cla
 _SEED_LINES = re.compile(r"(?<=\.) seed \d+: first eval >= 0 .*$", re.M)
 # What a claim's line repeats of the table's columns after its counts (captions._shown): eval >= solved,
 # P(> baseline) and dips.
-_TABLE_ECHO = re.compile(r"(?<=n=\d\))(; \d+ of \d+ evaluated >= [\d.]+)?(; P\(> baseline\) [\d.-]+)?"
+_TABLE_ECHO = re.compile(r"(n=\d+\))(; \d+ of \d+ evaluated >= [\d.]+)?(; P\(> baseline\) [\d.-]+)?"
                          r"(; dips [\d.-]+ a run( \(baseline [\d.-]+\))?)?")
 # The caption's two notes on small n (captions.what_covers): on a page, said once under READING.
 _SMALL_N = re.compile(r"^- With fewer than 5 runs \(here n = ([0-9-]+)\) .*\n", re.M)
@@ -56,7 +56,7 @@ def readme_block(study: str, summary_md: str, writer: str = "td3lab report --rea
     body = _tables_once(summary_md.split("\n### Columns", 1)[0].strip(), runs_link)
     body = _RULES_LINE.sub(lambda m: f"{m.group(1) or ''}Verdict rules: {m.group(2)}'s, under {READING}.", body)
     if runs_link:  # each seed's line is in the report's summary.md, which the block links; the table is above
-        body = _TABLE_ECHO.sub("", _SEED_LINES.sub("", body))
+        body = _TABLE_ECHO.sub(r"\1", _SEED_LINES.sub("", body))  # the counts' n=N) stays
     small = _SMALL_N.search(body)
     if small:
         body = _IQM_NOTE.sub("", _SMALL_N.sub("", body))
