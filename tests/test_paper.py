@@ -9,7 +9,7 @@ from pathlib import Path
 
 import pandas as pd
 import pytest
-from helpers import REPO, TINY, compose_cfg, fake_run
+from helpers import REPO, TINY, compose_cfg, fake_run, td3lab
 
 from td3lab import train
 from td3lab.analysis import load_runs
@@ -107,15 +107,14 @@ def test_the_verdict_is_the_overlap_of_the_two_intervals(tmp_path):
     assert set(one["verdict"]) == {"too few seeds"} and set(one["n"]) == {1}  # wholly below, but one seed
 
 
-def test_td3lab_paper_writes_the_table_the_figure_and_the_block(tmp_path, capsys):
+def test_td3lab_paper_writes_the_table_the_figure_and_the_block(tmp_path):
     """``td3lab paper`` (in this process): the table, the figure and the page's block, its writer named; a path with
     no run of the reference's tasks, or a page without its markers, exits 2 naming what is allowed, before
     anything is written."""
     root = _mine(tmp_path, {s: [5000.0, 5500.0, 6000.0] for s in STEPS})
     page = tmp_path / "results.md"
     page.write_text("a\n<!-- results:td3_paper_curves:start (x) -->\nold\n<!-- results:td3_paper_curves:end -->\n")
-    assert _td3lab_paper(str(root), "--reference", str(REFERENCE), "--out", str(tmp_path / "out"),
-                         "--readme", str(page)) == 0
+    assert td3lab("paper", root, "--reference", REFERENCE, "--out", tmp_path / "out", "--readme", page).returncode == 0
     md = (tmp_path / "out" / "paper.md").read_text()
     assert md.count("| HalfCheetah (HalfCheetah-v5 / HalfCheetah-v1) | baseline |") == 3
     assert "5500 [" in md and "(10) |" in md and "Verdict rule: consistent where" in md
@@ -126,20 +125,20 @@ def test_td3lab_paper_writes_the_table_the_figure_and_the_block(tmp_path, capsys
     block = page.read_text().split("<!-- results:td3_paper_curves:start (td3lab paper --readme) -->\n", 1)
     assert block[0] == "a\n" and block[1].endswith("<!-- results:td3_paper_curves:end -->\n")  # its writer named
     assert "\nold\n" not in block[1] and md.split("\n\n", 1)[1].strip() in block[1]  # the table, the title dropped
-    capsys.readouterr()
-    assert _td3lab_paper(str(REPO / "results" / "ablation"), "--reference", str(REFERENCE),
-                         "--out", str(tmp_path / "none")) == 2
+    none = td3lab("paper", REPO / "results" / "ablation", "--reference", REFERENCE, "--out", tmp_path / "none")
+    assert none.returncode == 2
     assert (f"no completed td3lab run under {REPO / 'results' / 'ablation'} of a task the reference curves hold "
             "(Ant-v1, HalfCheetah-v1, Hopper-v1, Walker2d-v1) at 100,000, 200,000, 300,000 steps"
-            in capsys.readouterr().err)
+            in none.stderr)
     assert not (tmp_path / "none").exists()
-    assert _td3lab_paper(str(root), "--reference", str(REFERENCE), "--out", str(tmp_path / "bad"),
-                         "--readme", str(tmp_path / "nowhere.md")) == 2
-    assert "nowhere.md: no such file" in capsys.readouterr().err
+    nowhere = tmp_path / "nowhere.md"
+    bad = td3lab("paper", root, "--reference", REFERENCE, "--out", tmp_path / "bad", "--readme", nowhere)
+    assert bad.returncode == 2
+    assert "nowhere.md: no such file" in bad.stderr
     assert not (tmp_path / "bad").exists()  # checked before anything is written
     nested = tmp_path / "a" / "b"  # an --out whose parents do not exist yet, written twice
     for _ in range(2):
-        assert _td3lab_paper(str(root), "--reference", str(REFERENCE), "--out", str(nested)) == 0
+        assert td3lab("paper", root, "--reference", REFERENCE, "--out", nested).returncode == 0
     assert (nested / "paper.md").read_text() == md
 
 
@@ -192,15 +191,6 @@ def test_the_loops_are_named_alike_in_every_task(tmp_path):
     assert by_loop(one_loop) is one_loop
 
 
-def _td3lab_paper(*argv: str) -> int:
-    """``td3lab paper ...`` in this process (the CLI's own entry point), so that mutmut sees what it runs."""
-    from td3lab.tools import main
-
-    with pytest.raises(SystemExit) as done:
-        main(["paper", *argv])
-    return done.value.code
-
-
 def test_td3lab_paper_writes_each_cell_as_worked_by_hand(tmp_path):
     """td3lab's seeds at 1, 2 and 3 against ten paper seeds at 10, at every step: td3lab's mean 2 with the interval
     [1, 3] (a resample of all 1s or all 3s has probability 1/27 > 2.5%, so the ends are the values themselves),
@@ -209,7 +199,7 @@ def test_td3lab_paper_writes_each_cell_as_worked_by_hand(tmp_path):
     [1 - 10, 3 - 10]. The table's header and each row, whole."""
     root = _mine(tmp_path / "mine", {s: [1.0, 2.0, 3.0] for s in STEPS})
     csv = _reference(tmp_path / "ref", [10.0] * 10)
-    assert _td3lab_paper(str(root), "--reference", str(csv), "--out", str(tmp_path / "out")) == 0
+    assert td3lab("paper", root, "--reference", csv, "--out", tmp_path / "out").returncode == 0
     md = (tmp_path / "out" / "paper.md").read_text().splitlines()
     head = ["task", "configuration", "step", "td3lab: mean [95% CI] (n)", "td3lab: range", "paper: mean [95% CI] (n)",
             "paper: std", "paper: range", "td3lab seeds in the paper's range",
