@@ -149,7 +149,7 @@ def test_final_score_of_a_run_dir_is_what_a_tuner_reads(tmp_path):
     """final_score_of (a tuning sweeper's objective): a run that ended at its episode budget, at step 600 of 1,200,
     evaluated every 100 steps at the step's value, scores its evaluations within the last 20% of the 600 steps it
     ran (>= 480: 500 and 600), 550; a status written before global_step existed reads its total_steps (600: 550
-    again). A failed run is NaN (a result: the configuration fails); a running one, one without evaluations or
+    again; 1,200: no evaluation at or after 960, so the last alone, 600). A failed run is NaN (a result: the configuration fails); a running one, one without evaluations or
     without a status is None (ask again)."""
     import json
 
@@ -162,6 +162,8 @@ def test_final_score_of_a_run_dir_is_what_a_tuner_reads(tmp_path):
     (run / "status.json").write_text(json.dumps({**{k: v for k, v in status.items() if k != "global_step"},
                                                  "total_steps": 600}))
     assert final_score_of(run) == 550.0
+    (run / "status.json").write_text(json.dumps({k: v for k, v in status.items() if k != "global_step"}))
+    assert final_score_of(run) == 600.0  # the budget it read is total_steps, not the last evaluation's step
     (run / "status.json").write_text(json.dumps({**status, "state": "failed"}))
     assert np.isnan(final_score_of(run))
     (run / "status.json").write_text(json.dumps({**status, "state": "running"}))
