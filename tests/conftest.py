@@ -20,6 +20,25 @@ def pytest_collection_modifyitems(config, items) -> None:
     for item in items:
         if item.module.__name__ in QUICK_MODULES:
             item.add_marker(pytest.mark.quick)
+    _cheapest_first_under_mutmut(items)
+
+
+def _cheapest_first_under_mutmut(items) -> None:
+    """Under `make mutation`, run a mutant's tests cheapest module first, and each module's cheapest test first.
+
+    mutmut stops at a mutant's first failing test (-x) and hands the tests over in no order, so a mutant the unit
+    tests kill in a second could first sit through a minute of report regeneration. The durations are the ones
+    mutmut measured in its stats run; a module's tests stay together, so a module-scoped fixture is built once.
+    """
+    if "__mutmut_" not in os.environ.get("MUTANT_UNDER_TEST", ""):
+        return
+    from mutmut.state import state
+
+    duration = state().duration_by_test
+    cost: dict[str, float] = {}
+    for item in items:
+        cost[item.module.__name__] = cost.get(item.module.__name__, 0.0) + duration.get(item.nodeid, 0.0)
+    items.sort(key=lambda item: (cost[item.module.__name__], item.module.__name__, duration.get(item.nodeid, 0.0)))
 
 
 @pytest.fixture(autouse=True)

@@ -4,7 +4,7 @@ update, which does not implement it, refuses it in one line naming the field: it
 
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 import pytest
@@ -65,6 +65,21 @@ def test_the_fast_update_refuses_a_switch_it_does_not_implement():
     assert "use agent.impl=autograd, or implement it in td3_fast.py" in str(info.value)
     # At its default the switch changes nothing, and the fast update builds.
     FastTD3(3, 1, np.array([-2.0]), np.array([2.0]), MinQAgentConfig(hidden_sizes=[16]))
+
+
+@dataclass
+class ListAgentConfig(AgentConfig):
+    actor_extra_layers: list[int] = field(default_factory=list)
+    """Widths of extra actor layers (a made-up switch whose default is a factory's, as hidden_sizes' is)."""
+
+
+def test_a_switch_with_a_factory_default_is_compared_with_what_the_factory_makes():
+    """A switch whose default comes from a factory (a list) is at its default when it equals what the factory
+    makes ([]), and the fast update builds; away from it ([64]) it is refused, naming the field."""
+    FastTD3(3, 1, np.array([-2.0]), np.array([2.0]), ListAgentConfig(hidden_sizes=[16]))
+    with pytest.raises(ConfigError) as info:
+        FastTD3(3, 1, np.array([-2.0]), np.array([2.0]), ListAgentConfig(hidden_sizes=[16], actor_extra_layers=[64]))
+    assert info.value.field == "agent.actor_extra_layers" and "[] under agent.impl=fast" in str(info.value)
 
 
 def test_a_run_with_the_switch_under_the_fast_update_is_refused_before_anything_is_written(tmp_path):
