@@ -71,6 +71,7 @@ td3lab.analysis.measures.x__value_bias_vs_baseline__mutmut_2: "equivalent: to_nu
 td3lab.analysis.measures.x__value_bias_vs_baseline__mutmut_8: "equivalent: to_numpy(None) of a float column is already float"
 
 # analysis/stats.py
+td3lab.analysis.stats.x_final_score_of__mutmut_13: "equivalent: float('NAN') is NaN, as float('nan') is (the spelling is case-blind)"
 td3lab.analysis.stats.x_final_score__mutmut_5: "equivalent: np.asarray without dtype=float, of evaluation means that are floats, or ints whose mean numpy takes as a float"
 td3lab.analysis.stats.x_final_score__mutmut_7: "equivalent: np.asarray without dtype=float, of evaluation means that are floats, or ints whose mean numpy takes as a float"
 td3lab.analysis.stats.x_final_score__mutmut_15: "equivalent: steps compared with a float threshold as ints or floats alike"
