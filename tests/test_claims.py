@@ -307,7 +307,7 @@ def test_overestimation_without_a_value_bias_on_either_side_is_inconclusive(mine
     v, counts = _verdict("single_critic", runs, _evals([[(5000, 10, 1.0)]] * len(mine)), ROW, base_runs,
                          None if base is None else _evals([[(5000, 10, 1.0)]] * len(base), prefix="b"), claims=td3)
     assert v.split(", ")[-1] == "overestimates: inconclusive"
-    assert "no baseline value bias to compare with" in counts
+    assert "; no baseline value bias to compare with; " in counts  # the reason whole, between its neighbours
 
 
 def test_the_baseline_headline_counts_evaluations_and_the_training_average_by_episode_850():

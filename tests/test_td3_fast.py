@@ -119,11 +119,11 @@ def test_an_optimizer_state_that_does_not_cover_the_network_is_refused():
     before = (opt.exp_avg.clone(), opt.exp_avg_sq.clone(), opt.steps.clone())
     fewer = copy.deepcopy(state)
     fewer["param_groups"][0]["params"] = fewer["param_groups"][0]["params"][:-1]
-    with pytest.raises(ValueError, match=f"optimizer state has {n - 1} parameters, the network {n}"):
+    with pytest.raises(ValueError, match=f"^optimizer state has {n - 1} parameters, the network {n}$"):
         opt.load_state_dict(fewer)
     some = copy.deepcopy(state)
     del some["state"][sorted(some["state"])[-1]]
-    with pytest.raises(ValueError, match="optimizer state covers only some of the network's parameters"):
+    with pytest.raises(ValueError, match="^optimizer state covers only some of the network's parameters$"):
         opt.load_state_dict(some)
     for now, was in zip((opt.exp_avg, opt.exp_avg_sq, opt.steps), before, strict=True):
         assert torch.equal(now, was)
