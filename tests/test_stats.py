@@ -149,8 +149,8 @@ def test_final_score_of_a_run_dir_is_what_a_tuner_reads(tmp_path):
     """final_score_of (a tuning sweeper's objective): a run that ended at its episode budget, at step 600 of 1,200,
     evaluated every 100 steps at the step's value, scores its evaluations within the last 20% of the 600 steps it
     ran (>= 480: 500 and 600), 550; a status written before global_step existed reads its total_steps (600: 550
-    again; 1,200: no evaluation at or after 960, so the last alone, 600). A failed run is NaN (a result: the configuration fails); a running one, one without evaluations or
-    without a status is None (ask again)."""
+    again; 1,200: no evaluation at or after 960, so the last alone, 600). A failed run is NaN (a result: the
+    configuration fails); a running one, one without evaluations or without a status is None (ask again)."""
     import json
 
     from td3lab.analysis.stats import final_score_of
