@@ -180,14 +180,15 @@ def fake_run(root: Path, name: str, seed: int, *, evals: list[tuple[int, float]]
     return d
 
 
-def report_of(root: Path, tmp_path: Path, **kw):
-    """write_report of ``root`` into tmp_path/report; its summary.csv, summary_runs.csv, curves.csv and the folder."""
+def report_of(root: Path, tmp_path: Path, figures: bool = False, **kw):
+    """write_report of ``root`` into tmp_path/report; its summary.csv, summary_runs.csv, curves.csv and the folder.
+    The figures only where a test looks at them (``figures=True``): drawing them is most of a report's time."""
     import pandas as pd
 
     from td3lab.analysis.report import write_report
 
     out = tmp_path / "report"
-    write_report(root, out, n_boot=500, **kw)
+    write_report(root, out, n_boot=500, figures=figures, **kw)
     return (pd.read_csv(out / "summary.csv"), pd.read_csv(out / "summary_runs.csv"), pd.read_csv(out / "curves.csv"),
             out)
 

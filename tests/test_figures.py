@@ -23,7 +23,7 @@ def test_a_key_sweep_keeps_its_dose_response_beside_a_longer_baseline(tmp_path):
     from td3lab.analysis.figures import swept_keys
 
     assert swept_keys(load_runs(root)) == [("baseline", "agent.tau", 1200)]
-    _, _, _, out = report_of(root, tmp_path)
+    _, _, _, out = report_of(root, tmp_path, figures=True)
     assert (out / "dose_response_baseline_agent.tau_1200_steps.png").exists()
     assert not list(out.glob("dose_response_*2400*"))
 

@@ -53,7 +53,7 @@ def test_an_override_and_a_key_sweep_are_configurations(tmp_path):
     assert runs.varying == ["agent.tau"]  # seed, threads, checkpoint_every never make a configuration
     assert runs.configurations == ["baseline · agent.tau=0.001", "baseline · agent.tau=0.002",
                                    "baseline · agent.tau=0.005", "small_tau"]
-    summary, _, _, out = report_of(root, tmp_path)
+    summary, _, _, out = report_of(root, tmp_path, figures=True)
     s = summary.set_index("configuration")
     assert s.loc["small_tau", "n"] == 2 and s.loc["small_tau", "iqm"] == 10.5  # small_tau keeps its plain label
     assert s.loc["baseline · agent.tau=0.002", "iqm"] == 40.0

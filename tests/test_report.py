@@ -146,7 +146,7 @@ def test_two_envs_are_never_pooled(tmp_path):
     fake_run(root, "baseline", 0, evals=[(1200, 62.5)])
     fake_run(root, "baseline", 1, evals=[(1200, 61.7)])
     fake_run(root / "w", "baseline", 0, evals=[(1200, -100.0)], env="BipedalWalker-v3")
-    summary, runs, curves, out = report_of(root, tmp_path)
+    summary, runs, curves, out = report_of(root, tmp_path, figures=True)
     s = summary.set_index("env_id")
     assert s.loc["Pendulum-v1", "n"] == 2 and s.loc["Pendulum-v1", "iqm"] == pytest.approx(62.1)
     assert s.loc["BipedalWalker-v3", "n"] == 1 and s.loc["BipedalWalker-v3", "iqm"] == -100.0

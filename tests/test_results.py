@@ -53,7 +53,7 @@ def test_ship_copies_completed_runs_only_with_the_final_actor(tmp_path):
 @pytest.mark.parametrize("summary_csv", COMMITTED, ids=[p.parts[-3] for p in COMMITTED])
 def test_committed_report_equals_what_the_committed_csvs_give(summary_csv, tmp_path):
     study = summary_csv.parent.parent
-    write_report(study, tmp_path / "report")
+    write_report(study, tmp_path / "report", figures=False)  # its numbers and words; the figures are drawn by make
     committed = pd.read_csv(summary_csv)
     pd.testing.assert_frame_equal(pd.read_csv(tmp_path / "report" / "summary.csv"), committed, check_exact=False,
                                   rtol=1e-9)

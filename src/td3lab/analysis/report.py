@@ -16,7 +16,8 @@ from td3lab.analysis.captions import caption, claim_lines
 from td3lab.analysis.claims import StudyClaims, find_claims, read_claims, rules, walk_returns
 from td3lab.analysis.curves import curves as make_curves
 from td3lab.analysis.curves import performance_profile
-from td3lab.analysis.figures import counted_runs, cut_at_compared_step, env_window, figures, save_figures
+from td3lab.analysis.figures import counted_runs, cut_at_compared_step, env_window, save_figures
+from td3lab.analysis.figures import figures as make_figures
 from td3lab.analysis.load import AnalysisError, Runs, load_runs
 from td3lab.analysis.stats import N_BOOT, summarize
 from td3lab.analysis.tables import columns_section, markdown_table, per_seed_table
@@ -69,9 +70,11 @@ class Report:
 
 def write_report(path: str | Path, out: str | Path | None = None, n_boot: int = N_BOOT,
                  include_running: bool = False, last_n: int = 10, last_frac: float = 0.2,
-                 claims=None) -> Report:
+                 claims=None, figures: bool = True) -> Report:
     """Load every run under ``path`` and write the report to ``out`` (default reports/<study>); the study's
-    claims checked where a claims file speaks for it (``study_claims``)."""
+    claims checked where a claims file speaks for it (``study_claims``). ``figures=False`` writes the tables only
+    (summary.csv, summary_runs.csv, curves.csv, summary.md: the same files, the same bytes), for a notebook or a
+    check that reads numbers; drawing the figures is most of a report's time."""
     runs = load_runs(path)
     files = study_claims(runs, claims)
     runs, summary, table, curves, profile = build(runs, include_running, n_boot, last_n=last_n,
@@ -79,7 +82,8 @@ def write_report(path: str | Path, out: str | Path | None = None, n_boot: int = 
     studies = sorted({str(s) for s in runs.runs["study"]})
     out = Path(out) if out is not None else Path("reports") / "_".join(studies)
     out.mkdir(parents=True, exist_ok=True)
-    save_figures(figures(runs, summary, table, curves, profile, last_n=last_n, last_frac=last_frac), out)
+    if figures:
+        save_figures(make_figures(runs, summary, table, curves, profile, last_n=last_n, last_frac=last_frac), out)
     summary.to_csv(out / "summary.csv", index=False)
     table.to_csv(out / "summary_runs.csv", index=False)
     pd.concat([curves, profile], ignore_index=True).to_csv(out / "curves.csv", index=False)
