@@ -320,3 +320,20 @@ def test_the_final_score_window_is_configurable(tmp_path):
 def test_report_on_nothing(tmp_path):
     empty = td3lab("report", str(tmp_path / "missing"))
     assert empty.returncode == 2 and "does not exist" in empty.stderr and "Traceback" not in empty.stderr
+
+
+def test_a_report_without_figures_writes_the_same_tables_and_no_figure(tmp_path):
+    """write_report(figures=False) (the tests that read numbers, a notebook that wants the tables) writes the four
+    tables byte for byte as the whole report does, and no PNG or PDF; the whole report draws its five figures."""
+    from td3lab.analysis.report import write_report
+
+    root = tmp_path / "s"
+    for seed in (0, 1):
+        fake_run(root, "baseline", seed, evals=[(600, -50.0 + seed), (1200, 10.0 + seed)], episodes=6)
+    write_report(root, tmp_path / "whole", n_boot=50)
+    write_report(root, tmp_path / "tables", n_boot=50, figures=False)
+    tables = ["curves.csv", "summary.csv", "summary.md", "summary_runs.csv"]
+    assert sorted(p.name for p in (tmp_path / "tables").iterdir()) == tables
+    for name in tables:
+        assert (tmp_path / "tables" / name).read_bytes() == (tmp_path / "whole" / name).read_bytes(), name
+    assert len(list((tmp_path / "whole").glob("*.png"))) == 5 and len(list((tmp_path / "whole").glob("*.pdf"))) == 5

@@ -179,7 +179,7 @@ def test_committed_loop_comparison_is_what_the_committed_csvs_give(name, tmp_pat
     from td3lab.analysis.loops import write_loops
 
     monkeypatch.chdir(REPO)  # the captions name the studies by their paths in the repository
-    _, md = write_loops({label: Path(p) for label, p in LOOPS[name].items()}, tmp_path / name)
+    _, md = write_loops({label: Path(p) for label, p in LOOPS[name].items()}, tmp_path / name, figures=False)
     assert (REPO / "results" / name / "loops.md").read_text() == md
     if name == "loops":  # the claims of Stage 1 and Stage 3 side by side: on the page, a link, as each is above
         assert "(../results/loops/loops.md)" in RESULTS_PAGE.read_text()
@@ -204,7 +204,7 @@ def test_the_readme_leads_with_the_committed_horizon_table(tmp_path, monkeypatch
 
     monkeypatch.chdir(REPO)  # the captions name the studies by their paths in the repository
     loops = {"per_step": _make_list("HORIZON_PER_STEP"), "seed_study": _make_list("HORIZON_SEED_STUDY")}
-    _, md = write_horizon(loops, tmp_path / "horizon")
+    _, md = write_horizon(loops, tmp_path / "horizon", figures=False)
     assert (REPO / "results" / "horizon" / "horizon.md").read_text() == md
     readme = (REPO / "README.md").read_text()
     block = readme_block("horizon", md, "td3lab horizon --readme")

@@ -319,10 +319,11 @@ def horizon_figure(claims: StudyClaims, loops: dict[str, list[Study]], window: i
     return fig
 
 
-def write_horizon(loops: dict[str, list[Path]], out: Path, claims: str | Path | None = None) -> tuple[Path, str]:
+def write_horizon(loops: dict[str, list[Path]], out: Path, claims: str | Path | None = None,
+                  figures: bool = True) -> tuple[Path, str]:
     """horizon.md (the table and its caption) and horizon.png/.pdf in ``out``; returns (out, markdown). The claims:
     ``claims``, else the first claims file that lists every study given. Everything is computed before anything is
-    written: an error leaves ``out`` as it was."""
+    written: an error leaves ``out`` as it was. ``figures=False``: horizon.md only, the same bytes."""
     if not loops or any(not paths for paths in loops.values()):
         raise AnalysisError("no loop given; allowed: LABEL=PATH[,PATH...] a loop, e.g. per_step=results/ablation")
     loaded = load_studies(loops)
@@ -341,9 +342,9 @@ def write_horizon(loops: dict[str, list[Path]], out: Path, claims: str | Path | 
     md = "".join(["# The seed study's claims at its horizon, under each loop\n\n", words_line(rows), "\n\n",
                   horizon_markdown(rows, list(studies)), "\n", *(f"- {line}\n" for line in horizon_caption(study,
                                                                                                        studies))])
-    fig = horizon_figure(study, studies)
+    figs = {"horizon": horizon_figure(study, studies)} if figures else {}
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    save_figures({"horizon": fig}, out)
+    save_figures(figs, out)
     (out / "horizon.md").write_text(md)
     return out, md

@@ -180,10 +180,11 @@ def loop_figures(loops: dict[str, dict], names: list[str], env_id: str, window: 
     return figs
 
 
-def write_loops(paths: dict[str, Path], out: Path, claims: str | Path | None = None) -> tuple[Path, str]:
+def write_loops(paths: dict[str, Path], out: Path, claims: str | Path | None = None,
+                figures: bool = True) -> tuple[Path, str]:
     """The claims table (loops.md) and the figures (loops_eval, loops_training: .png and .pdf) in ``out``, of the
     claims' configurations that every loop ran or sweeps (``compared``; the caption names the others); returns
-    (out, markdown).
+    (out, markdown). ``figures=False``: the tables only (loops.md, headline.md), the same bytes.
     The claims: ``claims`` (a file), else the first claims file that lists every study compared."""
     loaded = {label: load_runs(p) for label, p in paths.items()}
     studies = sorted({str(s) for r in loaded.values() for s in r.runs["study"]})
@@ -202,7 +203,7 @@ def write_loops(paths: dict[str, Path], out: Path, claims: str | Path | None = N
     # Everything is computed before anything is written: an error leaves out as it was.
     md = "".join(["# The study's claims under each training loop\n\n", claims_markdown(loops, study, names), "\n",
                   *(f"- {line}\n" for line in caption(loops, study, names))])
-    figs = loop_figures(loops, names, study.env)
+    figs = loop_figures(loops, names, study.env) if figures else {}
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     save_figures(figs, out)
