@@ -127,6 +127,19 @@ def test_a_never_on_the_training_average_names_the_first_episode_its_average_ros
     assert (c.verdict, c.counts, c.note) == ("refuted", "1 of 2", "first at episode 3")
 
 
+def test_a_never_against_the_solve_threshold_reads_it_from_the_runs(tmp_path):
+    """threshold: solved on the training average is the runs' own solve threshold (50 in their config): run 1's
+    return is 50 from episode 3 on, reaching it there; run 0's, 20, is above 0 but never reaches 50."""
+    path = tmp_path / "solved.yaml"
+    path.write_text(CLAIMS.replace("{label: training average, measure: train_reached, threshold: 0,",
+                                   "{label: training average, measure: train_reached, threshold: solved,"))
+    s = tmp_path / "s1"
+    run(s, "never", 0, 4, LOW, returns=20.0)
+    run(s, "never", 1, 4, LOW, rose_at=3)
+    c = _cell(read_claims(path), [s], "never", "training average")
+    assert (c.verdict, c.counts, c.note) == ("refuted", "1 of 2", "first at episode 3")
+
+
 def test_a_never_no_study_refutes_short_of_the_horizon_is_not_run_to_it(tmp_path, claims):
     """Only 3 of the horizon's 5 episodes: the cell says so, with short's own verdict labelled by its budget."""
     short = tmp_path / "short"
