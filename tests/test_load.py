@@ -137,3 +137,21 @@ def test_configurations_no_sweep_lists_come_after_every_listed_one(tmp_path):
     (study / "multirun.yaml").write_text(
         "hydra:\n  sweeper:\n    params:\n      ablation: baseline,zeta,policy_delay_3\n      seed: range(1)\n")
     assert load_runs(study).order == ["baseline", "zeta", "policy_delay_3", "alpha", "omega"]
+
+
+def test_a_selection_of_runs_keeps_what_the_study_says_of_itself(tmp_path):
+    """Runs.where (and env, which goes through it) selects runs and their logs; the study's own facts stay: its
+    order, its sweep's list (swept, a name with no run here included) and the run dirs read twice."""
+    study = tmp_path / "s"
+    for name in ("baseline", "small_tau"):
+        fake_run(study, name, 0, evals=[(600, -200.0), (1200, -150.0)])
+    fake_run(study / "copy", "baseline", 0, evals=[(600, -200.0), (1200, -150.0)])
+    (study / "multirun.yaml").write_text(
+        "hydra:\n  sweeper:\n    params:\n      ablation: baseline,small_tau,no_target_noise\n      seed: range(1)\n")
+    runs = load_runs(study)
+    picked = runs.where(runs.runs["configuration"] == "small_tau")
+    assert picked.runs["configuration"].tolist() == ["small_tau"]
+    assert set(picked.evals["configuration"]) == {"small_tau"}
+    assert picked.swept == runs.swept == ["baseline", "small_tau", "no_target_noise"]
+    assert picked.duplicates == runs.duplicates and len(runs.duplicates) == 1
+    assert runs.env("Pendulum-v1").swept == runs.swept

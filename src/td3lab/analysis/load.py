@@ -12,7 +12,7 @@ from __future__ import annotations
 import io
 import json
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import pandas as pd
@@ -64,8 +64,8 @@ class Runs:
         def pick(df: pd.DataFrame) -> pd.DataFrame:
             return df[df["run_dir"].isin(keep)] if len(df) else df
 
-        return Runs(self.runs[mask].reset_index(drop=True), pick(self.episodes), pick(self.evals),
-                    pick(self.losses), self.varying, self.order, self.duplicates)
+        return replace(self, runs=self.runs[mask].reset_index(drop=True), episodes=pick(self.episodes),
+                       evals=pick(self.evals), losses=pick(self.losses))
 
     def env(self, env_id: str) -> Runs:
         return self.where(self.runs["env_id"] == env_id)
