@@ -19,7 +19,7 @@ setup: $(STAMP)
 
 # The analysis alone, for make report* (docs/troubleshooting.md, "Can I read a study without torch?"): the libraries
 # td3lab.analysis imports, at pyproject.toml's ranges, and td3lab without its training stack (no torch, gymnasium,
-# hydra, mujoco or wandb). A full install (make setup) holds them already.
+# hydra, mujoco or wandb). A full install (make setup) newer than pyproject.toml holds them already.
 ANALYSIS_STAMP := $(VENV)/.td3lab-analysis
 ANALYSIS_LIBS  := pandas numpy scipy matplotlib pyyaml omegaconf
 define ANALYSIS_REQUIREMENTS
@@ -35,7 +35,7 @@ setup-analysis: $(ANALYSIS_STAMP)
 
 $(ANALYSIS_STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
-	if [ ! -f $(STAMP) ]; then \
+	if [ ! $(STAMP) -nt pyproject.toml ]; then \
 	    $(BIN)/python -m pip install --quiet --upgrade pip && \
 	    $(BIN)/python -c "$$ANALYSIS_REQUIREMENTS" $(ANALYSIS_LIBS) > $(VENV)/analysis-requirements.txt && \
 	    $(BIN)/python -m pip install --quiet -r $(VENV)/analysis-requirements.txt && \
