@@ -26,15 +26,6 @@ td3lab.ship.x_ship__mutmut_118: "equivalent: a checkpoint holds tensors, numbers
 "td3lab.buffer.xǁReplayBufferǁsample__mutmut_23": "equivalent: zip's strict over b[:-1] and b[1:], one list's neighbours, always the same length"
 "td3lab.buffer.xǁReplayBufferǁsample__mutmut_27": "equivalent: zip's strict over b[:-1] and b[1:], one list's neighbours, always the same length"
 
-# td3.py
-"td3lab.td3.xǁTD3ǁactor_objective__mutmut_3": "equivalent in numbers: without detach_weights the actor's loss also fills the critic's .grad, which the critic's next zero_grad clears before its own backward; only the time changes"
-"td3lab.td3.xǁTD3ǁactor_objective__mutmut_6": "equivalent in numbers: without detach_weights the actor's loss also fills the critic's .grad, which the critic's next zero_grad clears before its own backward; only the time changes"
-"td3lab.td3.xǁTD3ǁactor_objective__mutmut_8": "equivalent in numbers: without detach_weights the actor's loss also fills the critic's .grad, which the critic's next zero_grad clears before its own backward; only the time changes"
-"td3lab.td3.xǁTD3ǁupdate__mutmut_43": "equivalent: zero_grad(set_to_none=False) leaves zeros where True leaves None; backward adds to either alike"
-"td3lab.td3.xǁTD3ǁupdate__mutmut_44": "equivalent: zero_grad(set_to_none=False) leaves zeros where True leaves None; backward adds to either alike"
-"td3lab.td3.xǁTD3ǁupdate__mutmut_54": "equivalent: zero_grad(set_to_none=False) leaves zeros where True leaves None; backward adds to either alike"
-"td3lab.td3.xǁTD3ǁupdate__mutmut_55": "equivalent: zero_grad(set_to_none=False) leaves zeros where True leaves None; backward adds to either alike"
-
 # analysis/paper.py (after by_loop and write_comparison changed)
 td3lab.analysis.paper.x_by_loop__mutmut_40: "equivalent: zip's strict over two columns of one table (or a list built from them), always the same length"
 td3lab.analysis.paper.x_by_loop__mutmut_43: "equivalent: zip's strict over two columns of one table (or a list built from them), always the same length"
@@ -55,9 +46,6 @@ td3lab.analysis.paper.x_by_loop__mutmut_51: "equivalent: load_runs gives the run
 td3lab.analysis.paper.x_write_comparison__mutmut_35: "equivalent: summarize runs here for its per-run table, whose provenance columns do not depend on the resamples"
 td3lab.analysis.paper.x_write_comparison__mutmut_42: "equivalent: summarize runs here for its per-run table, whose provenance columns do not depend on the resamples"
 td3lab.analysis.paper.x_write_comparison__mutmut_100: "equivalent: to_csv(index=None) is falsy, as index=False: no index column"
-
-# td3_fast.py
-"td3lab.td3_fast.xǁFlatAdamǁload_state_dict__mutmut_41": "equivalent: every parameter of one torch Adam holds the same step count, so the second's is the first's"
 
 # loop.py
 "td3lab.loop.xǁTrainerǁload_state_dict__mutmut_59": "alive: the CUDA RNG state is restored only from a checkpoint written on a GPU (its rng.cuda is not None); no GPU in CI"
