@@ -253,16 +253,18 @@ test-cluster: $(RAY_STAMP)
 # Mutation testing: mutmut 3 over the modules behind every verdict and every update ([tool.mutmut] in
 # pyproject.toml: which modules, which tests), each mutant against the tests that reach it; then tests/mutation.py's
 # report (a module: mutants, killed, timed out, survived; every survivor with its reason) into results/mutation/.
-# Not part of make test.
+# Stopped (a crash, Ctrl-C, a bench), it resumes where it stopped when run again at the same commit on a clean tree;
+# the report is written only once every mutant has a result. Not part of make test.
 MUTATION_STAMP := $(VENV)/.td3lab-mutation-installed
 $(MUTATION_STAMP): $(STAMP)
 	$(BIN)/python -m pip install --quiet -e ".[mutation]"
 	touch $(MUTATION_STAMP)
 
 mutation: $(MUTATION_STAMP)
-	rm -rf mutants
-	start=$$(date +%s) && $(BIN)/mutmut run --max-children 2 && \
-	$(BIN)/python tests/mutation.py --out results/mutation --docs docs/extending.md --seconds $$(( $$(date +%s) - start ))
+	$(BIN)/python tests/mutation.py prepare
+	start=$$(date +%s); $(BIN)/mutmut run --max-children 2; status=$$?; \
+	$(BIN)/python tests/mutation.py report --out results/mutation --docs docs/extending.md \
+	    --seconds $$(( $$(date +%s) - start )) && exit $$status
 
 # The quick tier, for working on the code (the whole suite is make test, which CI runs): about 2 minutes.
 test-quick: $(STAMP)

@@ -1,14 +1,21 @@
-"""``make mutation``'s report: mutmut's results (``mutants/**/*.meta``) a module, and every mutant that survived.
+"""``make mutation``'s bookkeeping and report: mutmut's results (``mutants/**/*.meta``) a module, and every mutant
+that survived.
 
-    python tests/mutation.py --out results/mutation
+    python tests/mutation.py prepare
+    python tests/mutation.py report --out results/mutation [--docs PAGE] [--seconds S]
 
-run from the repository root after ``mutmut run``, writes ``report.md`` (the table a module, then each survivor
-with its changed lines and why it stays alive) and ``report.json``. The reason comes from
-tests/mutation_survivors.yaml (mutant name: "equivalent: why" or "alive: why"); a survivor without one reads
-"unexplained". A module's score is its killed mutants (timeouts included: a mutant that makes a test hang is
-caught) over its mutants that are not equivalent. A mutant no test reaches ("no tests") counts as not killed.
-With ``--docs PAGE`` it also writes the table into PAGE's ``results:mutation`` block (``docs_block``), with the
-commit, the CPU and the run's wall time (``--seconds``, which make mutation measures) that the report records.
+``prepare`` (before ``mutmut run``) keeps mutants/ where it holds an unfinished run of this very commit on a clean
+tree, so a run stopped by a crash, a Ctrl-C or a bench resumes where it stopped (mutmut skips a mutant with a result;
+one whose check was interrupted is reset to be tested again); anything else (another commit, uncommitted changes, no
+run yet) starts afresh. ``report`` (after it) adds the attempt's wall time (``--seconds``, which make mutation
+measures) to the run's, and, once every mutant has a result, writes ``report.md`` (the table a module, then each
+survivor with its changed lines and why it stays alive) and ``report.json``; with mutants still untested it writes
+nothing and exits 3. The reason comes from tests/mutation_survivors.yaml (mutant name: "equivalent: why" or
+"alive: why"); a survivor without one reads "unexplained". A module's score is its killed mutants (timeouts
+included: a mutant that makes a test hang is caught) over its mutants that are not equivalent. A mutant no test
+reaches ("no tests") counts as not killed. With ``--docs PAGE`` it also writes the table into PAGE's
+``results:mutation`` block (``docs_block``), with the commit, the CPU and the run's wall time that the report
+records.
 """
 
 from __future__ import annotations
@@ -17,6 +24,7 @@ import argparse
 import json
 import os
 import platform
+import shutil
 import subprocess
 import sys
 from collections import Counter
@@ -25,6 +33,8 @@ from pathlib import Path
 import yaml
 
 KILLED, TIMEOUT, SURVIVED, NO_TESTS = "killed", "timeout", "survived", "no tests"
+INTERRUPTED_EXIT_CODE = 2  # mutmut's code for a check stopped by the user: reset by prepare, to be tested again
+RUN_FILE = "td3lab-run.json"  # in mutants/: the commit the run's mutants were made from, its seconds so far
 SURVIVORS_FILE = Path("tests/mutation_survivors.yaml")
 NOT_MEASURED = "Not measured yet: `make mutation` writes this table."  # the docs block before any report
 
@@ -35,14 +45,56 @@ def status_of(exit_code: int | None) -> str:
     return status_by_exit_code[exit_code]
 
 
-def results(root: Path = Path("mutants")) -> dict[str, dict[str, str]]:
-    """{module path: {mutant name: status}} from mutmut's meta files."""
-    out = {}
-    for meta in sorted(root.rglob("*.py.meta")):
-        module = meta.relative_to(root).as_posix().removesuffix(".meta")
-        codes = json.loads(meta.read_text())["exit_code_by_key"]
-        out[module] = {name: status_of(code) for name, code in codes.items()}
-    return out
+def exit_codes(root: Path = Path("mutants")) -> dict[str, dict[str, int | None]]:
+    """{module path: {mutant name: the exit code of its tests, None before it was tested}} from mutmut's meta files."""
+    return {meta.relative_to(root).as_posix().removesuffix(".meta"): json.loads(meta.read_text())["exit_code_by_key"]
+            for meta in sorted(root.rglob("*.py.meta"))}
+
+
+def results(codes: dict[str, dict[str, int | None]]) -> dict[str, dict[str, str]]:
+    """{module path: {mutant name: status}}, mutmut's word for each exit code."""
+    return {module: {name: status_of(code) for name, code in by_name.items()} for module, by_name in codes.items()}
+
+
+def prepare(root: Path, commit: str, clean: bool) -> str:
+    """Resume the run in ``root`` if it was made from ``commit`` and the tree is ``clean``; else start afresh.
+    Returns what it did, for make mutation's output."""
+    run_file = root / RUN_FILE
+    recorded = json.loads(run_file.read_text()) if run_file.exists() else {}
+    if clean and commit and recorded.get("commit") == commit:
+        reset = 0
+        for meta in root.rglob("*.py.meta"):
+            data = json.loads(meta.read_text())
+            codes = data["exit_code_by_key"]
+            stopped = [name for name, code in codes.items() if code == INTERRUPTED_EXIT_CODE]
+            if stopped:
+                data["exit_code_by_key"] = codes | dict.fromkeys(stopped)
+                meta.write_text(json.dumps(data, indent=4))
+                reset += len(stopped)
+        return f"resuming the run of commit {commit} ({reset} interrupted checks to test again)"
+    shutil.rmtree(root, ignore_errors=True)
+    root.mkdir(parents=True)
+    run_file.write_text(json.dumps({"commit": commit, "seconds": 0.0}) + "\n")
+    why = "uncommitted changes" if not clean else "a run of another commit" if recorded else "no run yet"
+    return f"starting afresh ({why})"
+
+
+def add_seconds(root: Path, seconds: float | None) -> float | None:
+    """The run's wall time so far, this attempt's ``seconds`` added (None where an attempt was not timed)."""
+    run_file = root / RUN_FILE
+    recorded = json.loads(run_file.read_text()) if run_file.exists() else {}
+    if seconds is None or "seconds" not in recorded or recorded["seconds"] is None:
+        total = None
+    else:
+        total = recorded["seconds"] + seconds
+    if run_file.exists():
+        run_file.write_text(json.dumps(recorded | {"seconds": total}) + "\n")
+    return total
+
+
+def untested(codes: dict[str, dict[str, int | None]]) -> int:
+    """How many mutants have no result yet: never tested (None) or their check interrupted."""
+    return sum(code is None or code == INTERRUPTED_EXIT_CODE for by_name in codes.values() for code in by_name.values())
 
 
 def changed_lines(name: str, module: str) -> list[str]:
@@ -109,21 +161,38 @@ def docs_block(rows: list[dict], meta: dict) -> str:
 
 def main(argv: list[str]) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--out", type=Path, required=True)
-    parser.add_argument("--docs", type=Path, help="a page with results:mutation markers for the table")
-    parser.add_argument("--seconds", type=float, help="the mutmut run's wall time")
+    commands = parser.add_subparsers(dest="command", required=True)
+    commands.add_parser("prepare", help="resume mutants/ if it holds this commit's run, else clear it")
+    report = commands.add_parser("report", help="write the report once every mutant has a result")
+    report.add_argument("--out", type=Path, required=True)
+    report.add_argument("--docs", type=Path, help="a page with results:mutation markers for the table")
+    report.add_argument("--seconds", type=float, help="this attempt's mutmut run's wall time")
     args = parser.parse_args(argv)
-    by_module = results()
-    if not by_module:
+    root = Path("mutants")
+    if args.command == "prepare":
+        commit = subprocess.run(["git", "rev-parse", "HEAD"], capture_output=True, text=True).stdout.strip()
+        dirty = subprocess.run(["git", "status", "--porcelain"], capture_output=True, text=True).stdout.strip()
+        print(f"mutation: {prepare(root, commit, clean=not dirty)}")
+        return 0
+    seconds = add_seconds(root, args.seconds)
+    codes = exit_codes(root)
+    if not codes:
         print("mutation: no mutmut results under mutants/ (run mutmut run first)", file=sys.stderr)
         return 2
+    left = untested(codes)
+    if left:
+        total = sum(len(by_name) for by_name in codes.values())
+        print(f"mutation: {left} of {total} mutants not tested yet; nothing written (make mutation resumes them)",
+              file=sys.stderr)
+        return 3
     if args.docs is not None:
         from td3lab.analysis.blocks import check_page
 
         check_page(args.docs, "mutation")  # before anything is written
+    by_module = results(codes)
     reasons = yaml.safe_load(SURVIVORS_FILE.read_text()) if SURVIVORS_FILE.exists() else {}
     rows = summarise(by_module, reasons or {})
-    meta = machine() | {"seconds": args.seconds}
+    meta = machine() | {"seconds": seconds}
     md = ["# Mutation testing: how we know the tests bite", "",
           "`make mutation` (mutmut 3 over the modules behind every verdict and every update; tests/mutation.py "
           f"writes this file): {provenance(meta)}.", "", table(rows), "", "## The mutants that stay alive", ""]

@@ -2,11 +2,20 @@
 
 from __future__ import annotations
 
+import json
 import sys
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).parent))
-from mutation import summarise, table  # noqa: E402
+from mutation import RUN_FILE, main, prepare, summarise, table  # noqa: E402
+
+
+def _run_dir(root: Path, commit: str, seconds: float | None, codes: dict) -> Path:
+    """A mutants/ as mutmut leaves it: one module's meta file, and make mutation's record of the run."""
+    (root / "src" / "m").mkdir(parents=True)
+    (root / "src" / "m" / "a.py.meta").write_text(json.dumps({"exit_code_by_key": codes, "other": "kept"}))
+    (root / RUN_FILE).write_text(json.dumps({"commit": commit, "seconds": seconds}))
+    return root
 
 
 def test_a_modules_score_counts_timeouts_as_caught_and_leaves_the_equivalent_out():
@@ -46,3 +55,36 @@ def test_the_docs_table_is_the_committed_reports_and_covers_every_module_mutmut_
     config = tomllib.loads((REPO / "pyproject.toml").read_text())["tool"]["mutmut"]
     assert sorted(r["module"] for r in rows) == sorted(config["only_mutate"])
     assert "unexplained" not in md
+
+
+def test_a_stopped_run_resumes_only_at_its_own_commit_on_a_clean_tree(tmp_path):
+    """mutmut keeps a result and skips its mutant on the next run; a check stopped midway (exit code 2) is reset to
+    be tested again, every other result stays. Another commit or uncommitted changes: mutants/ starts empty."""
+    codes = {"m.x_f__mutmut_1": 1, "m.x_f__mutmut_2": 2, "m.x_f__mutmut_3": None, "m.x_f__mutmut_4": 0}
+    root = _run_dir(tmp_path / "mutants", "abc123", 60.0, codes)
+    assert "1 interrupted" in prepare(root, "abc123", clean=True)
+    meta = json.loads((root / "src" / "m" / "a.py.meta").read_text())
+    assert meta == {"exit_code_by_key": codes | {"m.x_f__mutmut_2": None}, "other": "kept"}
+    assert json.loads((root / RUN_FILE).read_text()) == {"commit": "abc123", "seconds": 60.0}
+
+    for commit, clean, why in [("def456", True, "another commit"), ("abc123", False, "uncommitted changes")]:
+        root = tmp_path / why
+        _run_dir(root, "abc123", 60.0, codes)
+        assert why in prepare(root, commit, clean=clean)
+        assert [p.name for p in root.iterdir()] == [RUN_FILE]
+        assert json.loads((root / RUN_FILE).read_text()) == {"commit": commit, "seconds": 0.0}
+
+
+def test_the_report_waits_for_every_mutant_and_counts_every_attempts_time(tmp_path, monkeypatch):
+    """With one mutant of three untested, report writes nothing and exits 3, and still adds the attempt's 90 s to
+    the run's 60; the next attempt's 30 s make 180 s, the time its report would give."""
+    monkeypatch.chdir(tmp_path)
+    _run_dir(tmp_path / "mutants", "abc123", 60.0, {"m.x_f__mutmut_1": 1, "m.x_f__mutmut_2": None,
+                                                     "m.x_f__mutmut_3": 0})
+    out = tmp_path / "results"
+    assert main(["report", "--out", str(out), "--seconds", "90"]) == 3
+    assert not out.exists()
+    assert json.loads((tmp_path / "mutants" / RUN_FILE).read_text())["seconds"] == 150.0
+    from mutation import add_seconds
+
+    assert add_seconds(tmp_path / "mutants", 30.0) == 180.0
