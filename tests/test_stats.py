@@ -19,7 +19,14 @@ from td3lab.analysis import (
     probability_of_improvement,
     two_sample_ci,
 )
-from td3lab.analysis.stats import iqm_difference, steps_to_eval_solve
+from td3lab.analysis.stats import (
+    iqm_difference,
+    iqm_trims,
+    mean_difference,
+    outcomes,
+    steps_to_eval_solve,
+    value_bias_target,
+)
 
 SEED_CLAIMS = REPO / "sweeps" / "claims" / "seed_study.yaml"
 
@@ -173,3 +180,42 @@ def test_final_score_of_a_run_dir_is_what_a_tuner_reads(tmp_path):
     assert final_score_of(run) is None
     (run / "status.json").unlink()
     assert final_score_of(run) is None
+
+
+def test_the_iqm_trims_from_four_runs_and_a_mean_difference_is_of_plain_means():
+    """scipy's 25% trim cuts int(0.25 n) runs from each end: none of 3 (int(0.75) = 0), one of 4. The difference
+    of means of [1, 2, 6] and [4] is 3 - 4 = -1."""
+    assert [iqm_trims(n) for n in (0, 1, 3, 4, 5, 10)] == [False, False, False, True, True, True]
+    assert mean_difference([1.0, 2.0, 6.0], [4.0]) == -1.0
+
+
+def test_the_value_bias_target_adds_the_tail_a_time_limit_cut_off_where_it_was_recorded():
+    """Q is compared with the discounted return plus mc_return_tail: 10 + 1.5, 20 + nothing recorded (NaN: 0),
+    30 - 2. A run older than the column compares with the return alone."""
+    import pandas as pd
+
+    ev = pd.DataFrame({"mc_return": [10.0, 20.0, 30.0], "mc_return_tail": [1.5, np.nan, -2.0]})
+    assert value_bias_target(ev).tolist() == [11.5, 20.0, 28.0]
+    assert value_bias_target(ev.drop(columns="mc_return_tail")).tolist() == [10.0, 20.0, 30.0]
+
+
+def test_outcomes_are_the_fractions_of_the_last_episodes_by_how_they_ended():
+    """Ten episodes, given last first; last_frac 0.5 reads episodes 6-10 in episode order, whatever the rows' order.
+    With walk_return 300: episode 6 terminated at 310 and 10 at 300 walk (>= 300), 7 terminated at -100 falls,
+    8 cut by the time limit at -20 stands, 9 cut at 0 times out (>= 0): 2, 1, 1, 1 of 5. Episodes 1-5 all fell
+    and count nowhere. Without walk_return a termination is not told apart: walks and falls are NaN. A last_frac
+    of 0.01 still reads one episode (10, which walks); no episodes: nothing to read."""
+    import pandas as pd
+
+    rows = [(e, True, -100.0) for e in range(1, 6)] + [(6, True, 310.0), (7, True, -100.0), (8, False, -20.0),
+                                                        (9, False, 0.0), (10, True, 300.0)]
+    episodes = pd.DataFrame(rows[::-1], columns=["episode", "terminated", "return"])
+    assert outcomes(episodes, 300.0, last_frac=0.5) == {"outcome_episodes": 5, "walks": 0.4, "falls": 0.2,
+                                                        "stands": 0.2, "times_out": 0.2}
+    no_walk = outcomes(episodes, None, last_frac=0.5)
+    assert np.isnan(no_walk["walks"]) and np.isnan(no_walk["falls"])
+    assert (no_walk["outcome_episodes"], no_walk["stands"], no_walk["times_out"]) == (5, 0.2, 0.2)
+    assert outcomes(episodes, 300.0, last_frac=0.01) == {"outcome_episodes": 1, "walks": 1.0, "falls": 0.0,
+                                                         "stands": 0.0, "times_out": 0.0}
+    empty = outcomes(episodes.iloc[:0], 300.0)
+    assert empty["outcome_episodes"] == 0 and all(np.isnan(empty[k]) for k in ("walks", "falls", "stands"))
