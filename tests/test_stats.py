@@ -219,3 +219,17 @@ def test_outcomes_are_the_fractions_of_the_last_episodes_by_how_they_ended():
                                                          "stands": 0.0, "times_out": 0.0}
     empty = outcomes(episodes.iloc[:0], 300.0)
     assert empty["outcome_episodes"] == 0 and all(np.isnan(empty[k]) for k in ("walks", "falls", "stands"))
+
+
+def test_each_runs_episode_measures_come_from_its_own_episodes(tmp_path):
+    """summary_runs.csv reads a run's episodes.csv for its episode measures: 4 episodes for seed 0, 10 for seed 1;
+    the outcomes' last 20% is ceil(0.8) = 1 and ceil(2.0) = 2 of them; every episode of fake_run is cut by the time
+    limit below 0, so each run stands in all of them. A run with no episodes logged has none of these."""
+    root = tmp_path / "s"
+    for seed, n in ((0, 4), (1, 10), (2, 0)):
+        fake_run(root, "baseline", seed, evals=[(600, 5.0), (1200, 6.0)], episodes=n)
+    _, runs, _, _ = report_of(root, tmp_path)
+    r = runs.set_index("seed")
+    assert r["episodes"].tolist() == [4, 10, 0]
+    assert r.loc[[0, 1], "outcome_episodes"].tolist() == [1, 2] and r.loc[[0, 1], "stands"].tolist() == [1.0, 1.0]
+    assert r.loc[2, "outcome_episodes"] == 0 and np.isnan(r.loc[2, "stands"])
