@@ -96,3 +96,17 @@ def test_a_blocks_batches_are_independent_uniform_draws_over_every_stored_row():
     for b in batches[:5]:  # whole transitions
         i = b.obs[:, 0]
         assert torch.equal(b.action[:, 0], -i) and torch.equal(b.reward[:, 0], 10 * i)
+
+
+def test_a_walkers_transition_is_stored_field_by_field_at_its_own_widths():
+    """BipedalWalker-v3's widths (obs 24, action 4): one transition comes back whole, each field in its own
+    columns (obs 0-23, action 24-27, reward 28, next_obs 29-52, not_done 53), none spilling into the next."""
+    buf = ReplayBuffer(obs_dim=24, act_dim=4, capacity=3)
+    obs, action = np.arange(24, dtype=np.float32), np.array([-1.0, -0.5, 0.5, 1.0], np.float32)
+    buf.add(obs, action, 7.25, obs + 100, terminated=True)
+    assert buf.data.shape == (3, 54)
+    b = buf.sample(2)
+    assert torch.equal(b.obs, torch.from_numpy(obs).repeat(2, 1))
+    assert torch.equal(b.action, torch.from_numpy(action).repeat(2, 1))
+    assert b.reward.tolist() == [[7.25], [7.25]] and b.not_done.tolist() == [[0.0], [0.0]]
+    assert torch.equal(b.next_obs, torch.from_numpy(obs + 100).repeat(2, 1))
