@@ -441,6 +441,10 @@ def test_claims_files_are_found_by_their_study(tmp_path):
     assert [c.path.name for c in find_claims(["ablation_seed_study"])] == ["seed_study.yaml"]  # the shipped ones
     assert [c.path.name for c in find_claims(["ablation"])] == ["seed_study.yaml", "td3_paper.yaml"]
     assert [c.path.name for c in find_claims(["ablation", "ablation_seed_study"], every=True)] == ["seed_study.yaml"]
+    # every=False: a file listing any of the studies (not_a_study is listed by none); every=True: a file listing
+    # all of them, its own list exactly included
+    assert [c.path.name for c in find_claims(["ablation", "not_a_study"])] == ["seed_study.yaml", "td3_paper.yaml"]
+    assert [c.path.name for c in find_claims(SEED.studies, every=True)] == ["seed_study.yaml"]
     summary, table = summarize(load_runs(root), n_boot=50)
     assert table["walks"].isna().all()  # no walk_return given: terminations not told apart
 
@@ -458,6 +462,25 @@ def test_two_claims_files_are_two_sections_and_must_agree_on_walk_return(tmp_pat
     second.write_text(MADE_UP.replace("walk_return: -150", "walk_return: -100"))
     with pytest.raises(AnalysisError, match="another claims file for Pendulum-v1 gives -150"):
         walk_returns([read_claims(claims), read_claims(second)])
+    # a file without a walk_return gives none, and the files after it still give theirs
+    second.write_text(MADE_UP.replace("outcomes: {walk_return: -150}\n", ""))
+    assert read_claims(second).walk_return is None
+    assert walk_returns([read_claims(second), read_claims(claims)]) == {"Pendulum-v1": -150}
+
+
+def test_a_claims_files_rules_name_its_horizon_its_control_and_the_runs_a_comparison_needs(tmp_path):
+    """The seed study's rules caption: a never against its control (baseline) past its horizon of 850 episodes,
+    and, since its dips and score checks compare with the baseline, the 3 runs each a comparison needs. A file of
+    count checks alone (MADE_UP: horizon 5) says nothing of a comparison."""
+    from td3lab.analysis.claims import rules
+
+    text = rules(SEED)
+    assert "past the horizon of 850 episodes and the control (baseline) did within it" in text
+    assert text.endswith("; a comparison with the baseline needs at least 3 runs of each.")
+    (tmp_path / "made_up.yaml").write_text(MADE_UP.replace("control: baseline", "control: slow"))
+    made_up = rules(read_claims(tmp_path / "made_up.yaml"))
+    assert "past the horizon of 5 episodes and the control (slow) did within it" in made_up
+    assert "comparison" not in made_up and made_up.endswith(".")
 
 
 @pytest.mark.parametrize("edit, field, allowed", [
