@@ -6,16 +6,19 @@ that survived.
 
 ``prepare`` (before ``mutmut run``) keeps mutants/ where it holds an unfinished run of this very commit on a clean
 tree, so a run stopped by a crash, a Ctrl-C or a bench resumes where it stopped (mutmut skips a mutant with a result;
-one whose check was interrupted is reset to be tested again); anything else (another commit, uncommitted changes, no
-run yet) starts afresh. ``report`` (after it) adds the attempt's wall time (``--seconds``, which make mutation
-measures) to the run's, and, once every mutant has a result, writes ``report.md`` (the table a module, then each
-survivor with its changed lines and why it stays alive) and ``report.json``; with mutants still untested it writes
-nothing and exits 3. The reason comes from tests/mutation_survivors.yaml (mutant name: "equivalent: why" or
-"alive: why"); a survivor without one reads "unexplained". A module's score is its killed mutants (timeouts
-included: a mutant that makes a test hang is caught) over its mutants that are not equivalent. A mutant no test
-reaches ("no tests") counts as not killed. With ``--docs PAGE`` it also writes the table into PAGE's
-``results:mutation`` block (``docs_block``), with the commit, the CPU and the run's wall time that the report
-records.
+one whose check was interrupted is reset to be tested again). Where the run is of an earlier commit and nothing under
+src/ has changed since (new tests only), it rechecks: every mutant not killed is reset to be tested again against
+today's tests (mutmut finds the new tests and which functions they reach), the killed ones stay killed, and the
+report names both commits. Anything else (src/ changed, uncommitted changes, no run yet) starts afresh.
+
+``report`` (after it) adds the attempt's wall time (``--seconds``, which make mutation measures) to the run's, and,
+once every mutant has a result, writes ``report.md`` (the table a module, then each survivor with its changed lines
+and why it stays alive) and ``report.json``; with mutants still untested it writes nothing and exits 3. The reason
+comes from tests/mutation_survivors.yaml (mutant name: "equivalent: why" or "alive: why"); a survivor without one
+reads "unexplained". A module's score is its killed mutants (timeouts included: a mutant that makes a test hang is
+caught) over its mutants that are not equivalent. A mutant no test reaches ("no tests") counts as not killed. With
+``--docs PAGE`` it also writes the table into PAGE's ``results:mutation`` block (``docs_block``), with the commit,
+the CPU and the run's wall time that the report records.
 """
 
 from __future__ import annotations
@@ -28,6 +31,7 @@ import shutil
 import subprocess
 import sys
 from collections import Counter
+from collections.abc import Callable
 from pathlib import Path
 
 import yaml
@@ -56,39 +60,61 @@ def results(codes: dict[str, dict[str, int | None]]) -> dict[str, dict[str, str]
     return {module: {name: status_of(code) for name, code in by_name.items()} for module, by_name in codes.items()}
 
 
-def prepare(root: Path, commit: str, clean: bool) -> str:
-    """Resume the run in ``root`` if it was made from ``commit`` and the tree is ``clean``; else start afresh.
-    Returns what it did, for make mutation's output."""
+def recorded_run(root: Path) -> dict:
+    """make mutation's record of the run in ``root``: the commit its mutants were made from, its seconds so far, and
+    the commit its survivors were last rechecked at (if they were); {} before any run."""
     run_file = root / RUN_FILE
-    recorded = json.loads(run_file.read_text()) if run_file.exists() else {}
-    if clean and commit and recorded.get("commit") == commit:
-        reset = 0
-        for meta in root.rglob("*.py.meta"):
-            data = json.loads(meta.read_text())
-            codes = data["exit_code_by_key"]
-            stopped = [name for name, code in codes.items() if code == INTERRUPTED_EXIT_CODE]
-            if stopped:
-                data["exit_code_by_key"] = codes | dict.fromkeys(stopped)
-                meta.write_text(json.dumps(data, indent=4))
-                reset += len(stopped)
+    return json.loads(run_file.read_text()) if run_file.exists() else {}
+
+
+def src_unchanged(since: str, commit: str) -> bool:
+    """Nothing under src/ differs between the two commits (mutmut's copy of the package is still today's)."""
+    diff = subprocess.run(["git", "diff", "--quiet", since, commit, "--", "src"], capture_output=True)
+    return diff.returncode == 0
+
+
+def reset_results(root: Path, reset: Callable[[int | None], bool]) -> int:
+    """Set to None (to be tested again) every mutant result in ``root`` that ``reset`` picks; how many."""
+    count = 0
+    for meta in root.rglob("*.py.meta"):
+        data = json.loads(meta.read_text())
+        picked = [name for name, code in data["exit_code_by_key"].items() if code is not None and reset(code)]
+        if picked:
+            data["exit_code_by_key"] |= dict.fromkeys(picked)
+            meta.write_text(json.dumps(data, indent=4))
+            count += len(picked)
+    return count
+
+
+def prepare(root: Path, commit: str, clean: bool, unchanged: Callable[[str, str], bool] = src_unchanged) -> str:
+    """Resume the run in ``root`` if it was made from ``commit`` and the tree is ``clean``; recheck its survivors if
+    it was made from an earlier commit whose src/ is ``unchanged``; else start afresh. Returns what it did, for make
+    mutation's output."""
+    recorded = recorded_run(root)
+    made = recorded.get("commit")
+    if clean and commit and made == commit:
+        reset = reset_results(root, lambda code: code == INTERRUPTED_EXIT_CODE)
         return f"resuming the run of commit {commit} ({reset} interrupted checks to test again)"
+    if clean and commit and made and unchanged(made, commit):
+        reset = reset_results(root, lambda code: status_of(code) not in (KILLED, TIMEOUT))
+        (root / RUN_FILE).write_text(json.dumps(recorded | {"rechecked_at": commit}) + "\n")
+        return (f"rechecking the run of commit {made} at {commit} (src/ unchanged): {reset} mutants not killed "
+                "to test against today's tests")
     shutil.rmtree(root, ignore_errors=True)
     root.mkdir(parents=True)
-    run_file.write_text(json.dumps({"commit": commit, "seconds": 0.0}) + "\n")
-    why = "uncommitted changes" if not clean else "a run of another commit" if recorded else "no run yet"
+    (root / RUN_FILE).write_text(json.dumps({"commit": commit, "seconds": 0.0}) + "\n")
+    why = ("uncommitted changes" if not clean else "a run of another commit, src/ changed since" if made
+           else "no run yet")
     return f"starting afresh ({why})"
 
 
 def add_seconds(root: Path, seconds: float | None) -> float | None:
     """The run's wall time so far, this attempt's ``seconds`` added (None where an attempt was not timed)."""
-    run_file = root / RUN_FILE
-    recorded = json.loads(run_file.read_text()) if run_file.exists() else {}
-    if seconds is None or "seconds" not in recorded or recorded["seconds"] is None:
-        total = None
-    else:
-        total = recorded["seconds"] + seconds
-    if run_file.exists():
-        run_file.write_text(json.dumps(recorded | {"seconds": total}) + "\n")
+    recorded = recorded_run(root)
+    so_far = recorded.get("seconds")
+    total = None if seconds is None or so_far is None else so_far + seconds
+    if recorded:
+        (root / RUN_FILE).write_text(json.dumps(recorded | {"seconds": total}) + "\n")
     return total
 
 
@@ -129,21 +155,28 @@ def table(rows: list[dict]) -> str:
     return "\n".join(lines)
 
 
-def machine() -> dict:
-    """The commit the mutants were made from, the CPU and its cores, and mutmut's version: what a score is read at."""
+def machine(recorded: dict) -> dict:
+    """The commit the mutants were made from (and the one their survivors were rechecked at), the CPU and its
+    cores, and mutmut's version: what a score is read at."""
     from importlib.metadata import version
 
-    commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True).stdout.strip()
+    def short(commit: str | None) -> str | None:
+        return commit and subprocess.run(["git", "rev-parse", "--short", commit], capture_output=True,
+                                         text=True).stdout.strip() or None
+
     info = Path("/proc/cpuinfo")
     names = [line.split(":", 1)[1].strip() for line in (info.read_text().splitlines() if info.exists() else [])
              if line.startswith("model name")]
-    return {"commit": commit or "not recorded", "cpu": (names or [platform.processor()])[0] or "not recorded",
+    return {"commit": short(recorded.get("commit")) or "not recorded", "rechecked_at": short(recorded.get(
+            "rechecked_at")), "cpu": (names or [platform.processor()])[0] or "not recorded",
             "cores": os.cpu_count() or 1, "mutmut": version("mutmut")}
 
 
 def provenance(meta: dict) -> str:
     took = f"{meta['seconds'] / 60:.0f} minutes" if meta.get("seconds") else "time not recorded"
-    return (f"mutmut {meta['mutmut']} at commit {meta['commit']}, on {meta['cpu']} ({meta['cores']} cores), "
+    rechecked = (f", the mutants it did not kill rechecked at commit {meta['rechecked_at']}"
+                 if meta.get("rechecked_at") else "")
+    return (f"mutmut {meta['mutmut']} at commit {meta['commit']}, on {meta['cpu']} ({meta['cores']} cores){rechecked}, "
             f"{took} for `make mutation`")
 
 
@@ -192,7 +225,7 @@ def main(argv: list[str]) -> int:
     by_module = results(codes)
     reasons = yaml.safe_load(SURVIVORS_FILE.read_text()) if SURVIVORS_FILE.exists() else {}
     rows = summarise(by_module, reasons or {})
-    meta = machine() | {"seconds": seconds}
+    meta = machine(recorded_run(root)) | {"seconds": seconds}
     md = ["# Mutation testing: how we know the tests bite", "",
           "`make mutation` (mutmut 3 over the modules behind every verdict and every update; tests/mutation.py "
           f"writes this file): {provenance(meta)}.", "", table(rows), "", "## The mutants that stay alive", ""]

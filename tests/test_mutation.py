@@ -67,10 +67,11 @@ def test_a_stopped_run_resumes_only_at_its_own_commit_on_a_clean_tree(tmp_path):
     assert meta == {"exit_code_by_key": codes | {"m.x_f__mutmut_2": None}, "other": "kept"}
     assert json.loads((root / RUN_FILE).read_text()) == {"commit": "abc123", "seconds": 60.0}
 
-    for commit, clean, why in [("def456", True, "another commit"), ("abc123", False, "uncommitted changes")]:
+    for commit, clean, why in [("def456", True, "another commit, src/ changed"), ("abc123", False,
+                                                                                  "uncommitted changes")]:
         root = tmp_path / why
         _run_dir(root, "abc123", 60.0, codes)
-        assert why in prepare(root, commit, clean=clean)
+        assert why in prepare(root, commit, clean=clean, unchanged=lambda since, commit: False)
         assert [p.name for p in root.iterdir()] == [RUN_FILE]
         assert json.loads((root / RUN_FILE).read_text()) == {"commit": commit, "seconds": 0.0}
 
@@ -88,3 +89,35 @@ def test_the_report_waits_for_every_mutant_and_counts_every_attempts_time(tmp_pa
     from mutation import add_seconds
 
     assert add_seconds(tmp_path / "mutants", 30.0) == 180.0
+
+
+def test_a_run_of_an_earlier_commit_with_src_unchanged_rechecks_what_it_did_not_kill(tmp_path):
+    """New tests only (src/ as it was): killed (exit 1, 3) and timed out (36) stay; survived (0), no tests (33),
+    interrupted (2) and suspicious (35) are reset to be tested again; untested stays untested. The record keeps
+    the mutants' commit and its seconds, and names the commit of the recheck."""
+    codes = {"m.x_f__mutmut_1": 1, "m.x_f__mutmut_2": 3, "m.x_f__mutmut_3": 36, "m.x_f__mutmut_4": 0,
+             "m.x_f__mutmut_5": 33, "m.x_f__mutmut_6": 2, "m.x_f__mutmut_7": 35, "m.x_f__mutmut_8": None}
+    root = _run_dir(tmp_path / "mutants", "abc123", 60.0, codes)
+    asked = []
+    said = prepare(root, "def456", clean=True, unchanged=lambda since, commit: asked.append((since, commit)) or True)
+    assert asked == [("abc123", "def456")]
+    assert "rechecking the run of commit abc123 at def456" in said and "4 mutants not killed" in said
+    meta = json.loads((root / "src" / "m" / "a.py.meta").read_text())
+    kept = {"m.x_f__mutmut_1": 1, "m.x_f__mutmut_2": 3, "m.x_f__mutmut_3": 36}
+    assert meta["exit_code_by_key"] == kept | dict.fromkeys(f"m.x_f__mutmut_{i}" for i in range(4, 9))
+    assert json.loads((root / RUN_FILE).read_text()) == {"commit": "abc123", "seconds": 60.0, "rechecked_at": "def456"}
+
+
+def test_src_unchanged_reads_git_for_src_only():
+    """Between a commit and itself src/ is unchanged; between the repository's first commit and HEAD it is not (the
+    package was written since)."""
+    import subprocess
+
+    from helpers import REPO
+    from mutation import src_unchanged
+
+    head = subprocess.run(["git", "rev-parse", "HEAD"], cwd=REPO, capture_output=True, text=True).stdout.strip()
+    first = subprocess.run(["git", "rev-list", "--max-parents=0", "HEAD"], cwd=REPO, capture_output=True,
+                           text=True).stdout.split()[0]
+    assert src_unchanged(head, head)
+    assert not src_unchanged(first, head)
