@@ -12,7 +12,7 @@ from datetime import datetime
 from pathlib import Path
 
 import pytest
-from helpers import TINY, TRAIN, attribution_switches, compose_cfg, fake_run, kill_when, logs_of, run_cli
+from helpers import TINY, TRAIN, attribution_switches, compose_cfg, fake_run, kill_when, logs_of, run_cli, wait_until
 
 from td3lab.config import ConfigError
 from td3lab.paths import SWEEPS_DIR
@@ -139,6 +139,54 @@ def test_sigkill_of_the_whole_sweep_then_rerun_equals_uninterrupted(tmp_path):
         assert f"resumed from {_run_dir(study, name, seed) / 'checkpoints' / 'latest.pt'}" in result.stderr
     for name, seed in RUNS:
         assert logs_of(_run_dir(study, name, seed)) == logs_of(_run_dir(reference / "runs" / "quick", name, seed))
+
+
+def test_sigterm_to_the_sweeps_process_stops_its_runs_checkpointed_and_a_later_job_does_not_start(tmp_path):
+    """Under the joblib launcher the runs train in worker processes that a signal to the sweep's own process does
+    not reach: `kill <pid>` of td3lab-train left them training on, orphaned. Now the sweep passes the SIGTERM on:
+    both running runs checkpoint at an episode's end (Pendulum: 200 steps) and read "interrupted", the third job,
+    which begins after, does not train (no run dir), the sweep exits 1 naming all three, and no worker is left
+    running. The same command then resumes the two from their checkpoints and completes all three."""
+    runs = [("baseline", 0), ("baseline", 1), ("baseline", 2)]
+    args = [*TINY_SWEEP[:1], "ablation=baseline", "seed=0,1,2", *TINY_SWEEP[3:], "train.total_steps=6000",
+            "train.checkpoint_every=400"]
+    study = tmp_path / "runs" / "quick"
+    proc = subprocess.Popen([TRAIN, *args], cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            start_new_session=True)
+    try:
+        def both_past_a_checkpoint() -> bool:
+            states = [RunDir(_run_dir(study, n, s)).read_status() for n, s in runs[:2]]
+            return all(st is not None and st["global_step"] >= 700 for st in states)
+
+        wait_until(both_past_a_checkpoint, proc)
+        workers = [json.loads((_run_dir(study, n, s) / ".lock").read_text())["pid"] for n, s in runs[:2]]
+        proc.send_signal(signal.SIGTERM)
+        out, err = proc.communicate(timeout=120)
+        deadline = time.monotonic() + 30
+        while any(Path(f"/proc/{pid}").exists() for pid in workers):  # the pool ends with its sweep
+            assert time.monotonic() < deadline, f"a worker of the stopped sweep still runs: {workers}"
+            time.sleep(0.1)
+    finally:  # whatever happened, nothing of the sweep outlives the test (its workers share its process group)
+        try:
+            os.killpg(proc.pid, signal.SIGKILL)
+        except ProcessLookupError:
+            pass
+        proc.wait()
+    assert proc.returncode == 1, err
+    for name, seed in runs[:2]:
+        status = _status(_run_dir(study, name, seed))
+        assert status["state"] == "interrupted" and "SIGTERM" in status["error"]
+        assert status["global_step"] % 200 == 0 and 700 <= status["global_step"] < 6000
+        assert (_run_dir(study, name, seed) / "checkpoints" / "latest.pt").exists()
+    assert not _run_dir(study, *runs[2]).exists()
+    assert "3 of 3 runs did not complete" in err and "not started: the sweep was stopped by SIGTERM" in err
+
+    result = run_cli(args, cwd=tmp_path)
+    assert result.returncode == 0, result.stderr
+    for name, seed in runs[:2]:
+        assert f"resumed from {_run_dir(study, name, seed) / 'checkpoints' / 'latest.pt'}" in result.stderr
+    for name, seed in runs:
+        assert _status(_run_dir(study, name, seed))["state"] == "completed"
 
 
 def test_a_failing_run_does_not_stop_the_others(tmp_cwd):

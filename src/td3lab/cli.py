@@ -25,7 +25,7 @@ from td3lab import schema
 from td3lab.config import ConfigError, check_keys, keys_allowed, register_configs
 from td3lab.paths import CONF_DIR, SWEEPS_DIR
 from td3lab.rundir import DamagedFile, NoLoadableCheckpoint, RunDir, RunDirBusy, io_error_message
-from td3lab.sweep import record_job, register_sweeps
+from td3lab.sweep import JOBS_DIR, record_job, register_sweeps
 from td3lab.text import num as _num
 
 
@@ -56,15 +56,27 @@ def _with_status(record: dict, run_dir: Path, error: str) -> dict:
     return {**record, **(RunDir(run_dir).read_status() or {}), "error": error}
 
 
+def _record(cfg: DictConfig, run_dir: Path, state: str) -> dict:
+    """A sweep's record of one run before it has trained: its name, seed, run dir and ``state``."""
+    return {"name": cfg.get("name"), "seed": cfg.get("seed"), "run_dir": str(run_dir), "state": state,
+            "global_step": 0, "total_steps": cfg.train.total_steps,
+            "overrides": HydraConfig.get().job.override_dirname if HydraConfig.initialized() else ""}
+
+
+def _not_started(cfg: DictConfig, run_dir: Path, signal_name: str) -> dict:
+    """The record of a sweep's job that began after the sweep was asked to stop: it did not train."""
+    _remove_if_empty(run_dir)  # Hydra made it for this job; a run dir with a run in it stays as it is
+    return _with_status(_record(cfg, run_dir, schema.INTERRUPTED), run_dir,
+                        f"not started: the sweep was stopped by {signal_name}; run the same command to resume")
+
+
 def _train_one(cfg: DictConfig, run_dir: Path) -> tuple[int, dict]:
     """Train one run; return its exit code and the record a sweep's table shows."""
     from td3lab import train
     from td3lab.losses import TrainingDiverged
     from td3lab.signals import Stopped
 
-    record = {"name": cfg.get("name"), "seed": cfg.get("seed"), "run_dir": str(run_dir), "state": schema.FAILED,
-              "global_step": 0, "total_steps": cfg.train.total_steps,
-              "overrides": HydraConfig.get().job.override_dirname if HydraConfig.initialized() else ""}
+    record = _record(cfg, run_dir, schema.FAILED)
     try:
         check_keys(OmegaConf.to_container(cfg, resolve=False))
         status, already = train.run(OmegaConf.to_object(cfg), run_dir, _hydra_files(cfg))
@@ -113,12 +125,23 @@ def _train_task(cfg: DictConfig) -> float | None:
     """One run; returns its final score (None unless it completed), which Hydra's tuning sweepers optimise."""
     hc = HydraConfig.get()
     run_dir = Path(hc.runtime.output_dir)
-    code, record = _train_one(cfg, run_dir)
-    if hc.mode == RunMode.MULTIRUN:
+    if hc.mode != RunMode.MULTIRUN:
+        code, record = _train_one(cfg, run_dir)
+        if code:
+            raise SystemExit(code)
+    else:
+        from td3lab.signals import defer_stops, job_running, stop_asked
+
+        jobs = Path(hc.sweep.dir) / JOBS_DIR
+        defer_stops()  # a stop that reaches this worker before the loop: kept for it, not the worker's end
+        with job_running(jobs, hc.job.num):
+            asked = stop_asked(jobs)
+            if asked:  # the sweep was stopped before this job began: it does not start
+                record = _not_started(cfg, run_dir, asked)
+            else:
+                code, record = _train_one(cfg, run_dir)
         # One failing run must not stop the others: the sweep's end reports it.
         record_job(hc.sweep.dir, hc.job.num, record)
-    elif code:
-        raise SystemExit(code)
     from td3lab.analysis.stats import final_score_of
 
     return final_score_of(run_dir)

@@ -102,10 +102,12 @@ class SweepReport(Callback):
 
     Hydra turns an exception in a callback into a warning, but lets SystemExit through: a sweep with a run
     that did not complete exits 1 from here, the last thing a multirun does. A launched job that wrote no
-    record is such a run: the sweep is never read as complete from fewer records than it launched jobs.
+    record is such a run: the sweep is never read as complete from fewer records than it launched jobs. Under
+    the joblib launcher, a SIGTERM, SIGUSR1 or SIGUSR2 to the sweep's process stops its runs (``ForwardStops``).
     """
 
     expected: list[str] | None = None
+    forward: Any = None  # ForwardStops, while a joblib sweep runs: a stop signal reaches its running jobs
 
     def on_multirun_start(self, config: DictConfig, **kwargs: Any) -> None:
         refused = refused_sweep_keys(config)
@@ -117,8 +119,14 @@ class SweepReport(Callback):
             raise SystemExit(2)
         self.expected = expected_jobs(config)
         shutil.rmtree(Path(config.hydra.sweep.dir) / JOBS_DIR, ignore_errors=True)
+        if "joblib" in str(OmegaConf.select(config, "hydra.launcher._target_")):  # the jobs run on this machine
+            from td3lab.signals import ForwardStops
+
+            self.forward = ForwardStops(Path(config.hydra.sweep.dir) / JOBS_DIR).__enter__()
 
     def on_multirun_end(self, config: DictConfig, **kwargs: Any) -> None:
+        if self.forward is not None:
+            self.forward.__exit__()
         jobs = read_jobs(config.hydra.sweep.dir)
         jobs += missing_records(jobs, self.expected, config.get("study"))
         print(format_table(jobs, live=False), flush=True)
