@@ -6,10 +6,11 @@ that survived.
 
 ``prepare`` (before ``mutmut run``) keeps mutants/ where it holds an unfinished run of this very commit on a clean
 tree, so a run stopped by a crash, a Ctrl-C or a bench resumes where it stopped (mutmut skips a mutant with a result;
-one whose check was interrupted is reset to be tested again). Where the run is of an earlier commit and nothing under
-src/ has changed since (new tests only), it rechecks: every mutant not killed is reset to be tested again against
-today's tests (mutmut finds the new tests and which functions they reach), the killed ones stay killed, and the
-report names both commits. Anything else (src/ changed, uncommitted changes, no run yet) starts afresh.
+one whose check was interrupted is reset to be tested again). Where the run is of an earlier commit and none of the
+mutated modules has changed since (new tests, or code around them), it rechecks: every mutant not killed is reset to
+be tested again against today's tests and today's other modules (mutmut finds the new tests and which functions
+they reach), the killed ones stay killed, and the report names both commits. Anything else (a mutated module
+changed, uncommitted changes, no run yet) starts afresh.
 
 ``report`` (after it) adds the attempt's wall time (``--seconds``, which make mutation measures) to the run's, and,
 once every mutant has a result, writes ``report.md`` (the table a module, then each survivor with its changed lines
@@ -67,10 +68,26 @@ def recorded_run(root: Path) -> dict:
     return json.loads(run_file.read_text()) if run_file.exists() else {}
 
 
-def src_unchanged(since: str, commit: str) -> bool:
-    """Nothing under src/ differs between the two commits (mutmut's copy of the package is still today's)."""
-    diff = subprocess.run(["git", "diff", "--quiet", since, commit, "--", "src"], capture_output=True)
+def mutated_modules() -> list[str]:
+    """The modules mutmut mutates: pyproject.toml's [tool.mutmut] only_mutate."""
+    import tomllib
+
+    return tomllib.loads(Path("pyproject.toml").read_text())["tool"]["mutmut"]["only_mutate"]
+
+
+def mutated_unchanged(since: str, commit: str) -> bool:
+    """None of the mutated modules differs between the two commits: the run's mutants are still today's."""
+    diff = subprocess.run(["git", "diff", "--quiet", since, commit, "--", *mutated_modules()], capture_output=True)
     return diff.returncode == 0
+
+
+def refresh_unmutated(root: Path) -> None:
+    """Remove mutmut's copies of src/'s other files (mutmut copies a file only where it has none), so that the
+    recheck runs against today's code around the mutated modules."""
+    mutated = {Path(m) for m in mutated_modules()}
+    for path in Path("src").rglob("*"):
+        if path.is_file() and path not in mutated:
+            (root / path).unlink(missing_ok=True)
 
 
 def reset_results(root: Path, reset: Callable[[int | None], bool]) -> int:
@@ -86,10 +103,11 @@ def reset_results(root: Path, reset: Callable[[int | None], bool]) -> int:
     return count
 
 
-def prepare(root: Path, commit: str, clean: bool, unchanged: Callable[[str, str], bool] = src_unchanged) -> str:
+def prepare(root: Path, commit: str, clean: bool,
+            unchanged: Callable[[str, str], bool] = mutated_unchanged) -> str:
     """Resume the run in ``root`` if it was made from ``commit`` and the tree is ``clean``; recheck its survivors if
-    it was made from an earlier commit whose src/ is ``unchanged``; else start afresh. Returns what it did, for make
-    mutation's output."""
+    it was made from an earlier commit whose mutated modules are ``unchanged``; else start afresh. Returns what it
+    did, for make mutation's output."""
     recorded = recorded_run(root)
     made = recorded.get("commit")
     if clean and commit and made == commit:
@@ -97,13 +115,14 @@ def prepare(root: Path, commit: str, clean: bool, unchanged: Callable[[str, str]
         return f"resuming the run of commit {commit} ({reset} interrupted checks to test again)"
     if clean and commit and made and unchanged(made, commit):
         reset = reset_results(root, lambda code: status_of(code) not in (KILLED, TIMEOUT))
+        refresh_unmutated(root)
         (root / RUN_FILE).write_text(json.dumps(recorded | {"rechecked_at": commit}) + "\n")
-        return (f"rechecking the run of commit {made} at {commit} (src/ unchanged): {reset} mutants not killed "
-                "to test against today's tests")
+        return (f"rechecking the run of commit {made} at {commit} (the mutated modules unchanged): {reset} "
+                "mutants not killed to test against today's tests and code")
     shutil.rmtree(root, ignore_errors=True)
     root.mkdir(parents=True)
     (root / RUN_FILE).write_text(json.dumps({"commit": commit, "seconds": 0.0}) + "\n")
-    why = ("uncommitted changes" if not clean else "a run of another commit, src/ changed since" if made
+    why = ("uncommitted changes" if not clean else "a run of another commit, a mutated module changed since" if made
            else "no run yet")
     return f"starting afresh ({why})"
 

@@ -67,7 +67,7 @@ def test_a_stopped_run_resumes_only_at_its_own_commit_on_a_clean_tree(tmp_path):
     assert meta == {"exit_code_by_key": codes | {"m.x_f__mutmut_2": None}, "other": "kept"}
     assert json.loads((root / RUN_FILE).read_text()) == {"commit": "abc123", "seconds": 60.0}
 
-    for commit, clean, why in [("def456", True, "another commit, src/ changed"), ("abc123", False,
+    for commit, clean, why in [("def456", True, "another commit, a mutated module changed"), ("abc123", False,
                                                                                   "uncommitted changes")]:
         root = tmp_path / why
         _run_dir(root, "abc123", 60.0, codes)
@@ -91,13 +91,21 @@ def test_the_report_waits_for_every_mutant_and_counts_every_attempts_time(tmp_pa
     assert add_seconds(tmp_path / "mutants", 30.0) == 180.0
 
 
-def test_a_run_of_an_earlier_commit_with_src_unchanged_rechecks_what_it_did_not_kill(tmp_path):
-    """New tests only (src/ as it was): killed (exit 1, 3) and timed out (36) stay; survived (0), no tests (33),
-    interrupted (2) and suspicious (35) are reset to be tested again; untested stays untested. The record keeps
-    the mutants' commit and its seconds, and names the commit of the recheck."""
+def test_a_run_of_an_earlier_commit_with_its_modules_unchanged_rechecks_what_it_did_not_kill(tmp_path, monkeypatch):
+    """New tests only (the mutated modules as they were): killed (exit 1, 3) and timed out (36) stay; survived
+    (0), no tests (33), interrupted (2) and suspicious (35) are reset to be tested again; untested stays
+    untested. mutmut's copy of an unmutated module is removed (it copies today's), the mutated one is kept. The
+    record keeps the mutants' commit and its seconds, and names the commit of the recheck."""
     codes = {"m.x_f__mutmut_1": 1, "m.x_f__mutmut_2": 3, "m.x_f__mutmut_3": 36, "m.x_f__mutmut_4": 0,
              "m.x_f__mutmut_5": 33, "m.x_f__mutmut_6": 2, "m.x_f__mutmut_7": 35, "m.x_f__mutmut_8": None}
-    root = _run_dir(tmp_path / "mutants", "abc123", 60.0, codes)
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "pyproject.toml").write_text('[tool.mutmut]\nonly_mutate = ["src/m/a.py"]\n')
+    for path in ("src/m/a.py", "src/m/b.py", "mutants/src/m/a.py", "mutants/src/m/b.py"):
+        (tmp_path / path).parent.mkdir(parents=True, exist_ok=True)
+        (tmp_path / path).write_text("x = 1\n")
+    root = tmp_path / "mutants"
+    (root / "src" / "m" / "a.py.meta").write_text(json.dumps({"exit_code_by_key": codes, "other": "kept"}))
+    (root / RUN_FILE).write_text(json.dumps({"commit": "abc123", "seconds": 60.0}))
     asked = []
     said = prepare(root, "def456", clean=True, unchanged=lambda since, commit: asked.append((since, commit)) or True)
     assert asked == [("abc123", "def456")]
@@ -106,18 +114,22 @@ def test_a_run_of_an_earlier_commit_with_src_unchanged_rechecks_what_it_did_not_
     kept = {"m.x_f__mutmut_1": 1, "m.x_f__mutmut_2": 3, "m.x_f__mutmut_3": 36}
     assert meta["exit_code_by_key"] == kept | dict.fromkeys(f"m.x_f__mutmut_{i}" for i in range(4, 9))
     assert json.loads((root / RUN_FILE).read_text()) == {"commit": "abc123", "seconds": 60.0, "rechecked_at": "def456"}
+    assert (root / "src" / "m" / "a.py").exists() and not (root / "src" / "m" / "b.py").exists()
 
 
-def test_src_unchanged_reads_git_for_src_only():
-    """Between a commit and itself src/ is unchanged; between the repository's first commit and HEAD it is not (the
-    package was written since)."""
+def test_mutated_unchanged_reads_git_for_the_mutated_modules_only():
+    """Between a commit and itself they are unchanged; between the repository's first commit and HEAD they are not
+    (they were written since); between HEAD and HEAD~ when HEAD changed none of them, unchanged."""
     import subprocess
 
-    from helpers import REPO
-    from mutation import src_unchanged
+    from mutation import mutated_modules, mutated_unchanged
 
-    head = subprocess.run(["git", "rev-parse", "HEAD"], cwd=REPO, capture_output=True, text=True).stdout.strip()
-    first = subprocess.run(["git", "rev-list", "--max-parents=0", "HEAD"], cwd=REPO, capture_output=True,
-                           text=True).stdout.split()[0]
-    assert src_unchanged(head, head)
-    assert not src_unchanged(first, head)
+    def git(*args: str) -> str:
+        return subprocess.run(["git", *args], capture_output=True, text=True).stdout
+
+    head = git("rev-parse", "HEAD").strip()
+    first = git("rev-list", "--max-parents=0", "HEAD").split()[0]
+    assert mutated_unchanged(head, head)
+    assert not mutated_unchanged(first, head)
+    touched = git("diff", "--name-only", "HEAD~", "HEAD").split()
+    assert mutated_unchanged("HEAD~", head) == (not set(touched) & set(mutated_modules()))
