@@ -85,3 +85,7 @@ td3lab.analysis.stats.x_final_score__mutmut_5: "equivalent: np.asarray without d
 td3lab.analysis.stats.x_final_score__mutmut_7: "equivalent: np.asarray without dtype=float, of evaluation means that are floats, or ints whose mean numpy takes as a float"
 td3lab.analysis.stats.x_final_score__mutmut_15: "equivalent: steps compared with a float threshold as ints or floats alike"
 td3lab.analysis.stats.x_final_score__mutmut_17: "equivalent: steps compared with a float threshold as ints or floats alike"
+
+# analysis/loops.py
+td3lab.analysis.loops.x_loop_figures__mutmut_7: "equivalent: zip(strict=None) is zip(strict=False), None being falsy"
+td3lab.analysis.loops.x_loop_figures__mutmut_10: "equivalent: zip without strict is zip(strict=False)"

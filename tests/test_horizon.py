@@ -140,6 +140,20 @@ def test_a_never_against_the_solve_threshold_reads_it_from_the_runs(tmp_path):
     assert (c.verdict, c.counts, c.note) == ("refuted", "1 of 2", "first at episode 3")
 
 
+def test_a_never_on_the_evaluations_rises_at_an_evaluation_equal_to_the_solve_threshold(tmp_path):
+    """threshold: solved on the evaluations is the runs' own solve threshold (50 in their config), reached at an
+    evaluation equal to it (>=): run 0 evaluates 49.9 after episode 2, exactly 50 after 4, 60 after 6, so it
+    first rose at episode 4 (not 6), within the horizon of 5; run 1 never does."""
+    path = tmp_path / "solved.yaml"
+    path.write_text(CLAIMS.replace("{label: evaluations, measure: eval_reached, threshold: 0,",
+                                   "{label: evaluations, measure: eval_reached, threshold: solved,"))
+    s = tmp_path / "s1"
+    run(s, "never", 0, 6, {2: 49.9, 4: 50.0, 6: 60.0})
+    run(s, "never", 1, 6, LOW)
+    c = _cell(read_claims(path), [s], "never", "evaluations")
+    assert (c.verdict, c.counts, c.note) == ("refuted", "1 of 2", "first at episode 4")
+
+
 def test_a_never_no_study_refutes_short_of_the_horizon_is_not_run_to_it(tmp_path, claims):
     """Only 3 of the horizon's 5 episodes: the cell says so, with short's own verdict labelled by its budget."""
     short = tmp_path / "short"

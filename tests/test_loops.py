@@ -85,11 +85,12 @@ def test_compare_keeps_the_configurations_every_loop_ran_and_names_the_others(tm
 
 def test_each_loops_panel_is_drawn_and_titled_even_where_a_loop_has_no_run_yet(tmp_path):
     """One row a configuration, one column a loop, each panel titled '<configuration>\\n<loop>': a loop whose
-    sweep has not completed a configuration still gets its (empty) panel, so the columns stay aligned."""
+    sweep has not completed a configuration still gets its (empty) panel, so the columns stay aligned; each loop in
+    its own colour and label."""
     import shutil
 
     from td3lab.analysis.claims import read_claims
-    from td3lab.analysis.loops import compared, load_loops, loop_figures
+    from td3lab.analysis.loops import LOOP_COLORS, compared, load_loops, loop_figures
 
     part, pending = tmp_path / "part", tmp_path / "pending"
     for name in ("small_tau", "no_exploration_noise"):
@@ -101,9 +102,17 @@ def test_each_loops_panel_is_drawn_and_titled_even_where_a_loop_has_no_run_yet(t
     loops = load_loops({"per_step": REPO / "results" / "ablation", "part": part, "pending": pending}, [study])
     names = compared(loops, study)
     assert names == ["no_exploration_noise", "small_tau"]
-    for stem, fig in loop_figures(loops, names, study.env).items():
+    figs = loop_figures(loops, names, study.env)
+    for stem, fig in figs.items():
         titles = [ax.get_title() for ax in fig.axes if ax.get_title()]
         # Each title names the configuration, the loop and its runs: three each, none yet in the pending loop.
         n = dict.fromkeys(loops, "(n=3)")
         assert titles == [f"{c}\n{label} " + (n[label] if (c, label) != ("small_tau", "pending") else "(no run)")
                           for c in names for label in loops], stem
+        # Each loop's mean is drawn in its own colour (LOOP_COLORS, in the loops' order) under its own label.
+        for colour, label in zip(LOOP_COLORS, loops, strict=False):
+            drawn = {line.get_color() for ax in fig.axes for line in ax.get_lines()
+                     if line.get_label() == f"{label} (n=3)"}
+            assert drawn == {colour}, (stem, label)
+    # The training figure smooths over the study's 100-episode window (write_loops gives none), and says so.
+    assert "training return, 100-episode moving average" in figs["loops_training"]._suptitle.get_text()
