@@ -6,11 +6,11 @@ that survived.
 
 ``prepare`` (before ``mutmut run``) keeps mutants/ where it holds an unfinished run of this very commit on a clean
 tree, so a run stopped by a crash, a Ctrl-C or a bench resumes where it stopped (mutmut skips a mutant with a result;
-one whose check was interrupted is reset to be tested again). Where the run is of an earlier commit and none of the
-mutated modules has changed since (new tests, or code around them), it rechecks: every mutant not killed is reset to
-be tested again against today's tests and today's other modules (mutmut finds the new tests and which functions
-they reach), the killed ones stay killed, and the report names both commits. Anything else (a mutated module
-changed, uncommitted changes, no run yet) starts afresh.
+one whose check was interrupted is reset to be tested again). Where the run is of another commit, it rechecks:
+every mutant not killed is reset to be tested again against today's tests and today's other modules (mutmut finds
+the new tests and which functions they reach), the killed ones stay killed, and the report names both commits; in a
+mutated module that changed, mutmut itself makes the changed functions' mutants afresh (it keys a function's results
+on its source's hash). Anything else (uncommitted changes, no run yet) starts afresh.
 
 ``report`` (after it) adds the attempt's wall time (``--seconds``, which make mutation measures) to the run's, and,
 once every mutant has a result, writes ``report.md`` (the table a module, then each survivor with its changed lines
@@ -105,26 +105,25 @@ def reset_results(root: Path, reset: Callable[[int | None], bool]) -> int:
 
 def prepare(root: Path, commit: str, clean: bool,
             unchanged: Callable[[str, str], bool] = mutated_unchanged) -> str:
-    """Resume the run in ``root`` if it was made from ``commit`` and the tree is ``clean``; recheck its survivors if
-    it was made from an earlier commit whose mutated modules are ``unchanged``; else start afresh. Returns what it
-    did, for make mutation's output."""
+    """Resume the run in ``root`` if it was made from ``commit`` and the tree is ``clean``; recheck what it did not
+    kill if it was made from another commit; else start afresh. Returns what it did, for make mutation's output."""
     recorded = recorded_run(root)
     made = recorded.get("commit")
     if clean and commit and made == commit:
         reset = reset_results(root, lambda code: code == INTERRUPTED_EXIT_CODE)
         return f"resuming the run of commit {commit} ({reset} interrupted checks to test again)"
-    if clean and commit and made and unchanged(made, commit):
+    if clean and commit and made:
         reset = reset_results(root, lambda code: status_of(code) not in (KILLED, TIMEOUT))
         refresh_unmutated(root)
         (root / RUN_FILE).write_text(json.dumps(recorded | {"rechecked_at": commit}) + "\n")
-        return (f"rechecking the run of commit {made} at {commit} (the mutated modules unchanged): {reset} "
-                "mutants not killed to test against today's tests and code")
+        changed = ("the mutated modules unchanged" if unchanged(made, commit) else
+                   "a mutated module changed: mutmut makes its changed functions' mutants afresh")
+        return (f"rechecking the run of commit {made} at {commit} ({changed}): {reset} mutants not killed to test "
+                "against today's tests and code")
     shutil.rmtree(root, ignore_errors=True)
     root.mkdir(parents=True)
     (root / RUN_FILE).write_text(json.dumps({"commit": commit, "seconds": 0.0}) + "\n")
-    why = ("uncommitted changes" if not clean else "a run of another commit, a mutated module changed since" if made
-           else "no run yet")
-    return f"starting afresh ({why})"
+    return f"starting afresh ({'uncommitted changes' if not clean else 'no run yet'})"
 
 
 def add_seconds(root: Path, seconds: float | None) -> float | None:

@@ -6,6 +6,8 @@ import json
 import sys
 from pathlib import Path
 
+import pytest
+
 sys.path.insert(0, str(Path(__file__).parent))
 from mutation import RUN_FILE, main, prepare, summarise, table  # noqa: E402
 
@@ -59,7 +61,8 @@ def test_the_docs_table_is_the_committed_reports_and_covers_every_module_mutmut_
 
 def test_a_stopped_run_resumes_only_at_its_own_commit_on_a_clean_tree(tmp_path):
     """mutmut keeps a result and skips its mutant on the next run; a check stopped midway (exit code 2) is reset to
-    be tested again, every other result stays. Another commit or uncommitted changes: mutants/ starts empty."""
+    be tested again, every other result stays. Uncommitted changes, at this commit or another: mutants/ starts
+    empty."""
     codes = {"m.x_f__mutmut_1": 1, "m.x_f__mutmut_2": 2, "m.x_f__mutmut_3": None, "m.x_f__mutmut_4": 0}
     root = _run_dir(tmp_path / "mutants", "abc123", 60.0, codes)
     assert "1 interrupted" in prepare(root, "abc123", clean=True)
@@ -67,11 +70,10 @@ def test_a_stopped_run_resumes_only_at_its_own_commit_on_a_clean_tree(tmp_path):
     assert meta == {"exit_code_by_key": codes | {"m.x_f__mutmut_2": None}, "other": "kept"}
     assert json.loads((root / RUN_FILE).read_text()) == {"commit": "abc123", "seconds": 60.0}
 
-    for commit, clean, why in [("def456", True, "another commit, a mutated module changed"), ("abc123", False,
-                                                                                  "uncommitted changes")]:
-        root = tmp_path / why
+    for commit, clean, why in [("def456", False, "uncommitted changes"), ("abc123", False, "uncommitted changes")]:
+        root = tmp_path / f"{commit}-{why}"
         _run_dir(root, "abc123", 60.0, codes)
-        assert why in prepare(root, commit, clean=clean, unchanged=lambda since, commit: False)
+        assert why in prepare(root, commit, clean=clean)
         assert [p.name for p in root.iterdir()] == [RUN_FILE]
         assert json.loads((root / RUN_FILE).read_text()) == {"commit": commit, "seconds": 0.0}
 
@@ -91,8 +93,10 @@ def test_the_report_waits_for_every_mutant_and_counts_every_attempts_time(tmp_pa
     assert add_seconds(tmp_path / "mutants", 30.0) == 180.0
 
 
-def test_a_run_of_an_earlier_commit_with_its_modules_unchanged_rechecks_what_it_did_not_kill(tmp_path, monkeypatch):
-    """New tests only (the mutated modules as they were): killed (exit 1, 3) and timed out (36) stay; survived
+@pytest.mark.parametrize("unchanged", [True, False])
+def test_a_run_of_another_commit_rechecks_what_it_did_not_kill(tmp_path, monkeypatch, unchanged):
+    """At another commit (new tests; the mutated modules as they were or changed, which mutmut handles by each
+    function's hash, so the message only says which): killed (exit 1, 3) and timed out (36) stay; survived
     (0), no tests (33), interrupted (2) and suspicious (35) are reset to be tested again; untested stays
     untested. mutmut's copy of an unmutated module is removed (it copies today's), the mutated one is kept. The
     record keeps the mutants' commit and its seconds, and names the commit of the recheck."""
@@ -107,9 +111,11 @@ def test_a_run_of_an_earlier_commit_with_its_modules_unchanged_rechecks_what_it_
     (root / "src" / "m" / "a.py.meta").write_text(json.dumps({"exit_code_by_key": codes, "other": "kept"}))
     (root / RUN_FILE).write_text(json.dumps({"commit": "abc123", "seconds": 60.0}))
     asked = []
-    said = prepare(root, "def456", clean=True, unchanged=lambda since, commit: asked.append((since, commit)) or True)
+    said = prepare(root, "def456", clean=True,
+                   unchanged=lambda since, commit: asked.append((since, commit)) or unchanged)
     assert asked == [("abc123", "def456")]
     assert "rechecking the run of commit abc123 at def456" in said and "4 mutants not killed" in said
+    assert ("the mutated modules unchanged" in said) == unchanged
     meta = json.loads((root / "src" / "m" / "a.py.meta").read_text())
     kept = {"m.x_f__mutmut_1": 1, "m.x_f__mutmut_2": 3, "m.x_f__mutmut_3": 36}
     assert meta["exit_code_by_key"] == kept | dict.fromkeys(f"m.x_f__mutmut_{i}" for i in range(4, 9))
