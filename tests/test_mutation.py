@@ -139,3 +139,23 @@ def test_mutated_unchanged_reads_git_for_the_mutated_modules_only():
     assert not mutated_unchanged(first, head)
     touched = git("diff", "--name-only", "HEAD~", "HEAD").split()
     assert mutated_unchanged("HEAD~", head) == (not set(touched) & set(mutated_modules()))
+
+
+def test_a_mutants_slow_tests_are_left_out_where_a_quicker_one_reaches_it_and_the_rest_run_cheapest_first():
+    """Durations as mutmut measured them: a module's tests a, b (2 s, 1 s: 3 s in all), c's (0.5 s), and two slow
+    ones (20 s, 15 s: at the 15 s bound). With a quicker test beside them the slow ones are left out, and c's module
+    (0.5 s) runs before a's (3 s), b before a within it. Where only slow tests reach a mutant, they all run."""
+    from types import SimpleNamespace
+
+    from conftest import mutant_selection
+
+    def item(module: str, name: str):
+        return SimpleNamespace(nodeid=f"tests/{module}.py::{name}", module=SimpleNamespace(__name__=module))
+
+    a, b, c = item("test_a", "a"), item("test_a", "b"), item("test_c", "c")
+    slow, bound = item("test_s", "slow"), item("test_s", "bound")
+    duration = {a.nodeid: 2.0, b.nodeid: 1.0, c.nodeid: 0.5, slow.nodeid: 20.0, bound.nodeid: 15.0}
+    kept, left_out = mutant_selection([slow, a, bound, b, c], duration)
+    assert kept == [c, b, a] and left_out == [slow, bound]
+    kept, left_out = mutant_selection([slow, bound], duration)
+    assert kept == [bound, slow] and left_out == []
