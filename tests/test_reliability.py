@@ -377,3 +377,50 @@ def test_sigterm_under_submitits_slurm_executor_ends_the_job_without_a_result(mo
     else:
         stopped.hand_over()
     assert calls == [signum]
+
+
+def test_a_signal_repeated_within_a_second_is_one_stop_and_another_stops_at_once():
+    """A SIGTERM to a sweep's process group reaches a worker twice (directly and passed on by the sweep): the same
+    signal again within StopSignals.REPEAT_S is the same stop; a different one, or the same a second later, stops
+    at once (KeyboardInterrupt)."""
+    from td3lab.signals import StopSignals
+
+    with StopSignals() as stop:
+        os.kill(os.getpid(), signal.SIGTERM)
+        os.kill(os.getpid(), signal.SIGTERM)
+        assert stop.signum == signal.SIGTERM
+        with pytest.raises(KeyboardInterrupt):
+            os.kill(os.getpid(), signal.SIGUSR1)
+        stop.at -= StopSignals.REPEAT_S
+        with pytest.raises(KeyboardInterrupt):
+            os.kill(os.getpid(), signal.SIGTERM)
+
+
+def test_a_stop_that_reaches_a_sweeps_worker_before_its_loop_is_kept_for_that_job_only(tmp_path):
+    """defer_stops (a joblib worker, before its job): a SIGTERM while the job sets up does not end the worker; the
+    loop's StopSignals starts with it (the run stops at its first episode's end), and hand_over does not call the
+    deferring handler back. A kept stop the job never used is dropped when the job ends, so the next job in that
+    worker trains."""
+    from td3lab import signals
+
+    before = {sig: signal.getsignal(sig) for sig in signals.StopSignals.SIGNALS}
+    try:
+        with signals.job_running(tmp_path, 7):
+            assert signals.running_jobs(tmp_path) == {os.getpid()}  # what the sweep's ForwardStops signals
+            signals.defer_stops()
+            os.kill(os.getpid(), signal.SIGTERM)  # the default action would end this process
+            with signals.StopSignals() as stop:
+                assert stop.signum == signal.SIGTERM
+            assert signals._pending is None
+            stopped = stop.stopped(global_step=200)
+            stopped.hand_over()  # previous handler: the deferring one, not called back
+            assert signals._pending is None
+            os.kill(os.getpid(), signal.SIGUSR1)  # kept, never used by a loop
+            assert signals._pending == signal.SIGUSR1
+        assert signals._pending is None and signals.running_jobs(tmp_path) == set()
+        with signals.StopSignals() as stop:
+            assert stop.signum is None
+    finally:
+        for sig, handler in before.items():
+            signal.signal(sig, handler)
+        signals._pending = None

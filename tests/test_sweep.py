@@ -141,27 +141,30 @@ def test_sigkill_of_the_whole_sweep_then_rerun_equals_uninterrupted(tmp_path):
         assert logs_of(_run_dir(study, name, seed)) == logs_of(_run_dir(reference / "runs" / "quick", name, seed))
 
 
-def test_sigterm_to_the_sweeps_process_stops_its_runs_checkpointed_and_a_later_job_does_not_start(tmp_path):
+@pytest.mark.parametrize("n_jobs", [2, 1])
+def test_sigterm_to_the_sweeps_process_stops_its_runs_checkpointed_and_a_later_job_does_not_start(tmp_path, n_jobs):
     """Under the joblib launcher the runs train in worker processes that a signal to the sweep's own process does
     not reach: `kill <pid>` of td3lab-train left them training on, orphaned. Now the sweep passes the SIGTERM on:
-    both running runs checkpoint at an episode's end (Pendulum: 200 steps) and read "interrupted", the third job,
-    which begins after, does not train (no run dir), the sweep exits 1 naming all three, and no worker is left
-    running. The same command then resumes the two from their checkpoints and completes all three."""
+    the running runs (two workers; with n_jobs=1 the one run, in the sweep's own process) checkpoint at an
+    episode's end (Pendulum: 200 steps) and read "interrupted", the jobs that would begin after do not train (no
+    run dir), the sweep exits 1 naming all three, and no worker is left running. The same command then resumes
+    the stopped runs from their checkpoints and completes all three."""
     runs = [("baseline", 0), ("baseline", 1), ("baseline", 2)]
-    args = [*TINY_SWEEP[:1], "ablation=baseline", "seed=0,1,2", *TINY_SWEEP[3:], "train.total_steps=6000",
-            "train.checkpoint_every=400"]
+    args = [*TINY_SWEEP[:1], "ablation=baseline", "seed=0,1,2", f"hydra.launcher.n_jobs={n_jobs}", *TINY_SWEEP[4:],
+            "train.total_steps=6000", "train.checkpoint_every=400"]
+    running, later = runs[:n_jobs], runs[n_jobs:]
     study = tmp_path / "runs" / "quick"
-    proc = subprocess.Popen([TRAIN, *args], cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                            start_new_session=True)
+    with open(tmp_path / "out.txt", "w") as out, open(tmp_path / "err.txt", "w") as err:
+        proc = subprocess.Popen([TRAIN, *args], cwd=tmp_path, stdout=out, stderr=err, start_new_session=True)
     try:
-        def both_past_a_checkpoint() -> bool:
-            states = [RunDir(_run_dir(study, n, s)).read_status() for n, s in runs[:2]]
+        def running_past_a_checkpoint() -> bool:
+            states = [RunDir(_run_dir(study, n, s)).read_status() for n, s in running]
             return all(st is not None and st["global_step"] >= 700 for st in states)
 
-        wait_until(both_past_a_checkpoint, proc)
-        workers = [json.loads((_run_dir(study, n, s) / ".lock").read_text())["pid"] for n, s in runs[:2]]
+        wait_until(running_past_a_checkpoint, proc)
+        workers = [json.loads((_run_dir(study, n, s) / ".lock").read_text())["pid"] for n, s in running]
         proc.send_signal(signal.SIGTERM)
-        out, err = proc.communicate(timeout=120)
+        proc.wait(timeout=120)
         deadline = time.monotonic() + 30
         while any(Path(f"/proc/{pid}").exists() for pid in workers):  # the pool ends with its sweep
             assert time.monotonic() < deadline, f"a worker of the stopped sweep still runs: {workers}"
@@ -172,18 +175,20 @@ def test_sigterm_to_the_sweeps_process_stops_its_runs_checkpointed_and_a_later_j
         except ProcessLookupError:
             pass
         proc.wait()
+    err = (tmp_path / "err.txt").read_text()
     assert proc.returncode == 1, err
-    for name, seed in runs[:2]:
+    for name, seed in running:
         status = _status(_run_dir(study, name, seed))
         assert status["state"] == "interrupted" and "SIGTERM" in status["error"]
         assert status["global_step"] % 200 == 0 and 700 <= status["global_step"] < 6000
         assert (_run_dir(study, name, seed) / "checkpoints" / "latest.pt").exists()
-    assert not _run_dir(study, *runs[2]).exists()
+    for name, seed in later:
+        assert not _run_dir(study, name, seed).exists()
     assert "3 of 3 runs did not complete" in err and "not started: the sweep was stopped by SIGTERM" in err
 
     result = run_cli(args, cwd=tmp_path)
     assert result.returncode == 0, result.stderr
-    for name, seed in runs[:2]:
+    for name, seed in running:
         assert f"resumed from {_run_dir(study, name, seed) / 'checkpoints' / 'latest.pt'}" in result.stderr
     for name, seed in runs:
         assert _status(_run_dir(study, name, seed))["state"] == "completed"

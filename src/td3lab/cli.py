@@ -66,8 +66,11 @@ def _record(cfg: DictConfig, run_dir: Path, state: str) -> dict:
 def _not_started(cfg: DictConfig, run_dir: Path, signal_name: str) -> dict:
     """The record of a sweep's job that began after the sweep was asked to stop: it did not train."""
     _remove_if_empty(run_dir)  # Hydra made it for this job; a run dir with a run in it stays as it is
-    return _with_status(_record(cfg, run_dir, schema.INTERRUPTED), run_dir,
-                        f"not started: the sweep was stopped by {signal_name}; run the same command to resume")
+    record = _with_status(_record(cfg, run_dir, schema.INTERRUPTED), run_dir,
+                          f"not started: the sweep was stopped by {signal_name}; run the same command to resume")
+    if record["state"] == schema.COMPLETED:  # completed before: the sweep's table counts it so
+        return {**record, "error": None}
+    return {**record, "state": schema.INTERRUPTED}  # never a stale "running" of a run killed earlier
 
 
 def _train_one(cfg: DictConfig, run_dir: Path) -> tuple[int, dict]:
@@ -130,11 +133,15 @@ def _train_task(cfg: DictConfig) -> float | None:
         if code:
             raise SystemExit(code)
     else:
-        from td3lab.signals import defer_stops, job_running, stop_asked
+        from contextlib import nullcontext
+
+        from td3lab.signals import defer_stops, forwarded_here, job_running, stop_asked
 
         jobs = Path(hc.sweep.dir) / JOBS_DIR
-        defer_stops()  # a stop that reaches this worker before the loop: kept for it, not the worker's end
-        with job_running(jobs, hc.job.num):
+        worker = forwarded_here(jobs)  # a joblib worker, which the sweep passes its stop signals on to
+        if worker:
+            defer_stops()  # a stop that reaches it before the loop: kept for the loop, not the worker's end
+        with job_running(jobs, hc.job.num) if worker else nullcontext():
             asked = stop_asked(jobs)
             if asked:  # the sweep was stopped before this job began: it does not start
                 record = _not_started(cfg, run_dir, asked)

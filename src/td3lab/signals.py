@@ -5,7 +5,9 @@ from __future__ import annotations
 
 import os
 import signal
-from collections.abc import Callable, Iterable
+import time
+from collections.abc import Callable, Iterable, Iterator
+from contextlib import contextmanager
 from pathlib import Path
 
 
@@ -25,7 +27,7 @@ class Stopped(Exception):
         is then reported as ended without a result).
         """
         h = self.previous_handler
-        if callable(h) and h not in (signal.SIG_DFL, signal.SIG_IGN, signal.default_int_handler):
+        if callable(h) and h not in (signal.SIG_DFL, signal.SIG_IGN, signal.default_int_handler, _remember):
             h(self.signum, None)
         if self.signum == signal.SIGTERM and os.environ.get("SUBMITIT_EXECUTOR") == "slurm":
             raise SystemExit(128 + signal.SIGTERM)
@@ -34,14 +36,19 @@ class Stopped(Exception):
 class StopSignals:
     """While entered, SIGTERM, SIGUSR1 and SIGUSR2 set ``signum``: the loop stops at the end of the current episode.
 
-    A second signal stops at once (from the last checkpoint). The handlers that were there (Slurm's
-    submitit installs its own) are kept, restored on exit, and called once the state is saved.
+    A second signal stops at once (from the last checkpoint), unless it is the same signal within ``REPEAT_S`` of the
+    first: a signal to a process group reaches a sweep's worker twice, directly and passed on by the sweep
+    (``ForwardStops``). The handlers that were there (Slurm's submitit installs its own) are kept, restored on exit,
+    and called once the state is saved.
     """
+
+    REPEAT_S = 1.0
 
     SIGNALS = (signal.SIGTERM, signal.SIGUSR1, signal.SIGUSR2)
 
     def __init__(self) -> None:
         self.signum: int | None = None
+        self.at = 0.0  # time.monotonic() of the first signal
         self.previous: dict[int, object] = {}
 
     def __enter__(self) -> StopSignals:
@@ -51,16 +58,19 @@ class StopSignals:
                 self.previous[sig] = signal.signal(sig, self._handle)
         except ValueError:  # not the main thread: no handlers, the process stops as it would have
             self.restore()
-        self.signum, _pending = _pending, None  # one that reached a sweep's job before its loop began
+        if self.signum is None and _pending is not None:  # one that reached a sweep's job before its loop began
+            self.signum, self.at = _pending, time.monotonic()
+        _pending = None
         return self
 
     def __exit__(self, *exc) -> None:
         self.restore()
 
     def _handle(self, signum: int, frame) -> None:
-        if self.signum is not None:
+        if self.signum is None:
+            self.signum, self.at = signum, time.monotonic()
+        elif signum != self.signum or time.monotonic() - self.at >= self.REPEAT_S:
             raise KeyboardInterrupt
-        self.signum = signum
 
     def stopped(self, global_step: int) -> Stopped:
         """The exception that ends the run, once its checkpoint is saved."""
@@ -85,9 +95,13 @@ def _remember(signum: int, frame) -> None:
 def defer_stops() -> None:
     """In a sweep's worker process, before its job: a stop signal that comes outside the training loop (while the
     job sets up, or between jobs) is kept for the loop, which then stops at its first episode's end, instead of
-    ending the worker, and with it the sweep's pool of workers."""
-    for sig in StopSignals.SIGNALS:
-        signal.signal(sig, _remember)
+    ending the worker, and with it the sweep's pool of workers. Only in the workers of a sweep that passes its
+    signals on (``forwarded_here``): under submitit the handlers it installs to requeue must stay."""
+    try:
+        for sig in StopSignals.SIGNALS:
+            signal.signal(sig, _remember)
+    except ValueError:  # not the main thread (a threading backend): the job runs as it would have
+        pass
 
 
 def loky_workers() -> set[int]:
@@ -118,12 +132,16 @@ class ForwardStops:
                 self.previous[sig] = signal.signal(sig, self._handle)
         except ValueError:  # not the main thread: nothing to forward from
             self.__exit__()
+            return self
+        self.jobs.mkdir(parents=True, exist_ok=True)
+        (self.jobs / FORWARDER).write_text(str(os.getpid()))
         return self
 
     def __exit__(self, *exc) -> None:
         for sig, handler in self.previous.items():
             signal.signal(sig, handler)
         self.previous = {}
+        (self.jobs / FORWARDER).unlink(missing_ok=True)
 
     def _handle(self, signum: int, frame) -> None:
         self.jobs.mkdir(parents=True, exist_ok=True)
@@ -136,8 +154,18 @@ class ForwardStops:
                 pass
 
 
-STOP_MARK = "stop"  # in a sweep's jobs dir: the signal that asked the sweep to stop
-JOB_PID = ".pid"    # in a sweep's jobs dir: <job number>.pid, the process running that job, while it runs
+STOP_MARK = "stop"        # in a sweep's jobs dir: the signal that asked the sweep to stop
+FORWARDER = "forwarder"   # in a sweep's jobs dir: the pid of the sweep's process, while it passes signals on
+JOB_PID = ".pid"          # in a sweep's jobs dir: <job number>.pid, the process running that job, while it runs
+
+
+def forwarded_here(jobs: Path) -> bool:
+    """This process is a worker of a sweep that passes its stop signals on (``ForwardStops``): the sweep's own
+    process, where ``n_jobs=1`` runs the jobs, is not, nor is a job under submitit or Ray."""
+    try:
+        return int((jobs / FORWARDER).read_text()) != os.getpid()
+    except (OSError, ValueError):
+        return False
 
 
 def running_jobs(jobs: Path) -> set[int]:
@@ -151,19 +179,19 @@ def running_jobs(jobs: Path) -> set[int]:
     return pids
 
 
-class job_running:
-    """While entered, ``<jobs>/<num>.pid`` names this process: the sweep's ``ForwardStops`` signals it."""
-
-    def __init__(self, jobs: Path, num: int) -> None:
-        self.path = jobs / f"{num:05d}{JOB_PID}"
-
-    def __enter__(self) -> job_running:
-        self.path.parent.mkdir(parents=True, exist_ok=True)
-        self.path.write_text(str(os.getpid()))
-        return self
-
-    def __exit__(self, *exc) -> None:
-        self.path.unlink(missing_ok=True)
+@contextmanager
+def job_running(jobs: Path, num: int) -> Iterator[None]:
+    """While entered, ``<jobs>/<num>.pid`` names this process, which the sweep's ``ForwardStops`` signals; on exit a
+    stop kept for the loop and not used (``defer_stops``) is dropped, so that it cannot stop a later job."""
+    global _pending
+    path = jobs / f"{num:05d}{JOB_PID}"
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(str(os.getpid()))
+    try:
+        yield
+    finally:
+        path.unlink(missing_ok=True)
+        _pending = None
 
 
 def stop_asked(jobs: Path) -> str | None:
