@@ -103,17 +103,18 @@ def reset_results(root: Path, reset: Callable[[int | None], bool]) -> int:
     return count
 
 
-def prepare(root: Path, commit: str, clean: bool,
-            unchanged: Callable[[str, str], bool] = mutated_unchanged) -> str:
+def prepare(root: Path, commit: str, clean: bool, unchanged: Callable[[str, str], bool] = mutated_unchanged,
+            status: Callable[[int | None], str] = status_of) -> str:
     """Resume the run in ``root`` if it was made from ``commit`` and the tree is ``clean``; recheck what it did not
-    kill if it was made from another commit; else start afresh. Returns what it did, for make mutation's output."""
+    kill if it was made from another commit; else start afresh. ``status``: mutmut's word for an exit code. Returns
+    what it did, for make mutation's output."""
     recorded = recorded_run(root)
     made = recorded.get("commit")
     if clean and commit and made == commit:
         reset = reset_results(root, lambda code: code == INTERRUPTED_EXIT_CODE)
         return f"resuming the run of commit {commit} ({reset} interrupted checks to test again)"
     if clean and commit and made:
-        reset = reset_results(root, lambda code: status_of(code) not in (KILLED, TIMEOUT))
+        reset = reset_results(root, lambda code: status(code) not in (KILLED, TIMEOUT))
         refresh_unmutated(root)
         (root / RUN_FILE).write_text(json.dumps(recorded | {"rechecked_at": commit}) + "\n")
         changed = ("the mutated modules unchanged" if unchanged(made, commit) else

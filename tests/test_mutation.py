@@ -111,7 +111,10 @@ def test_a_run_of_another_commit_rechecks_what_it_did_not_kill(tmp_path, monkeyp
     (root / "src" / "m" / "a.py.meta").write_text(json.dumps({"exit_code_by_key": codes, "other": "kept"}))
     (root / RUN_FILE).write_text(json.dumps({"commit": "abc123", "seconds": 60.0}))
     asked = []
-    said = prepare(root, "def456", clean=True,
+    # mutmut's words for these codes (mutmut.stats.status_by_exit_code), given here: make test has no mutmut
+    words = {1: "killed", 3: "killed", 36: "timeout", 0: "survived", 33: "no tests", 2: "check was interrupted by user",
+             35: "suspicious"}
+    said = prepare(root, "def456", clean=True, status=words.__getitem__,
                    unchanged=lambda since, commit: asked.append((since, commit)) or unchanged)
     assert asked == [("abc123", "def456")]
     assert "rechecking the run of commit abc123 at def456" in said and "4 mutants not killed" in said
