@@ -53,11 +53,7 @@ class StopSignals:
 
     def __enter__(self) -> StopSignals:
         global _pending
-        try:
-            for sig in self.SIGNALS:
-                self.previous[sig] = signal.signal(sig, self._handle)
-        except ValueError:  # not the main thread: no handlers, the process stops as it would have
-            self.restore()
+        self.previous = _install(self._handle)  # off the main thread none: the process stops as it would have
         if self.signum is None and _pending is not None:  # one that reached a sweep's job before its loop began
             self.signum, self.at = _pending, time.monotonic()
         _pending = None
@@ -79,9 +75,26 @@ class StopSignals:
         return Stopped(self.signum, message, self.previous.get(self.signum))
 
     def restore(self) -> None:
-        for sig, handler in self.previous.items():
-            signal.signal(sig, handler)
+        _restore(self.previous)
         self.previous = {}
+
+
+def _install(handler: Callable) -> dict[int, object]:
+    """``handler`` for each stop signal; the handlers it replaced, to give back to ``_restore``. Off the main thread,
+    where Python allows no handler, it installs none and returns {}."""
+    previous: dict[int, object] = {}
+    try:
+        for sig in StopSignals.SIGNALS:
+            previous[sig] = signal.signal(sig, handler)
+    except ValueError:
+        _restore(previous)
+        return {}
+    return previous
+
+
+def _restore(previous: dict[int, object]) -> None:
+    for sig, handler in previous.items():
+        signal.signal(sig, handler)
 
 
 _pending: int | None = None  # a stop signal a sweep's job received outside its loop (``defer_stops``)
@@ -97,11 +110,7 @@ def defer_stops() -> None:
     job sets up, or between jobs) is kept for the loop, which then stops at its first episode's end, instead of
     ending the worker, and with it the sweep's pool of workers. Only in the workers of a sweep that passes its
     signals on (``forwarded_here``): under submitit the handlers it installs to requeue must stay."""
-    try:
-        for sig in StopSignals.SIGNALS:
-            signal.signal(sig, _remember)
-    except ValueError:  # not the main thread (a threading backend): the job runs as it would have
-        pass
+    _install(_remember)  # off the main thread (a threading backend) none: the job runs as it would have
 
 
 def loky_workers() -> set[int]:
@@ -127,19 +136,15 @@ class ForwardStops:
         self.previous: dict[int, object] = {}
 
     def __enter__(self) -> ForwardStops:
-        try:
-            for sig in StopSignals.SIGNALS:
-                self.previous[sig] = signal.signal(sig, self._handle)
-        except ValueError:  # not the main thread: nothing to forward from
-            self.__exit__()
+        self.previous = _install(self._handle)
+        if not self.previous:  # not the main thread: nothing to forward from
             return self
         self.jobs.mkdir(parents=True, exist_ok=True)
         (self.jobs / FORWARDER).write_text(str(os.getpid()))
         return self
 
     def __exit__(self, *exc) -> None:
-        for sig, handler in self.previous.items():
-            signal.signal(sig, handler)
+        _restore(self.previous)
         self.previous = {}
         (self.jobs / FORWARDER).unlink(missing_ok=True)
 

@@ -12,6 +12,7 @@ from __future__ import annotations
 import json
 import shutil
 import sys
+from contextlib import ExitStack
 from pathlib import Path
 from typing import Any
 
@@ -106,8 +107,9 @@ class SweepReport(Callback):
     the joblib launcher, a SIGTERM, SIGUSR1 or SIGUSR2 to the sweep's process stops its runs (``ForwardStops``).
     """
 
-    expected: list[str] | None = None
-    forward: Any = None  # ForwardStops, while a joblib sweep runs: a stop signal reaches its running jobs
+    def __init__(self) -> None:
+        self.expected: list[str] | None = None
+        self.stops = ExitStack()  # holds ForwardStops while a joblib sweep runs: a stop signal reaches its jobs
 
     def on_multirun_start(self, config: DictConfig, **kwargs: Any) -> None:
         refused = refused_sweep_keys(config)
@@ -122,11 +124,10 @@ class SweepReport(Callback):
         if "joblib" in str(OmegaConf.select(config, "hydra.launcher._target_")):  # the jobs run on this machine
             from td3lab.signals import ForwardStops
 
-            self.forward = ForwardStops(Path(config.hydra.sweep.dir) / JOBS_DIR).__enter__()
+            self.stops.enter_context(ForwardStops(Path(config.hydra.sweep.dir) / JOBS_DIR))
 
     def on_multirun_end(self, config: DictConfig, **kwargs: Any) -> None:
-        if self.forward is not None:
-            self.forward.__exit__()
+        self.stops.close()
         jobs = read_jobs(config.hydra.sweep.dir)
         jobs += missing_records(jobs, self.expected, config.get("study"))
         print(format_table(jobs, live=False), flush=True)
