@@ -180,15 +180,19 @@ def machine(recorded: dict) -> dict:
     from importlib.metadata import version
 
     def short(commit: str | None) -> str | None:
-        return commit and subprocess.run(["git", "rev-parse", "--short", commit], capture_output=True,
-                                         text=True).stdout.strip() or None
+        if not commit:
+            return None
+        rev = subprocess.run(["git", "rev-parse", "--short", commit], capture_output=True, text=True)
+        return rev.stdout.strip() or None
 
     info = Path("/proc/cpuinfo")
     names = [line.split(":", 1)[1].strip() for line in (info.read_text().splitlines() if info.exists() else [])
              if line.startswith("model name")]
-    return {"commit": short(recorded.get("commit")) or "not recorded", "rechecked_at": short(recorded.get(
-            "rechecked_at")), "cpu": (names or [platform.processor()])[0] or "not recorded",
-            "cores": os.cpu_count() or 1, "mutmut": version("mutmut")}
+    return {"commit": short(recorded.get("commit")) or "not recorded",
+            "rechecked_at": short(recorded.get("rechecked_at")),
+            "cpu": (names or [platform.processor()])[0] or "not recorded",
+            "cores": os.cpu_count() or 1,
+            "mutmut": version("mutmut")}
 
 
 def provenance(meta: dict) -> str:
