@@ -2,7 +2,10 @@
 
 from __future__ import annotations
 
+import json
 import os
+import time
+from pathlib import Path
 
 import pytest
 from helpers import QUICK_MODULES
@@ -20,35 +23,84 @@ def pytest_collection_modifyitems(config, items) -> None:
     for item in items:
         if item.module.__name__ in QUICK_MODULES:
             item.add_marker(pytest.mark.quick)
-    if "__mutmut_" in os.environ.get("MUTANT_UNDER_TEST", ""):
+    if "__mutmut_" in _under_mutmut():
         from mutmut.state import state
 
-        kept, left_out = mutant_selection(items, state().duration_by_test)
+        fixtures = json.loads(FIXTURE_COSTS.read_text()) if FIXTURE_COSTS.exists() else {}
+        kept, left_out = mutant_selection(items, standalone_costs(items, state().duration_by_test, fixtures))
         if left_out:
             config.hook.pytest_deselected(items=left_out)
         items[:] = kept
 
 
-SLOW_UNDER_MUTMUT_S = 15.0  # the tests mutmut measured this long or longer: whole pipelines, figures, subprocesses
+# Under make mutation: a mutant runs the tests of the quickest tier that reaches its function, as each test costs run
+# alone (its call as mutmut measured it, and the setup of its fixtures, which mutmut does not count).
+QUICK_UNDER_MUTMUT_S = 1.0  # unit tests
+SLOW_UNDER_MUTMUT_S = 15.0  # whole pipelines, figures, subprocesses
+FIXTURE_COSTS = Path("td3lab-fixture-costs.json")  # in mutants/: each fixture's setup, from mutmut's stats run
+_fixture_costs: dict[str, float] = {}
 
 
-def mutant_selection(items, duration: dict[str, float]) -> tuple[list, list]:
+def _under_mutmut() -> str:
+    """mutmut's phase: "stats" while it learns which tests reach which function, a mutant's name while it tests it."""
+    return os.environ.get("MUTANT_UNDER_TEST", "")
+
+
+def fixture_key(fixturedef) -> str:
+    return f"{fixturedef.baseid}::{fixturedef.argname}"
+
+
+@pytest.hookimpl(wrapper=True)
+def pytest_fixture_setup(fixturedef, request):
+    start = time.perf_counter()
+    try:
+        return (yield)
+    finally:
+        if _under_mutmut() == "stats":
+            key = fixture_key(fixturedef)
+            _fixture_costs[key] = max(_fixture_costs.get(key, 0.0), time.perf_counter() - start)
+
+
+def pytest_sessionfinish(session) -> None:
+    if _under_mutmut() == "stats" and _fixture_costs:  # mutmut reruns stats for new tests only: keep the others
+        known = json.loads(FIXTURE_COSTS.read_text()) if FIXTURE_COSTS.exists() else {}
+        FIXTURE_COSTS.write_text(json.dumps(known | _fixture_costs, indent=1, sort_keys=True) + "\n")
+
+
+def standalone_costs(items, duration: dict[str, float], fixtures: dict[str, float]) -> dict[str, float]:
+    """{node id: seconds} a test costs run alone: its call as mutmut measured it (``duration``), and the setup of each
+    fixture it uses (``fixtures``, by ``fixture_key``). A module's fixture that builds a study costs every test that
+    uses it, since a mutant may run that test alone of its module."""
+    costs = {}
+    for item in items:
+        info = getattr(item, "_fixtureinfo", None)
+        defs = [d[-1] for d in (info.name2fixturedefs.values() if info else ()) if d]
+        costs[item.nodeid] = duration.get(item.nodeid, 0.0) + sum(fixtures.get(fixture_key(d), 0.0) for d in defs)
+    return costs
+
+
+def mutant_selection(items, cost: dict[str, float]) -> tuple[list, list]:
     """Under `make mutation`, the tests a mutant runs, in order, and those it leaves out.
 
-    Slow tests (``SLOW_UNDER_MUTMUT_S`` or more, as mutmut measured them in its stats run) are left out where a
-    quicker test reaches the mutant's function too, and run where only they reach it: a survivor costs every test
-    that reaches it, and a minute of report regeneration a survivor made a whole run hours long. What is kept runs
-    cheapest module first and each module's cheapest test first: mutmut stops at a mutant's first failing test (-x)
-    and hands the tests over in no order, so a mutant a unit test kills in a second could first sit through the
-    slow ones. A module's tests stay together, so a module-scoped fixture is built once.
+    A mutant runs the quickest tier of tests that reaches its function: those under ``QUICK_UNDER_MUTMUT_S`` where
+    one does, else those under ``SLOW_UNDER_MUTMUT_S``, else all (``cost``: seconds a test costs run alone). A
+    survivor costs every test it runs, and mutmut's count of a test leaves out its fixtures: a unit test beside a
+    21 s module fixture had read as quick, and a survivor of a claims rule sat through a minute of report
+    regeneration. What is kept runs cheapest module first and each module's cheapest test first: mutmut stops at a
+    mutant's first failing test (-x) and hands the tests over in no order, so a mutant a unit test kills in a second
+    could first sit through the slow ones. A module's tests stay together, so a module-scoped fixture is built once.
     """
-    quick = [item for item in items if duration.get(item.nodeid, 0.0) < SLOW_UNDER_MUTMUT_S]
-    kept = quick or list(items)
+    kept = list(items)
+    for bound in (QUICK_UNDER_MUTMUT_S, SLOW_UNDER_MUTMUT_S):
+        tier = [item for item in items if cost.get(item.nodeid, 0.0) < bound]
+        if tier:
+            kept = tier
+            break
     left_out = [item for item in items if item not in kept]
-    cost: dict[str, float] = {}
+    by_module: dict[str, float] = {}
     for item in kept:
-        cost[item.module.__name__] = cost.get(item.module.__name__, 0.0) + duration.get(item.nodeid, 0.0)
-    kept.sort(key=lambda item: (cost[item.module.__name__], item.module.__name__, duration.get(item.nodeid, 0.0)))
+        by_module[item.module.__name__] = by_module.get(item.module.__name__, 0.0) + cost.get(item.nodeid, 0.0)
+    kept.sort(key=lambda item: (by_module[item.module.__name__], item.module.__name__, cost.get(item.nodeid, 0.0)))
     return kept, left_out
 
 

@@ -144,21 +144,46 @@ def test_mutated_unchanged_reads_git_for_the_mutated_modules_only():
     assert mutated_unchanged("HEAD~", head) == (not set(touched) & set(mutated_modules()))
 
 
-def test_a_mutants_slow_tests_are_left_out_where_a_quicker_one_reaches_it_and_the_rest_run_cheapest_first():
-    """Durations as mutmut measured them: a module's tests a, b (2 s, 1 s: 3 s in all), c's (0.5 s), and two slow
-    ones (20 s, 15 s: at the 15 s bound). With a quicker test beside them the slow ones are left out, and c's module
-    (0.5 s) runs before a's (3 s), b before a within it. Where only slow tests reach a mutant, they all run."""
+def _item(module: str, name: str, fixtures: dict | None = None):
     from types import SimpleNamespace
 
+    return SimpleNamespace(nodeid=f"tests/{module}.py::{name}", module=SimpleNamespace(__name__=module),
+                           _fixtureinfo=SimpleNamespace(name2fixturedefs=fixtures or {}))
+
+
+def test_a_mutant_runs_the_quickest_tier_of_tests_that_reaches_it_cheapest_module_first():
+    """Seconds each test costs run alone: a module's a, b (0.5 s, 0.8 s: 1.3 s in all), d's (0.3 s), c's (2 s, the
+    middle tier), one at the 1 s bound (not quick) and two slow ones (20 s, and 15 s at the slow bound). Where a quick
+    test reaches the mutant only the quick ones run: d's module (0.3 s) before a's (1.3 s), a before b within it.
+    Where none does, the middle tier runs; where only slow tests reach it, they all run, cheapest first."""
     from conftest import mutant_selection
 
-    def item(module: str, name: str):
-        return SimpleNamespace(nodeid=f"tests/{module}.py::{name}", module=SimpleNamespace(__name__=module))
-
-    a, b, c = item("test_a", "a"), item("test_a", "b"), item("test_c", "c")
-    slow, bound = item("test_s", "slow"), item("test_s", "bound")
-    duration = {a.nodeid: 2.0, b.nodeid: 1.0, c.nodeid: 0.5, slow.nodeid: 20.0, bound.nodeid: 15.0}
-    kept, left_out = mutant_selection([slow, a, bound, b, c], duration)
-    assert kept == [c, b, a] and left_out == [slow, bound]
-    kept, left_out = mutant_selection([slow, bound], duration)
+    a, b, d = _item("test_a", "a"), _item("test_a", "b"), _item("test_d", "d")
+    c, at_one = _item("test_c", "c"), _item("test_c", "one")
+    slow, bound = _item("test_s", "slow"), _item("test_s", "bound")
+    cost = {a.nodeid: 0.5, b.nodeid: 0.8, d.nodeid: 0.3, c.nodeid: 2.0, at_one.nodeid: 1.0, slow.nodeid: 20.0,
+            bound.nodeid: 15.0}
+    kept, left_out = mutant_selection([slow, a, c, bound, b, at_one, d], cost)
+    assert kept == [d, a, b] and left_out == [slow, c, bound, at_one]
+    kept, left_out = mutant_selection([slow, c, bound, at_one], cost)
+    assert kept == [at_one, c] and left_out == [slow, bound]
+    kept, left_out = mutant_selection([slow, bound], cost)
     assert kept == [bound, slow] and left_out == []
+
+
+def test_a_tests_cost_counts_the_setup_of_the_fixtures_it_uses():
+    """mutmut times a test's call only; a test's cost adds the setup of each fixture it uses, as recorded in mutmut's
+    stats run: the override nearest the test (the last definition), nothing for a fixture with no record."""
+    from types import SimpleNamespace
+
+    from conftest import fixture_key, standalone_costs
+
+    outer = SimpleNamespace(baseid="", argname="study")
+    inner = SimpleNamespace(baseid="tests/test_a.py", argname="study")
+    tmp = SimpleNamespace(baseid="", argname="tmp_path")
+    uses = _item("test_a", "uses", {"study": [outer, inner], "tmp_path": [tmp]})
+    plain = _item("test_a", "plain")
+    fixtures = {fixture_key(outer): 50.0, fixture_key(inner): 21.0}
+    costs = standalone_costs([uses, plain], {uses.nodeid: 0.25, plain.nodeid: 0.5}, fixtures)
+    assert costs == {uses.nodeid: 21.25, plain.nodeid: 0.5}
+    assert fixture_key(inner) == "tests/test_a.py::study"
