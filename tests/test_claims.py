@@ -483,24 +483,52 @@ def test_a_claims_files_rules_name_its_horizon_its_control_and_the_runs_a_compar
     assert "comparison" not in made_up and made_up.endswith(".")
 
 
-@pytest.mark.parametrize("edit, field, allowed", [
-    (("measure: dips", "measure: dipz"), "claims[2].checks[0].measure",
-     "one of eval_reached, train_reached, solved_in_training, dips, dips_vs_baseline"),
-    (("horizon: 5", "horizon: 0"), "horizon", "an integer >= 1 (training episodes)"),
-    (("control: baseline", "control: ''"), "control", "a configuration's name"),
-    (("holds: none", "holds: never"), "claims[1].checks[0].holds", "one of none, all, majority"),
-    (("threshold: -200, holds: all", "threshold: high, holds: all"), "claims[0].checks[0].threshold",
+CHECK_0, DIPS = "claims[0].checks[0]", "claims[2].checks[0]"  # MADE_UP's first check (eval_reached), its dips check
+
+
+@pytest.mark.parametrize("edit, field, value, allowed", [
+    (("measure: dips", "measure: dipz"), f"{DIPS}.measure", "'dipz'",
+     "one of eval_reached, train_reached, solved_in_training, dips, dips_vs_baseline, final_vs_baseline, "
+     "value_bias_vs_baseline, earlier_than_baseline"),
+    (("horizon: 5", "horizon: 0"), "horizon", "0", "an integer >= 1 (training episodes)"),
+    (("control: baseline", "control: ''"), "control", "''",
+     "a configuration's name (the positive control of a never)"),
+    (("holds: none", "holds: never"), "claims[1].checks[0].holds", "'never'", "one of none, all, majority"),
+    (("threshold: -200, holds: all", "threshold: high, holds: all"), f"{CHECK_0}.threshold", "'high'",
      "a finite number or 'solved'"),
-    (("at_least: 1", "at_least: 1, direction: up"), "claims[2].checks[0].direction", "not a field of dips"),
-    (("studies: [s]", "studies: []"), "studies", "a non-empty list of study names"),
-    (("walk_return: -150", "walk_retrun: -150"), "outcomes", "a mapping with walk_return"),
+    (("at_least: 1", "at_least: 1, direction: up"), f"{DIPS}.direction", "'up'",
+     "not a field of dips (its fields: at_least, label)"),
+    (("holds: all}", "holds: all, at_least: 2}"), f"{CHECK_0}.at_least", "2",
+     "not a field of eval_reached (its fields: by_episode, holds, label, of, threshold)"),
+    (("- {measure: dips, at_least: 1}", "- dips"), DIPS, "'dips'", "a mapping with a measure and its rule"),
+    (("{measure: dips, at_least: 1}", "{measure: dips}"), f"{DIPS}.at_least", "None", "dips needs it"),
+    (("holds: all}", "holds: all, by_episode: 0}"), f"{CHECK_0}.by_episode", "0", "an integer >= 1"),
+    (("holds: all}", "holds: all, by_episode: true}"), f"{CHECK_0}.by_episode", "True", "an integer >= 1"),
+    (("holds: all}", "holds: all, by_episode: 1.5}"), f"{CHECK_0}.by_episode", "1.5", "an integer >= 1"),
+    (("holds: all}", "holds: all, of: max}"), f"{CHECK_0}.of", "'max'", "mean or min (of an evaluation's episodes)"),
+    (("studies: [s]", "studies: []"), "studies", "[]", "a non-empty list of study names"),
+    (("walk_return: -150", "walk_retrun: -150"), "outcomes", "{'walk_retrun': -150}",
+     "a mapping with walk_return (a number) or nothing"),
 ])
-def test_a_bad_claims_file_names_the_field_the_value_and_what_is_allowed(tmp_path, edit, field, allowed):
+def test_a_bad_claims_file_names_the_field_the_value_and_what_is_allowed(tmp_path, edit, field, value, allowed):
+    """The whole message, word for word: the file, the field's path in it, the value as given and what is allowed."""
     claims = tmp_path / "made_up.yaml"
     claims.write_text(MADE_UP.replace(*edit))
     with pytest.raises(AnalysisError) as e:
         read_claims(claims)
-    assert str(e.value).startswith(f"{claims}: {field} = ") and allowed in str(e.value), str(e.value)
+    assert str(e.value) == f"{claims}: {field} = {value}: {allowed}"
+
+
+def test_a_checks_by_episode_is_an_episode_count_from_one_and_its_other_fields_are_kept(tmp_path):
+    """by_episode 1 is the smallest allowed (0 is refused above); a label, by_episode and of are read as given, and
+    a check without them gets no label, no episode bound and the evaluation's mean."""
+    claims = tmp_path / "made_up.yaml"
+    claims.write_text(MADE_UP.replace("holds: all}", "holds: all, by_episode: 1, label: first, of: min}"))
+    check = read_claims(claims).claims[0].checks[0]
+    assert (check.label, check.by_episode, check.of, check.threshold, check.holds) == ("first", 1, "min", -200.0, "all")
+    claims.write_text(MADE_UP)
+    check = read_claims(claims).claims[0].checks[0]
+    assert (check.label, check.by_episode, check.of) == (None, None, "mean")
 
 
 def test_td3lab_report_refuses_a_bad_claims_file_and_writes_nothing(tmp_path):
