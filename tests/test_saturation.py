@@ -65,13 +65,37 @@ def test_td3lab_saturation_refuses_a_missing_checkpoint_and_writes_nothing(tmp_p
     assert not (tmp_path / "out").exists()
 
 
+def _same(measured, committed) -> bool:
+    """Equal, but for floats off by float32's rounding (a relative 1e-5): the same keys, lengths, ints and words."""
+    if isinstance(committed, dict):
+        return isinstance(measured, dict) and measured.keys() == committed.keys() and all(
+            _same(measured[k], committed[k]) for k in committed)
+    if isinstance(committed, list):
+        return (isinstance(measured, list) and len(measured) == len(committed)
+                and all(_same(a, b) for a, b in zip(measured, committed, strict=True)))
+    if isinstance(committed, float) and not isinstance(measured, bool):
+        return measured == pytest.approx(committed, rel=1e-5, abs=1e-9)
+    return type(measured) is type(committed) and measured == committed
+
+
+def test_the_comparison_with_the_committed_measurement_allows_float32_rounding_and_nothing_else():
+    row = {"checkpoint": "actor_final", "episodes": 10, "output": [{"component": 0, "u_mean": -21.367260600566865}]}
+    rounded = {"checkpoint": "actor_final", "episodes": 10, "output": [{"component": 0, "u_mean": -21.367260353803633}]}
+    assert _same(rounded, row)
+    assert not _same({**rounded, "episodes": 9}, row)
+    assert not _same({**rounded, "output": [{"component": 0, "u_mean": -21.3675}]}, row)  # 1.1e-5 off
+    assert not _same({**rounded, "output": []}, row) and not _same({**rounded, "checkpoint": "actor"}, row)
+
+
 @pytest.mark.skipif(not (STUCK / "saturation.json").is_file(), reason="the stuck seed's measurement is not shipped")
 def test_the_shipped_stuck_seeds_final_actor_measures_as_committed():
     """The committed saturation.json's final actor is what td3lab saturation measures on the shipped actor now:
-    every action component at a bound on every step of its ten evaluation episodes."""
+    every action component at a bound on every step of its ten evaluation episodes. Counts and fractions are equal;
+    the pre-activations to float32's rounding, which differs by CPU kind (measured on an AMD EPYC, rerun on Intel
+    Xeons: the seventh significant digit moves)."""
     committed = json.loads((STUCK / "saturation.json").read_text())
     final = next(r for r in committed["checkpoints"] if r["checkpoint"] == "actor_final")
-    assert measure(REPO / committed["run_dir"], "actor_final") == final
+    assert _same(measure(REPO / committed["run_dir"], "actor_final"), final)
     assert final["eval_at_bounds"] == 1.0 and final["episodes"] == 10
     # docs/results.md shows the committed table, as td3lab saturation --readme wrote it from these rows.
     assert markdown(committed["checkpoints"]) == (STUCK / "saturation.md").read_text()
