@@ -52,13 +52,14 @@ def fixture_key(fixturedef) -> str:
 
 @pytest.hookimpl(wrapper=True)
 def pytest_fixture_setup(fixturedef, request):
+    if _under_mutmut() != "stats":  # only mutmut's stats pass records what a fixture costs
+        return (yield)
     start = time.perf_counter()
     try:
         return (yield)
     finally:
-        if _under_mutmut() == "stats":
-            key = fixture_key(fixturedef)
-            _fixture_costs[key] = max(_fixture_costs.get(key, 0.0), time.perf_counter() - start)
+        key = fixture_key(fixturedef)
+        _fixture_costs[key] = max(_fixture_costs.get(key, 0.0), time.perf_counter() - start)
 
 
 def pytest_sessionfinish(session) -> None:
