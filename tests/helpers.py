@@ -180,6 +180,45 @@ def fake_run(root: Path, name: str, seed: int, *, evals: list[tuple[int, float]]
     return d
 
 
+# A claims file made up for the small study of made_up_study, its verdicts worked out by hand where tests use it.
+MADE_UP = """\
+studies: [s]
+env: Pendulum-v1
+outcomes: {walk_return: -150}
+horizon: 5
+control: baseline
+claims:
+  - configuration: quick
+    words: reaches -200 in every seed
+    checks:
+      - {measure: eval_reached, threshold: -200, holds: all}
+  - configuration: slow
+    words: never reaches -200
+    checks:
+      - {measure: eval_reached, threshold: -200, holds: none}
+  - configuration: absent
+    words: not run here
+    checks:
+      - {measure: dips, at_least: 1}
+"""
+
+
+def made_up_study(tmp_path: Path) -> tuple[Path, Path]:
+    """A small study written by hand (tmp_path/s: baseline, quick, slow) and its claims file (MADE_UP); the verdicts
+    are worked out in test_claims.py and test_loops.py."""
+    root = tmp_path / "s"
+    fake_run(root, "baseline", 0, evals=[(600, -300.0), (1200, -250.0)])
+    fake_run(root, "quick", 0, evals=[(600, -210.0), (1200, -190.0)])
+    fake_run(root, "quick", 1, evals=[(600, -199.0), (1200, -205.0)])
+    fake_run(root, "slow", 0, evals=[(600, -400.0), (1200, -200.0)])  # -200 reaches -200: refuted
+    ep = root / "quick" / "seed_0" / "episodes.csv"  # its 6th and last episode terminated at -140: a walk
+    lines = ep.read_text().splitlines()
+    ep.write_text("\n".join(lines[:-1] + ["6,1200,-140.0,200,1,6.0"]) + "\n")
+    claims = tmp_path / "made_up.yaml"
+    claims.write_text(MADE_UP)
+    return root, claims
+
+
 def report_of(root: Path, tmp_path: Path, figures: bool = False, **kw):
     """write_report of ``root`` into tmp_path/report; its summary.csv, summary_runs.csv, curves.csv and the folder.
     The figures only where a test looks at them (``figures=True``): drawing them is most of a report's time."""

@@ -3,12 +3,10 @@ file on a small study checked end to end, bad claims files refused by field, and
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import numpy as np
 import pandas as pd
 import pytest
-from helpers import REPO, fake_run, td3lab
+from helpers import MADE_UP, REPO, made_up_study, td3lab
 
 from td3lab.analysis.claims import Claim, StudyClaims, evaluate, find_claims, read_claims, walk_returns
 from td3lab.analysis.load import AnalysisError, load_runs
@@ -375,44 +373,8 @@ def test_outcome_classes_at_their_boundaries():
         assert {k for k in ("walks", "falls", "stands", "times_out") if o[k] == 1.0} == {expected}, i
 
 
-MADE_UP = """\
-studies: [s]
-env: Pendulum-v1
-outcomes: {walk_return: -150}
-horizon: 5
-control: baseline
-claims:
-  - configuration: quick
-    words: reaches -200 in every seed
-    checks:
-      - {measure: eval_reached, threshold: -200, holds: all}
-  - configuration: slow
-    words: never reaches -200
-    checks:
-      - {measure: eval_reached, threshold: -200, holds: none}
-  - configuration: absent
-    words: not run here
-    checks:
-      - {measure: dips, at_least: 1}
-"""
-
-
-def _made_up_study(tmp_path: Path) -> tuple[Path, Path]:
-    root = tmp_path / "s"
-    fake_run(root, "baseline", 0, evals=[(600, -300.0), (1200, -250.0)])
-    fake_run(root, "quick", 0, evals=[(600, -210.0), (1200, -190.0)])
-    fake_run(root, "quick", 1, evals=[(600, -199.0), (1200, -205.0)])
-    fake_run(root, "slow", 0, evals=[(600, -400.0), (1200, -200.0)])  # -200 reaches -200: refuted
-    ep = root / "quick" / "seed_0" / "episodes.csv"  # its 6th and last episode terminated at -140: a walk
-    lines = ep.read_text().splitlines()
-    ep.write_text("\n".join(lines[:-1] + ["6,1200,-140.0,200,1,6.0"]) + "\n")
-    claims = tmp_path / "made_up.yaml"
-    claims.write_text(MADE_UP)
-    return root, claims
-
-
 def test_a_made_up_claims_file_on_a_small_study_is_checked_by_hand(tmp_path):
-    root, claims = _made_up_study(tmp_path)
+    root, claims = made_up_study(tmp_path)
     out = tmp_path / "report"
     r = td3lab("report", str(root), "--out", str(out), "--claims", str(claims))
     assert r.returncode == 0, r.stderr
@@ -433,7 +395,7 @@ def test_a_made_up_claims_file_on_a_small_study_is_checked_by_hand(tmp_path):
 
 
 def test_claims_files_are_found_by_their_study(tmp_path):
-    root, claims = _made_up_study(tmp_path)
+    root, claims = made_up_study(tmp_path)
     found = find_claims(["s"], claims.parent)
     assert [c.path.name for c in found] == ["made_up.yaml"] and found[0].env == "Pendulum-v1"
     assert [c.configuration for c in found[0].claims] == ["quick", "slow", "absent"]
@@ -450,7 +412,7 @@ def test_claims_files_are_found_by_their_study(tmp_path):
 
 
 def test_two_claims_files_are_two_sections_and_must_agree_on_walk_return(tmp_path):
-    root, claims = _made_up_study(tmp_path)
+    root, claims = made_up_study(tmp_path)
     second = tmp_path / "second.yaml"
     second.write_text(MADE_UP.replace("claims:", "title: A second look\nclaims:"))
     out = tmp_path / "report"
@@ -532,7 +494,7 @@ def test_a_checks_by_episode_is_an_episode_count_from_one_and_its_other_fields_a
 
 
 def test_td3lab_report_refuses_a_bad_claims_file_and_writes_nothing(tmp_path):
-    root, claims = _made_up_study(tmp_path)
+    root, claims = made_up_study(tmp_path)
     claims.write_text(MADE_UP.replace("holds: none", "holds: never"))
     out = tmp_path / "report"
     r = td3lab("report", str(root), "--out", str(out), "--claims", str(claims))
