@@ -34,6 +34,27 @@ SEED_CLAIMS = REPO / "sweeps" / "claims" / "seed_study.yaml"
 def test_iqm_is_the_25_percent_trimmed_mean():
     assert iqm([1, 2, 3, 4]) == 2.5  # int(0.25 * 4) = 1 cut each end: mean(2, 3)
     assert iqm([0, 10, 10, 10, 10, 100, 1000, 5]) == 10.0  # sorted 0 5 [10 10 10 10] 100 1000
+    assert iqm([1, 2, 3, 4, 5, 6, 7]) == 4.0  # int(0.25 * 7) = 1: mean(2 .. 6)
+    assert np.isnan(iqm([1.0, 2.0, np.nan, 4.0])) and np.isnan(iqm([]))  # a NaN anywhere, or nothing: NaN
+    assert iqm([np.inf, 1.0, 2.0, 3.0]) == 2.5  # an infinite score is cut like any other extreme
+    rows = iqm(np.array([[1.0, 2.0, 3.0, 4.0], [4.0, np.nan, 1.0, 1.0], [9.0, 0.0, 1.0, 2.0]]), axis=1)
+    assert np.array_equal(rows, [2.5, np.nan, 1.5], equal_nan=True) and iqm(np.zeros((2, 0)), axis=1).shape == (2,)
+
+
+def test_iqm_is_scipys_trim_mean_bit_for_bit_on_an_array_and_on_a_matrixs_rows():
+    import warnings
+
+    from scipy import stats
+
+    rng = np.random.default_rng(0)
+    for n in range(1, 13):
+        x = rng.normal(size=n) * 10.0 ** rng.integers(0, 7)
+        m = rng.normal(size=(50, n))
+        m[rng.integers(0, 50), rng.integers(0, n)] = np.nan
+        assert iqm(x) == stats.trim_mean(x, 0.25), n
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", RuntimeWarning)
+            assert np.array_equal(iqm(m, axis=1), stats.trim_mean(m, 0.25, axis=1), equal_nan=True), n
 
 
 def test_percentile_bootstrap_interval_1d_and_2d():

@@ -8,7 +8,6 @@ import warnings
 
 import numpy as np
 import pandas as pd
-from scipy import stats
 
 from td3lab import schema
 from td3lab.analysis.load import SEP, Runs
@@ -18,9 +17,20 @@ N_BOOT = 2000
 
 
 def iqm(x, axis: int | None = None):
-    """Interquartile mean: the 25% trimmed mean (scipy cuts int(0.25 n) scores from each end)."""
-    out = stats.trim_mean(np.asarray(x, dtype=float), 0.25, axis=axis)
-    return float(out) if axis is None else out
+    """Interquartile mean: the 25% trimmed mean, int(0.25 n) scores cut from each end, NaN where a slice holds a NaN
+    or nothing. Bit for bit scipy.stats.trim_mean(x, 0.25) on one array and on the rows of a matrix (tests/
+    test_stats.py), without its per-call checks, which cost 20 times the mean itself: the two-sample bootstraps
+    call it 4,000 times a comparison."""
+    a = np.asarray(x, dtype=float)
+    a = a.ravel() if axis is None else np.moveaxis(a, axis, -1)
+    n = a.shape[-1]
+    if n == 0:
+        out = np.full(a.shape[:-1], np.nan)
+    else:
+        cut = int(0.25 * n)
+        kept = np.partition(a, (cut, n - cut - 1), -1)[..., cut:n - cut]
+        out = np.where(np.isnan(a).any(axis=-1), np.nan, kept.mean(axis=-1))
+    return float(out) if out.ndim == 0 else out
 
 
 def iqm_trims(n: int) -> bool:
