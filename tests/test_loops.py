@@ -116,3 +116,52 @@ def test_each_loops_panel_is_drawn_and_titled_even_where_a_loop_has_no_run_yet(t
             assert drawn == {colour}, (stem, label)
     # The training figure smooths over the study's 100-episode window (write_loops gives none), and says so.
     assert "training return, 100-episode moving average" in figs["loops_training"]._suptitle.get_text()
+
+
+def test_the_loops_tables_judge_each_loop_on_its_own_runs_worked_out_by_hand(tmp_path):
+    """write_loops' tables (figures=False, the bytes `td3lab compare` writes) on three small loops written by hand,
+    with the made-up claims file (quick: reaches -200 in every seed; slow: never reaches -200; horizon 5 episodes,
+    control baseline). Each fake run has 6 episodes of 200 steps, so step 1000 is episode 5; a final score is the
+    mean of a run's evaluations in its last 20% of steps (here: its evaluation past step 960)."""
+    import shutil
+
+    from helpers import fake_run, made_up_study
+
+    from td3lab.analysis.loops import write_loops
+
+    one, claims = made_up_study(tmp_path)  # quick: -190 and -199 reach -200; slow's -200 at 1200 reaches it
+    two = tmp_path / "two"
+    fake_run(two, "baseline", 0, evals=[(600, -300.0), (1000, -150.0)])  # the control rose by episode 5
+    fake_run(two, "quick", 0, evals=[(600, -210.0), (1200, -201.0)])  # never reached -200
+    fake_run(two, "quick", 1, evals=[(600, -199.0), (1200, -180.0)])
+    fake_run(two, "slow", 0, evals=[(600, -400.0), (1200, -300.0)])  # never reached it, past the horizon
+    three = tmp_path / "three"  # its sweep lists slow, whose run has not completed
+    for name in ("baseline", "quick"):
+        shutil.copytree(one / name, three / name)
+    (three / "multirun.yaml").write_text("hydra:\n  sweeper:\n    params:\n      ablation: baseline,quick,slow\n")
+    out, md = write_loops({"one": one, "two": two, "three": three}, tmp_path / "cmp", claims, figures=False)
+    assert sorted(p.name for p in out.iterdir()) == ["headline.md", "loops.md"]
+    assert (out / "loops.md").read_text() == md
+    rows = [line for line in md.splitlines() if line.startswith("| ")]
+    assert rows[0] == "| configuration | the study's claim | one | two | three |"
+    assert rows[1:] == [
+        "| quick | reaches -200 in every seed | **confirmed** (2 of 2 evaluated >= -200; mean -197.5 [-205.0, -190.0]) "
+        "| **refuted** (1 of 2 evaluated >= -200; mean -190.5 [-201.0, -180.0]) "
+        "| **confirmed** (2 of 2 evaluated >= -200; mean -197.5 [-205.0, -190.0]) |",
+        "| slow | never reaches -200 | **refuted** (1 of 1 evaluated >= -200; mean -200.0 [-200.0, -200.0]) "
+        "| **confirmed** (0 of 1 evaluated >= -200; episodes run 6 of the horizon's 5; control baseline: 1 of 1 "
+        "evaluated >= -200 by episode 5; mean -300.0 [-300.0, -300.0]) | not run yet (swept, no completed run) |"]
+    assert f"- one ({one}): completed runs a configuration: baseline 1, quick 2, slow 1; no provenance recorded.\n" \
+        in md
+    assert f"- three ({three}): completed runs a configuration: baseline 1, quick 2; no provenance recorded.\n" in md
+    assert "- Not compared (not run or swept under every loop): absent.\n" in md
+    assert "about [min, max] at n = 1-2.\n" in md
+    headline = (out / "headline.md").read_text().splitlines()
+    assert headline[2] == ("| configuration | the study's claim | one: final score (n) | two: final score (n) | "
+                           "three: final score (n) | one: verdict | two: verdict | three: verdict |")
+    assert headline[4:6] == [
+        "| quick | reaches -200 in every seed | mean -197.5 [-205.0, -190.0] (2) | mean -190.5 [-201.0, -180.0] (2) "
+        "| mean -197.5 [-205.0, -190.0] (2) | confirmed | refuted | confirmed |",
+        "| slow | never reaches -200 | mean -200.0 [-200.0, -200.0] (1) | mean -300.0 [-300.0, -300.0] (1) "
+        "| not run yet | refuted | confirmed | - |"]
+    assert headline[-1].endswith("about [min, max] at n = 1-2. Runs on CPUs not recorded.")
