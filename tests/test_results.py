@@ -234,7 +234,6 @@ def test_a_run_of_another_episode_budget_is_never_shipped_over_a_shipped_one(tmp
         result.conflicts[0]
 
 
-
 def _status(run: Path, **change) -> None:
     """Edit a run's status.json: ``key=None`` removes the key (runs written before it existed)."""
     status = json.loads((run / "status.json").read_text())
@@ -260,6 +259,51 @@ def test_ship_passes_over_what_it_cannot_ship_and_ships_the_rest(tmp_path):
                                               "d_new/seed_0: shipped (completed at step 600, last eval 10.0)"]
     assert sorted(p.name for p in (dest / "d_new").iterdir()) == ["seed_0"]
     assert not (dest / "a_unstarted").exists() and not (dest / "b_running").exists()
+
+
+def test_ship_keeps_the_final_actor_of_the_configurations_named_and_of_no_other(tmp_path):
+    """A run of a configuration in ``actors`` ships checkpoints/actor_final.pt: {"actor": its latest.pt's actor
+    weights}, copies of them (the critic, the optimisers and the buffer stay behind); the other configurations ship no
+    checkpoints. The run's own latest.pt is left as it was."""
+    study, dest = tmp_path / "runs", tmp_path / "results"
+    weights = {}
+    for i, name in enumerate(("a", "b", "c")):
+        run = fake_run(study, name, 0, evals=[(600, 10.0)], total=600)
+        weights[name] = {"0.weight": torch.full((3, 2), float(i)), "0.bias": torch.arange(3.0) + i}
+        (run / "checkpoints").mkdir()
+        torch.save({"agent": {"actor": weights[name], "critic": {"w": torch.zeros(200_000)}}, "buffer": [1, 2]},
+                   run / "checkpoints" / "latest.pt")
+    latest = (study / "a" / "seed_0" / "checkpoints" / "latest.pt").read_bytes()
+    assert ship(study, dest, {"a", "c"}).lines == [f"{n}/seed_0: shipped (completed at step 600, last eval 10.0)"
+                                                   for n in ("a", "b", "c")]
+    for name in ("a", "c"):
+        kept = dest / name / "seed_0" / "checkpoints"
+        assert [p.name for p in kept.iterdir()] == ["actor_final.pt"]
+        saved = torch.load(kept / "actor_final.pt", weights_only=True)
+        assert list(saved) == ["actor"] and list(saved["actor"]) == ["0.weight", "0.bias"]
+        assert all(torch.equal(saved["actor"][k], v) for k, v in weights[name].items())
+        assert (kept / "actor_final.pt").stat().st_size < 10_000  # the actor alone, not the critic's 800 kB
+    assert not (dest / "b" / "seed_0" / "checkpoints").exists()
+    assert (study / "a" / "seed_0" / "checkpoints" / "latest.pt").read_bytes() == latest
+
+
+def test_ship_names_a_conflict_and_still_ships_the_runs_after_it_into_a_new_folder(tmp_path):
+    """A run of another budget than its shipped copy is named and left; the runs after it in the study's order
+    still ship. A destination whose parents do not exist yet is made, with the sweep's order in it."""
+    study, dest = tmp_path / "runs", tmp_path / "results" / "stage" / "s"
+    fake_run(study, "a", 0, evals=[(600, 10.0)], total=600)
+    fake_run(study, "b", 0, evals=[(600, 20.0)], total=600)
+    (study / "multirun.yaml").write_text("hydra:\n  sweeper:\n    params:\n      ablation: a,b\n")
+    assert not (tmp_path / "results").exists()
+    assert ship(study, dest, set()).lines[1] == "b/seed_0: shipped (completed at step 600, last eval 20.0)"
+    assert (dest / "multirun.yaml").read_text() == (study / "multirun.yaml").read_text()
+    shutil.rmtree(dest / "a")
+    fake_run(dest, "a", 0, evals=[(400, 10.0)], total=400)  # a shipped 400-step run of a
+    shutil.rmtree(dest / "b")
+    result = ship(study, dest, set())
+    assert len(result.conflicts) == 1 and "a 400-step run;" in result.conflicts[0]
+    assert result.lines == ["b/seed_0: shipped (completed at step 600, last eval 20.0)"]
+    assert json.loads((dest / "a" / "seed_0" / "status.json").read_text())["global_step"] == 400
 
 
 def test_ship_writes_the_sweeps_order_unless_the_shipped_one_names_as_many(tmp_path):
