@@ -291,6 +291,17 @@ def test_overestimation_is_the_value_bias_difference_to_the_baseline(mine, base,
     assert f"(difference {diff} [" in counts
 
 
+def test_overestimation_names_both_value_biases_and_the_interval_of_their_difference():
+    """Runs alike on each side: every resample's difference of means is 12 - (-5) = 17, so the interval is [17, 17];
+    the words give each side's mean value bias, the difference and that interval."""
+    td3 = read_claims(REPO / "sweeps" / "claims" / "td3_paper.yaml")
+    v, counts = _verdict("single_critic", _runs(3).assign(value_bias=12.0), _evals([[(5000, 10, 1.0)]] * 3), ROW,
+                         _runs(3, prefix="b").assign(value_bias=-5.0), _evals([[(5000, 10, 1.0)]] * 3, prefix="b"),
+                         claims=td3)
+    assert v.split(", ")[-1] == "overestimates: confirmed"
+    assert "; value bias 12.0 against the baseline's -5.0 (difference 17.0 [17.0, 17.0]);" in f"; {counts};"
+
+
 @pytest.mark.parametrize("mine, base", [
     ([10.0, 12.0, 14.0], None),  # no baseline run at all
     ([10.0, 12.0, 14.0], [NAN, NAN, NAN]),  # baseline runs that logged no value bias (no losses.csv)
