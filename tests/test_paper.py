@@ -108,9 +108,7 @@ def test_the_verdict_is_the_overlap_of_the_two_intervals(tmp_path):
 
 
 def test_td3lab_paper_writes_the_table_the_figure_and_the_block(tmp_path):
-    """``td3lab paper`` (in this process): the table, the figure and the page's block, its writer named; a path with
-    no run of the reference's tasks, or a page without its markers, exits 2 naming what is allowed, before
-    anything is written."""
+    """``td3lab paper`` (in this process): the table, the figure and the page's block, its writer named."""
     root = _mine(tmp_path, {s: [5000.0, 5500.0, 6000.0] for s in STEPS})
     page = tmp_path / "results.md"
     page.write_text("a\n<!-- results:td3_paper_curves:start (x) -->\nold\n<!-- results:td3_paper_curves:end -->\n")
@@ -125,21 +123,54 @@ def test_td3lab_paper_writes_the_table_the_figure_and_the_block(tmp_path):
     block = page.read_text().split("<!-- results:td3_paper_curves:start (td3lab paper --readme) -->\n", 1)
     assert block[0] == "a\n" and block[1].endswith("<!-- results:td3_paper_curves:end -->\n")  # its writer named
     assert "\nold\n" not in block[1] and md.split("\n\n", 1)[1].strip() in block[1]  # the table, the title dropped
+    from td3lab.analysis.paper import write_comparison
+
+    assert write_comparison(root, REFERENCE, tmp_path / "tables", figures=False)[1] == md  # the same bytes undrawn
+
+
+def test_the_comparisons_table_and_block_are_written_without_drawing_the_figure(tmp_path):
+    """write_comparison(figures=False), what td3lab paper writes less the figure (the CLI's test checks the bytes
+    alike): paper.md and paper.csv into an out whose parents it makes (and again over them), the page's block
+    replaced and its writer named, the rest of the page kept; only completed runs counted."""
+    from td3lab.analysis.paper import write_comparison
+
+    root = _mine(tmp_path / "mine", {s: [5000.0, 5500.0, 6000.0] for s in STEPS})
+    running = fake_run(root, "baseline", 9, evals=[(100_000, 9999.0)], env="HalfCheetah-v5", state="running",
+                       total=300_000)
+    made = (REPO / "results" / "ablation" / "baseline" / "seed_0" / "provenance.json").read_text()  # an Intel Xeon's
+    for run in root.glob("*/seed_*"):
+        (run / "provenance.json").write_text(made.replace("Intel(R) Xeon(R) Processor", "Other CPU")
+                                             if run == running else made)
+    page = tmp_path / "page.md"
+    page.write_text("a\n<!-- results:td3_paper_curves:start (x) -->\nold\n<!-- results:td3_paper_curves:end -->\nz\n")
+    out, md = write_comparison(root, REFERENCE, tmp_path / "a" / "b", readme=page, n_boot=50, figures=False)
+    assert out == tmp_path / "a" / "b" and sorted(p.name for p in out.iterdir()) == ["paper.csv", "paper.md"]
+    assert (out / "paper.md").read_text() == md
+    assert md.startswith("# td3lab beside the TD3 paper's learning curves\n\n| task | configuration | step |")
+    assert "(50 resamples)" in md and "(3) |" in md and "9999" not in md  # the running seed is not counted
+    assert "|\n\n- Verdict rule: consistent where" in md and "\n- td3lab: Made by td3lab commits " in md
+    assert "on Intel(R) Xeon(R) Processor (2 cores), torch" in md and "Other CPU" not in md  # the completed runs' provenance
+    assert len(pd.read_csv(out / "paper.csv")) == 3
+    assert write_comparison(root, REFERENCE, out, n_boot=50, figures=False)[1] == md  # again, over itself
+    head, block = page.read_text().split("<!-- results:td3_paper_curves:start (td3lab paper --readme) -->\n")
+    assert head == "a\n" and block == md.split("\n\n", 1)[1] + "<!-- results:td3_paper_curves:end -->\nz\n"
+
+
+def test_td3lab_paper_refuses_a_study_without_the_papers_tasks_or_a_missing_page_and_writes_nothing(tmp_path):
+    """A path with no run of the reference's tasks, or a page that does not exist, exits 2 naming what is allowed,
+    before anything is written."""
     none = td3lab("paper", REPO / "results" / "ablation", "--reference", REFERENCE, "--out", tmp_path / "none")
     assert none.returncode == 2
     assert (f"no completed td3lab run under {REPO / 'results' / 'ablation'} of a task the reference curves hold "
             "(Ant-v1, HalfCheetah-v1, Hopper-v1, Walker2d-v1) at 100,000, 200,000, 300,000 steps"
             in none.stderr)
     assert not (tmp_path / "none").exists()
+    root = _mine(tmp_path, {s: [5000.0, 5500.0, 6000.0] for s in STEPS})
     nowhere = tmp_path / "nowhere.md"
     bad = td3lab("paper", root, "--reference", REFERENCE, "--out", tmp_path / "bad", "--readme", nowhere)
     assert bad.returncode == 2
     assert "nowhere.md: no such file" in bad.stderr
     assert not (tmp_path / "bad").exists()  # checked before anything is written
-    nested = tmp_path / "a" / "b"  # an --out whose parents do not exist yet, written twice
-    for _ in range(2):
-        assert td3lab("paper", root, "--reference", REFERENCE, "--out", nested).returncode == 0
-    assert (nested / "paper.md").read_text() == md
 
 
 def test_the_papers_loop_is_a_protocol_with_the_papers_start_steps():
@@ -336,6 +367,19 @@ def test_a_difference_whose_interval_starts_between_0_and_1_excludes_0(tmp_path)
     table = comparison(mine, paper)
     assert set(table["verdict"]) == {"consistent"} and table["diff_lo"].round(6).tolist() == [0.7] * 3
     assert markdown(table).count("| **consistent**; difference 5 [1, 10] (excludes 0) |") == 3
+
+
+def test_comparison_draws_each_interval_from_the_resamples_asked_for(tmp_path):
+    """comparison's n_boot reaches td3lab's, the paper's and the difference's intervals: one resample makes each a
+    single value; the default's 2,000 give td3lab's [1, 2, 3] the interval [1, 3] and the paper's a wider one."""
+    paper = load_reference(_reference(tmp_path / "ref", [9.0, 10.0, 11.0] * 3 + [10.0]))
+    mine = by_loop(load_runs(_mine(tmp_path / "mine", {s: [1.0, 2.0, 3.0] for s in STEPS})))
+    one = comparison(mine, paper, n_boot=1)
+    for lo, hi in (("lo", "hi"), ("paper_lo", "paper_hi"), ("diff_lo", "diff_hi")):
+        assert len(one) == 3 and (one[lo] == one[hi]).all(), lo
+    many = comparison(mine, paper)
+    assert set(many["lo"]) == {1.0} and set(many["hi"]) == {3.0} and (many["paper_lo"] < many["paper_hi"]).all()
+    assert (many["diff_lo"] < many["diff_hi"]).all()
 
 
 def test_every_interval_is_a_bootstrap_of_the_resamples_asked_for(tmp_path):

@@ -204,11 +204,11 @@ def figure(mine: Runs, paper: Runs, table: pd.DataFrame) -> plt.Figure:  # pragm
 
 
 def write_comparison(path: str | Path, reference: str | Path, out: str | Path,
-                     readme: str | Path | None = None, n_boot: int = N_BOOT) -> tuple[Path, str]:
+                     readme: str | Path | None = None, n_boot: int = N_BOOT, figures: bool = True) -> tuple[Path, str]:
     """The comparison's table (paper.md, paper.csv) and figure (paper_curves.png, .pdf) in ``out``, from td3lab's
     runs under ``path`` (a study: its loops are configurations, told apart by their keys) and the reference
     curves; the table also into ``readme``'s results:td3_paper_curves block. Everything is computed before
-    anything is written."""
+    anything is written. ``figures=False``: the table and the block only, the same bytes."""
     if readme is not None:
         check_page(Path(readme), "td3_paper_curves")
     paper = load_reference(reference)
@@ -229,11 +229,13 @@ def write_comparison(path: str | Path, reference: str | Path, out: str | Path,
                   "seeds, each an evaluation of 10 deterministic episodes every 5,000 steps; "
                   "results/td3_paper_reference/.\n",
                   f"- td3lab: {origin}\n"])
-    fig = figure(mine, paper, table)
-    plots.footer(fig, made_by(counted, short=True) or NO_PROVENANCE)
+    figs = {}
+    if figures:
+        figs["paper_curves"] = figure(mine, paper, table)
+        plots.footer(figs["paper_curves"], made_by(counted, short=True) or NO_PROVENANCE)
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    save_figures({"paper_curves": fig}, out)
+    save_figures(figs, out)
     table.to_csv(out / "paper.csv", index=False)
     (out / "paper.md").write_text(md)
     if readme is not None:
