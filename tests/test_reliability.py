@@ -246,8 +246,11 @@ def test_a_damaged_only_checkpoint_keeps_failing_it_never_restarts_silently(tmp_
 
 def test_a_checkpoint_writes_its_status_at_once_inside_the_throttle(tmp_path, monkeypatch):
     """status.json is throttled (STATUS_EVERY_S) except where a checkpoint is written: a run killed right after one
-    reads "running" at the checkpoint's step, the step it resumes from. Pendulum's episodes are 200 steps, so with
-    checkpoint_every=400 the checkpoints fall at steps 400 and 800 of 1,000 (the last is the final one)."""
+    reads "running" at the checkpoint's step, the step it resumes from, and its latest.pt holds the replay buffer
+    so far. Pendulum's episodes are 200 steps, so with checkpoint_every=200 a checkpoint falls at each episode's end
+    (steps 200, 400 and 600 of 600; the final checkpoint after the last is written without the buffer)."""
+    import torch
+
     import td3lab.loop
 
     monkeypatch.setattr(td3lab.loop, "STATUS_EVERY_S", float("inf"))  # only forced writes reach the file
@@ -256,13 +259,15 @@ def test_a_checkpoint_writes_its_status_at_once_inside_the_throttle(tmp_path, mo
 
     def checkpoint_then_read(self):
         real(self)
-        seen.append((_status(run_dir)["state"], _status(run_dir)["global_step"]))
+        buffer = torch.load(run_dir / "checkpoints" / "latest.pt", weights_only=False)["buffer"]
+        seen.append((_status(run_dir)["state"], _status(run_dir)["global_step"], buffer["size"]))
 
     monkeypatch.setattr(Trainer, "checkpoint", checkpoint_then_read)
-    status, _ = train.run(compose_cfg(["env=pendulum", *TINY, "train.total_steps=1000",
-                                       "train.checkpoint_every=400"]), run_dir)
-    assert seen == [("running", 400), ("running", 800)]
-    assert status["state"] == "completed" and _status(run_dir)["global_step"] == 1000
+    status, _ = train.run(compose_cfg(["env=pendulum", *TINY, "train.total_steps=600",
+                                       "train.checkpoint_every=200"]), run_dir)
+    assert seen == [("running", 200, 200), ("running", 400, 400), ("running", 600, 600)]
+    assert status["state"] == "completed" and _status(run_dir)["global_step"] == 600
+    assert torch.load(run_dir / "checkpoints" / "latest.pt", weights_only=False)["buffer"] is None
 
 
 def test_a_run_killed_between_its_final_checkpoint_and_its_status_completes(tmp_path, monkeypatch, reference):
