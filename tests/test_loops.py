@@ -89,6 +89,7 @@ def test_each_loops_panel_is_drawn_and_titled_even_where_a_loop_has_no_run_yet(t
     its own colour and label."""
     import shutil
 
+    from td3lab.analysis import plots
     from td3lab.analysis.claims import read_claims
     from td3lab.analysis.loops import LOOP_COLORS, compared, load_loops, loop_figures
 
@@ -114,6 +115,14 @@ def test_each_loops_panel_is_drawn_and_titled_even_where_a_loop_has_no_run_yet(t
             drawn = {line.get_color() for ax in fig.axes for line in ax.get_lines()
                      if line.get_label() == f"{label} (n=3)"}
             assert drawn == {colour}, (stem, label)
+        # A loop's baseline is drawn under each of its other configurations' panels: its mean alone, first, in the
+        # baseline's colour; a loop without a baseline run (part, pending) draws none.
+        panels = {ax.get_title(): ax.get_lines() for ax in fig.axes if ax.get_title()}
+        for title, lines in panels.items():
+            base = [i for i, line in enumerate(lines) if line.get_label() == "baseline of the same loop: mean (n=3)"]
+            own = len(panels[title.replace("per_step", "part")]) if "\nper_step" in title else len(lines)
+            assert base == ([0] if "\nper_step" in title else []) and len(lines) == own + len(base), (stem, title)
+            assert all(lines[i].get_color() == plots.BASELINE_COLOR for i in base)
     # The training figure smooths over the study's 100-episode window (write_loops gives none), and says so.
     assert "training return, 100-episode moving average" in figs["loops_training"]._suptitle.get_text()
 
