@@ -290,6 +290,29 @@ def test_a_run_killed_between_its_final_checkpoint_and_its_status_completes(tmp_
     assert logs_of(run_dir) == logs_of(reference)
 
 
+def test_a_relaunch_after_a_final_checkpoint_without_its_status_completes_and_trains_nothing(tmp_path, monkeypatch):
+    """The cheap twin of the test above (400 steps, no reference run): the final checkpoint holds no replay buffer,
+    and that is no error where its step budget is reached; the relaunch writes "completed" and no log row."""
+    run_dir = tmp_path / "run"
+    cfg = compose_cfg(["env=pendulum", *TINY, "train.total_steps=400"])
+    real = Trainer.write_status
+
+    def die_on_completed(self, state, force=False, error=None):
+        if state == "completed":
+            raise KeyboardInterrupt
+        return real(self, state, force, error)
+
+    monkeypatch.setattr(Trainer, "write_status", die_on_completed)
+    with pytest.raises(KeyboardInterrupt):
+        train.run(cfg, run_dir)
+    monkeypatch.setattr(Trainer, "write_status", real)
+    assert RunDir(run_dir).load_checkpoint()["buffer"] is None and _status(run_dir)["state"] == "interrupted"
+    before = logs_of(run_dir)
+    status, already = train.run(cfg, run_dir)
+    assert (status["state"], status["global_step"], already) == ("completed", 400, False)
+    assert logs_of(run_dir) == before
+
+
 def test_an_extension_that_cannot_load_a_buffer_changes_nothing(tmp_path):
     run_dir = tmp_path / "run"
     train.run(compose_cfg([*ARGS, "train.total_steps=1000", "train.keep_buffer=true"]), run_dir)
