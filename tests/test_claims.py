@@ -422,7 +422,7 @@ def test_claims_files_are_found_by_their_study(tmp_path):
     assert table["walks"].isna().all()  # no walk_return given: terminations not told apart
 
 
-def test_two_claims_files_are_two_sections_and_must_agree_on_walk_return(tmp_path):
+def test_two_claims_files_are_two_sections_of_the_report(tmp_path):
     root, claims = made_up_study(tmp_path)
     second = tmp_path / "second.yaml"
     second.write_text(MADE_UP.replace("claims:", "title: A second look\nclaims:"))
@@ -432,9 +432,19 @@ def test_two_claims_files_are_two_sections_and_must_agree_on_walk_return(tmp_pat
     md = (out / "summary.md").read_text()
     assert md.count("- **quick** (the study: reaches -200 in every seed)") == 2
     assert "### The study's claims, against these runs\n" in md and "### A second look\n" in md
+
+
+def test_claims_files_give_each_env_one_walk_return(tmp_path):
+    """walk_returns: each env's walk_return from the files that give one; two files that disagree are an error
+    naming both values; a file without one gives none and the files after it still give theirs."""
+    claims, second = tmp_path / "made_up.yaml", tmp_path / "second.yaml"
+    claims.write_text(MADE_UP)
+    assert walk_returns([read_claims(claims), read_claims(claims)]) == {"Pendulum-v1": -150}
     second.write_text(MADE_UP.replace("walk_return: -150", "walk_return: -100"))
-    with pytest.raises(AnalysisError, match="another claims file for Pendulum-v1 gives -150"):
+    with pytest.raises(AnalysisError) as e:
         walk_returns([read_claims(claims), read_claims(second)])
+    assert str(e.value) == (f"{second}: outcomes.walk_return = -100.0: another claims file for Pendulum-v1 gives "
+                            "-150.0; give the env one walk_return")
     # a file without a walk_return gives none, and the files after it still give theirs
     second.write_text(MADE_UP.replace("outcomes: {walk_return: -150}\n", ""))
     assert read_claims(second).walk_return is None
