@@ -67,6 +67,12 @@ td3lab.analysis.paper.x_by_loop__mutmut_51: "equivalent: load_runs gives the run
 td3lab.analysis.paper.x_write_comparison__mutmut_35: "equivalent: summarize runs here for its per-run table, whose provenance columns do not depend on the resamples"
 td3lab.analysis.paper.x_write_comparison__mutmut_42: "equivalent: summarize runs here for its per-run table, whose provenance columns do not depend on the resamples"
 td3lab.analysis.paper.x_write_comparison__mutmut_100: "equivalent: to_csv(index=None) is falsy, as index=False: no index column"
+td3lab.analysis.paper.x_write_comparison__mutmut_36: "equivalent: the per-run table (its provenance) has no interval; n_boot there changes only the time of the summary it is not read from"
+td3lab.analysis.paper.x_write_comparison__mutmut_43: "equivalent: the per-run table (its provenance) has no interval; n_boot there changes only the time of the summary it is not read from"
+td3lab.analysis.paper.x_write_comparison__mutmut_87: "alive: only the figure's footer changes, the long provenance line for the short one (short=None is falsy); a footer's words are not read back from the saved image"
+td3lab.analysis.paper.x_write_comparison__mutmut_89: "alive: only the figure's footer changes, the long provenance line for the short one; a footer's words are not read back from the saved image"
+td3lab.analysis.paper.x_write_comparison__mutmut_90: "alive: only the figure's footer changes, the long provenance line for the short one; a footer's words are not read back from the saved image"
+td3lab.analysis.paper.x_write_comparison__mutmut_104: "equivalent: to_csv(index=None) writes no index, as index=False does"
 
 # loop.py
 "td3lab.loop.xǁTrainerǁload_state_dict__mutmut_59": "alive: the CUDA RNG state is restored only from a checkpoint written on a GPU (its rng.cuda is not None); no GPU in CI"

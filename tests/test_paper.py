@@ -143,15 +143,16 @@ def test_the_comparisons_table_and_block_are_written_without_drawing_the_figure(
                                              if run == running else made)
     page = tmp_path / "page.md"
     page.write_text("a\n<!-- results:td3_paper_curves:start (x) -->\nold\n<!-- results:td3_paper_curves:end -->\nz\n")
-    out, md = write_comparison(root, REFERENCE, tmp_path / "a" / "b", readme=page, n_boot=50, figures=False)
+    out, md = write_comparison(root, REFERENCE, tmp_path / "a" / "b", readme=page, n_boot=1, figures=False)
     assert out == tmp_path / "a" / "b" and sorted(p.name for p in out.iterdir()) == ["paper.csv", "paper.md"]
     assert (out / "paper.md").read_text() == md
     assert md.startswith("# td3lab beside the TD3 paper's learning curves\n\n| task | configuration | step |")
-    assert "(50 resamples)" in md and "(3) |" in md and "9999" not in md  # the running seed is not counted
+    assert "(1 resamples)" in md and "(3) |" in md and "9999" not in md  # the running seed is not counted
     assert "|\n\n- Verdict rule: consistent where" in md and "\n- td3lab: Made by td3lab commits " in md
     assert "on Intel(R) Xeon(R) Processor (2 cores), torch" in md and "Other CPU" not in md  # the completed runs' provenance
-    assert len(pd.read_csv(out / "paper.csv")) == 3
-    assert write_comparison(root, REFERENCE, out, n_boot=50, figures=False)[1] == md  # again, over itself
+    table = pd.read_csv(out / "paper.csv")  # one resample: each interval is that resample's value
+    assert len(table) == 3 and (table["lo"] == table["hi"]).all() and (table["diff_lo"] == table["diff_hi"]).all()
+    assert write_comparison(root, REFERENCE, out, n_boot=1, figures=False)[1] == md  # again, over itself
     head, block = page.read_text().split("<!-- results:td3_paper_curves:start (td3lab paper --readme) -->\n")
     assert head == "a\n" and block == md.split("\n\n", 1)[1] + "<!-- results:td3_paper_curves:end -->\nz\n"
 
