@@ -47,7 +47,7 @@ td3lab.ship.x_ship__mutmut_118: "equivalent: a checkpoint holds tensors, numbers
 "td3lab.buffer.xǁReplayBufferǁsample_block__mutmut_24": "equivalent: zip's strict over b[:-1] and b[1:], one list's neighbours, always the same length"
 "td3lab.buffer.xǁReplayBufferǁsample_block__mutmut_28": "equivalent: zip's strict over b[:-1] and b[1:], one list's neighbours, always the same length"
 
-# analysis/paper.py (after by_loop and write_comparison changed)
+# analysis/paper.py (by_loop and write_comparison, numbered at a3e6fee)
 td3lab.analysis.paper.x_by_loop__mutmut_40: "equivalent: zip's strict over two columns of one table (or a list built from them), always the same length"
 td3lab.analysis.paper.x_by_loop__mutmut_43: "equivalent: zip's strict over two columns of one table (or a list built from them), always the same length"
 td3lab.analysis.paper.x_by_loop__mutmut_46: "equivalent: zip's strict over two columns of one table (or a list built from them), always the same length"
@@ -64,9 +64,6 @@ td3lab.analysis.paper.x_by_loop__mutmut_13: "equivalent: a run without train.war
 td3lab.analysis.paper.x_by_loop__mutmut_15: "equivalent: a run without train.warmup_updates reads None or NaN in place of False; neither is the string true"
 td3lab.analysis.paper.x_by_loop__mutmut_49: "equivalent: load_runs gives the runs table a RangeIndex, so the labels on the default index align the same"
 td3lab.analysis.paper.x_by_loop__mutmut_51: "equivalent: load_runs gives the runs table a RangeIndex, so the labels on the default index align the same"
-td3lab.analysis.paper.x_write_comparison__mutmut_35: "equivalent: summarize runs here for its per-run table, whose provenance columns do not depend on the resamples"
-td3lab.analysis.paper.x_write_comparison__mutmut_42: "equivalent: summarize runs here for its per-run table, whose provenance columns do not depend on the resamples"
-td3lab.analysis.paper.x_write_comparison__mutmut_100: "equivalent: to_csv(index=None) is falsy, as index=False: no index column"
 td3lab.analysis.paper.x_write_comparison__mutmut_36: "equivalent: the per-run table (its provenance) has no interval; n_boot there changes only the time of the summary it is not read from"
 td3lab.analysis.paper.x_write_comparison__mutmut_43: "equivalent: the per-run table (its provenance) has no interval; n_boot there changes only the time of the summary it is not read from"
 td3lab.analysis.paper.x_write_comparison__mutmut_87: "alive: only the figure's footer changes, the long provenance line for the short one (short=None is falsy); a footer's words are not read back from the saved image"
