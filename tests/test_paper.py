@@ -149,7 +149,7 @@ def test_the_comparisons_table_and_block_are_written_without_drawing_the_figure(
     assert md.startswith("# td3lab beside the TD3 paper's learning curves\n\n| task | configuration | step |")
     assert "(1 resamples)" in md and "(3) |" in md and "9999" not in md  # the running seed is not counted
     assert "|\n\n- Verdict rule: consistent where" in md and "\n- td3lab: Made by td3lab commits " in md
-    assert "on Intel(R) Xeon(R) Processor (2 cores), torch" in md and "Other CPU" not in md  # the completed runs' provenance
+    assert "on Intel(R) Xeon(R) Processor (2 cores), torch" in md and "Other CPU" not in md  # completed runs only
     table = pd.read_csv(out / "paper.csv")  # one resample: each interval is that resample's value
     assert len(table) == 3 and (table["lo"] == table["hi"]).all() and (table["diff_lo"] == table["diff_hi"]).all()
     assert write_comparison(root, REFERENCE, out, n_boot=1, figures=False)[1] == md  # again, over itself
