@@ -33,10 +33,10 @@ def pytest_collection_modifyitems(config, items) -> None:
         items[:] = kept
 
 
-# Under make mutation: a mutant runs the tests of the quickest tier that reaches its function, as each test costs run
-# alone (its call as mutmut measured it, and the setup of its fixtures, which mutmut does not count).
-QUICK_UNDER_MUTMUT_S = 1.0  # unit tests
-SLOW_UNDER_MUTMUT_S = 15.0  # whole pipelines, figures, subprocesses
+# Under make mutation: a mutant runs the cheapest tests that reach its function, up to MUTANT_BUDGET_S of them (the
+# cheapest always), each test costed as run alone (its call as mutmut measured it, and the setup of its fixtures,
+# which mutmut does not count).
+MUTANT_BUDGET_S = 10.0
 FIXTURE_COSTS = Path("td3lab-fixture-costs.json")  # in mutants/: each fixture's setup, from mutmut's stats run
 _fixture_costs: dict[str, float] = {}
 
@@ -80,23 +80,26 @@ def standalone_costs(items, duration: dict[str, float], fixtures: dict[str, floa
     return costs
 
 
-def mutant_selection(items, cost: dict[str, float]) -> tuple[list, list]:
+def mutant_selection(items, cost: dict[str, float], budget: float = MUTANT_BUDGET_S) -> tuple[list, list]:
     """Under `make mutation`, the tests a mutant runs, in order, and those it leaves out.
 
-    A mutant runs the quickest tier of tests that reaches its function: those under ``QUICK_UNDER_MUTMUT_S`` where
-    one does, else those under ``SLOW_UNDER_MUTMUT_S``, else all (``cost``: seconds a test costs run alone). A
-    survivor costs every test it runs, and mutmut's count of a test leaves out its fixtures: a unit test beside a
-    21 s module fixture had read as quick, and a survivor of a claims rule sat through a minute of report
-    regeneration. What is kept runs cheapest module first and each module's cheapest test first: mutmut stops at a
-    mutant's first failing test (-x) and hands the tests over in no order, so a mutant a unit test kills in a second
-    could first sit through the slow ones. A module's tests stay together, so a module-scoped fixture is built once.
+    A mutant runs the cheapest tests that reach its function, as many as fit in ``budget`` seconds, and the cheapest
+    always (``cost``: seconds a test costs run alone): a survivor costs every test it runs, so the whole pipelines,
+    figures and subprocesses run only where nothing cheaper reaches it, yet a function's thorough tests of a second
+    or two are not left out behind its quickest one (a quickest-tier rule had left Trainer.finish to two budget
+    tests of 0.8 s, and its status word unchecked). mutmut's count of a test leaves out its fixtures: a unit test
+    beside a 21 s module fixture had read as quick. What is kept runs cheapest module first and each module's
+    cheapest test first: mutmut stops at a mutant's first failing test (-x) and hands the tests over in no order, so a
+    mutant a unit test kills in a second could first sit through the slow ones. A module's tests stay together, so a
+    module-scoped fixture is built once.
     """
-    kept = list(items)
-    for bound in (QUICK_UNDER_MUTMUT_S, SLOW_UNDER_MUTMUT_S):
-        tier = [item for item in items if cost.get(item.nodeid, 0.0) < bound]
-        if tier:
-            kept = tier
+    by_cost = sorted(items, key=lambda item: cost.get(item.nodeid, 0.0))
+    kept, spent = [], 0.0
+    for item in by_cost:
+        if kept and spent + cost.get(item.nodeid, 0.0) > budget:
             break
+        kept.append(item)
+        spent += cost.get(item.nodeid, 0.0)
     left_out = [item for item in items if item not in kept]
     by_module: dict[str, float] = {}
     for item in kept:

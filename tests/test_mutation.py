@@ -151,24 +151,29 @@ def _item(module: str, name: str, fixtures: dict | None = None):
                            _fixtureinfo=SimpleNamespace(name2fixturedefs=fixtures or {}))
 
 
-def test_a_mutant_runs_the_quickest_tier_of_tests_that_reaches_it_cheapest_module_first():
-    """Seconds each test costs run alone: a module's a, b (0.5 s, 0.8 s: 1.3 s in all), d's (0.3 s), c's (2 s, the
-    middle tier), one at the 1 s bound (not quick) and two slow ones (20 s, and 15 s at the slow bound). Where a quick
-    test reaches the mutant only the quick ones run: d's module (0.3 s) before a's (1.3 s), a before b within it.
-    Where none does, the middle tier runs; where only slow tests reach it, they all run, cheapest first."""
-    from conftest import mutant_selection
+def test_a_mutant_runs_the_cheapest_tests_that_reach_it_up_to_its_budget_cheapest_module_first():
+    """Seconds each test costs run alone: module test_a's a, b (0.5 s, 0.8 s), test_d's d (0.3 s), test_c's c and one
+    (2 s, 1 s), and two slow ones (15 s, 20 s). On a 10 s budget the cheapest fit in order, d 0.3, a 0.5, b 0.8,
+    one 1.0, c 2.0 (4.6 s in all); the 15 s one would pass 10 s, so it and the 20 s one are left out. What is kept
+    runs cheapest module first (test_d 0.3 s, test_a 1.3 s, test_c 3 s), each module's cheapest test first. A
+    budget of 1.5 s keeps d, a (0.8 s; b would make it 1.6 s). Where only slow tests reach the mutant, the cheapest
+    runs alone; exactly at the budget is within it."""
+    from conftest import MUTANT_BUDGET_S, mutant_selection
 
     a, b, d = _item("test_a", "a"), _item("test_a", "b"), _item("test_d", "d")
-    c, at_one = _item("test_c", "c"), _item("test_c", "one")
+    c, one = _item("test_c", "c"), _item("test_c", "one")
     slow, bound = _item("test_s", "slow"), _item("test_s", "bound")
-    cost = {a.nodeid: 0.5, b.nodeid: 0.8, d.nodeid: 0.3, c.nodeid: 2.0, at_one.nodeid: 1.0, slow.nodeid: 20.0,
+    cost = {a.nodeid: 0.5, b.nodeid: 0.8, d.nodeid: 0.3, c.nodeid: 2.0, one.nodeid: 1.0, slow.nodeid: 20.0,
             bound.nodeid: 15.0}
-    kept, left_out = mutant_selection([slow, a, c, bound, b, at_one, d], cost)
-    assert kept == [d, a, b] and left_out == [slow, c, bound, at_one]
-    kept, left_out = mutant_selection([slow, c, bound, at_one], cost)
-    assert kept == [at_one, c] and left_out == [slow, bound]
+    assert MUTANT_BUDGET_S == 10.0
+    kept, left_out = mutant_selection([slow, a, c, bound, b, one, d], cost)
+    assert kept == [d, a, b, one, c] and left_out == [slow, bound]
+    kept, left_out = mutant_selection([slow, a, c, bound, b, one, d], cost, budget=1.5)
+    assert kept == [d, a] and left_out == [slow, c, bound, b, one]
     kept, left_out = mutant_selection([slow, bound], cost)
-    assert kept == [bound, slow] and left_out == []
+    assert kept == [bound] and left_out == [slow]
+    kept, left_out = mutant_selection([a, b, d], cost, budget=1.6)
+    assert kept == [d, a, b] and left_out == []
 
 
 def test_a_tests_cost_counts_the_setup_of_the_fixtures_it_uses():
