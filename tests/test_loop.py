@@ -103,6 +103,28 @@ def test_a_buffer_that_wraps_around_resumes_exactly(tmp_path, monkeypatch):
     assert logs_of(tmp_path / "crashed") == logs_of(tmp_path / "ref")
 
 
+def test_phase_times_count_the_steps_of_the_launch_that_wrote_them(tmp_path, monkeypatch):
+    """train.time_phases: phase_times.json times this launch's steps. A run stopped after its checkpoint at step 200
+    (Pendulum's first episode end) resumes there, so its second launch times steps 200-400: 200 of them."""
+    import json
+
+    cfg = compose_cfg([*PENDULUM, "train.total_steps=400", "train.checkpoint_every=200", "train.time_phases=true"])
+    real_update = FastTD3.update
+
+    def crash_at_step_300(self, batch, policy_due):
+        if self.updates == 100:  # updates start at step 200 (start_steps)
+            raise RuntimeError("simulated crash")
+        return real_update(self, batch, policy_due)
+
+    monkeypatch.setattr(FastTD3, "update", crash_at_step_300)
+    with pytest.raises(RuntimeError):
+        train.run(cfg, tmp_path)
+    monkeypatch.setattr(FastTD3, "update", real_update)
+    train.run(cfg, tmp_path)
+    phases = json.loads((tmp_path / "phase_times.json").read_text())
+    assert phases["steps"] == 200 and "update: critic only" in phases["seconds"]
+
+
 STRUCTURE = {  # critics, policy delay, smoothing, exploration std (x half-range 1), tau
     "baseline": (2, 2, True, 0.1, 0.005),
     "no_target_noise": (2, 2, False, 0.1, 0.005),
