@@ -3,6 +3,7 @@ rules are checked by hand in test_claims.py)."""
 
 from __future__ import annotations
 
+import pytest
 from helpers import REPO, td3lab
 
 
@@ -123,6 +124,23 @@ def test_each_loops_panel_is_drawn_and_titled_even_where_a_loop_has_no_run_yet(t
             own = len(panels[title.replace("per_step", "part")]) if "\nper_step" in title else len(lines)
             assert base == ([0] if "\nper_step" in title else []) and len(lines) == own + len(base), (stem, title)
             assert all(lines[i].get_color() == plots.BASELINE_COLOR for i in base)
+        # The first column names the return, the bottom row its axis (env steps, shared; episodes, each panel to
+        # its own runs' last episode, 4% of margin: no_exploration_noise's runs end at 480, small_tau's at 923).
+        for ax in (ax for ax in fig.axes if ax.get_title()):
+            config, loop = ax.get_title().split(" (")[0].split("\n")
+            assert ax.get_ylabel() == ("return per episode" if loop == "per_step" else ""), (stem, loop)
+            if stem == "loops_training" and loop != "pending":
+                assert ax.get_xlabel() == "episode"
+                assert ax.get_xlim()[1] == pytest.approx(1.04 * {"no_exploration_noise": 480, "small_tau": 923}[config])
+            elif stem == "loops_eval":
+                assert ax.get_xlabel() == ("env steps" if config == "small_tau" else "")
+                assert ax.xaxis.get_major_formatter()(300_000, 0) == "300k"  # steps in thousands
+        assert fig.get_size_inches()[1] == 2 * 2.0 + 1.0  # two rows of 2 in, 1 in of titles
+        legend = [t.get_text() for t in fig.legends[0].get_texts()]
+        assert sum(t.startswith("seed's last training episodes mostly: ") for t in legend) == 4  # the outcomes' marks
+        footer = fig.texts[-1].get_text().replace("\n", " ")  # each loop's provenance, in the loops' order
+        assert footer.startswith("per_step: runs made by td3lab ") and footer.count(": runs made by td3lab ") == 3
+        assert footer.index("; part: ") < footer.index("; pending: ")
     # The training figure smooths over the study's 100-episode window (write_loops gives none), and says so.
     assert "training return, 100-episode moving average" in figs["loops_training"]._suptitle.get_text()
 
