@@ -291,10 +291,11 @@ def test_a_run_killed_between_its_final_checkpoint_and_its_status_completes(tmp_
 
 
 def test_a_relaunch_after_a_final_checkpoint_without_its_status_completes_and_trains_nothing(tmp_path, monkeypatch):
-    """The cheap twin of the test above (400 steps, no reference run): the final checkpoint holds no replay buffer,
-    and that is no error where its step budget is reached; the relaunch writes "completed" and no log row."""
+    """The cheap twin of the test above (one 200-step episode, 50 updates, no reference run): the final
+    checkpoint holds no replay buffer, and that is no error where its step budget is reached; the relaunch restores
+    the loop's state from it, writes "completed" and no log row."""
     run_dir = tmp_path / "run"
-    cfg = compose_cfg(["env=pendulum", *TINY, "train.total_steps=400"])
+    cfg = compose_cfg(["env=pendulum", *TINY, "agent.start_steps=150", "train.total_steps=200"])
     real = Trainer.write_status
 
     def die_on_completed(self, state, force=False, error=None):
@@ -309,7 +310,7 @@ def test_a_relaunch_after_a_final_checkpoint_without_its_status_completes_and_tr
     assert RunDir(run_dir).load_checkpoint()["buffer"] is None and _status(run_dir)["state"] == "interrupted"
     before = logs_of(run_dir)
     status, already = train.run(cfg, run_dir)
-    assert (status["state"], status["global_step"], already) == ("completed", 400, False)
+    assert (status["state"], status["global_step"], already) == ("completed", 200, False)
     assert logs_of(run_dir) == before
 
 
