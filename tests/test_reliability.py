@@ -314,6 +314,17 @@ def test_a_relaunch_after_a_final_checkpoint_without_its_status_completes_and_tr
     assert logs_of(run_dir) == before
 
 
+def test_the_final_checkpoint_keeps_the_replay_buffer_only_where_train_keep_buffer_asks(tmp_path):
+    """A completed run's latest.pt: its 200 rows of replay buffer with train.keep_buffer=true (it may be extended),
+    none without (the default): one 200-step episode each."""
+    for keep, rows in ((True, 200), (False, None)):
+        run_dir = tmp_path / str(keep)
+        train.run(compose_cfg(["env=pendulum", *TINY, "agent.start_steps=150", "train.total_steps=200",
+                               f"train.keep_buffer={str(keep).lower()}"]), run_dir)
+        buffer = RunDir(run_dir).load_checkpoint()["buffer"]
+        assert (buffer["size"] if buffer is not None else None) == rows, keep
+
+
 def test_an_extension_that_cannot_load_a_buffer_changes_nothing(tmp_path):
     run_dir = tmp_path / "run"
     train.run(compose_cfg([*ARGS, "train.total_steps=1000", "train.keep_buffer=true"]), run_dir)
