@@ -125,6 +125,22 @@ def test_phase_times_count_the_steps_of_the_launch_that_wrote_them(tmp_path, mon
     assert phases["steps"] == 200 and "update: critic only" in phases["seconds"]
 
 
+def test_each_evaluation_is_a_row_of_its_step_episode_and_wall_time_and_the_best_is_kept(tmp_path):
+    """train.eval_every=100 over 400 steps of Pendulum (200-step episodes): evaluation rows at steps 100-400, each
+    with the episodes completed before it (the step's evaluation runs before its episode's end is counted: 0, 0, 1,
+    1), their wall times rising; status.json's best_eval is the highest of the means, its last_eval the last."""
+    import json
+
+    status, _ = train.run(compose_cfg([*PENDULUM, "agent.start_steps=150", "train.total_steps=400",
+                                       "train.eval_every=100"]), tmp_path)
+    evals = pd.read_csv(tmp_path / "evals.csv")
+    assert evals["global_step"].tolist() == [100, 200, 300, 400] and evals["episode"].tolist() == [0, 0, 1, 1]
+    assert 0 < evals["wall_s"].iloc[0] and evals["wall_s"].is_monotonic_increasing
+    written = json.loads((tmp_path / "status.json").read_text())
+    assert written["best_eval"] == status["best_eval"] == evals["eval_mean"].max()
+    assert written["last_eval"] == evals["eval_mean"].iloc[-1]
+
+
 STRUCTURE = {  # critics, policy delay, smoothing, exploration std (x half-range 1), tau
     "baseline": (2, 2, True, 0.1, 0.005),
     "no_target_noise": (2, 2, False, 0.1, 0.005),
