@@ -141,6 +141,29 @@ def test_each_evaluation_is_a_row_of_its_step_episode_and_wall_time_and_the_best
     assert written["last_eval"] == evals["eval_mean"].iloc[-1]
 
 
+def test_a_run_stopped_after_its_checkpoint_resumes_to_the_logs_of_a_run_never_stopped(tmp_path, monkeypatch):
+    """The cheapest resume there is: 400 steps, a checkpoint at step 200 (the first episode's end), a crash at step
+    250; the relaunch resumes from the checkpoint (its networks, buffer, RNGs, counters and the CSVs' lengths) and
+    every CSV row equals those of a run never stopped (wall times aside)."""
+    overrides = [*PENDULUM, "agent.start_steps=150", "train.total_steps=400", "train.checkpoint_every=200",
+                 "train.eval_every=100"]
+    train.run(compose_cfg(overrides), tmp_path / "straight")
+    real_update = FastTD3.update
+
+    def crash_at_step_250(self, batch, policy_due):
+        if self.updates == 100:  # updates start at step 150 (start_steps)
+            raise RuntimeError("simulated crash")
+        return real_update(self, batch, policy_due)
+
+    monkeypatch.setattr(FastTD3, "update", crash_at_step_250)
+    with pytest.raises(RuntimeError):
+        train.run(compose_cfg(overrides), tmp_path / "stopped")
+    monkeypatch.setattr(FastTD3, "update", real_update)
+    status, _ = train.run(compose_cfg(overrides), tmp_path / "stopped")
+    assert (status["state"], status["global_step"]) == ("completed", 400)
+    assert logs_of(tmp_path / "stopped") == logs_of(tmp_path / "straight")
+
+
 STRUCTURE = {  # critics, policy delay, smoothing, exploration std (x half-range 1), tau
     "baseline": (2, 2, True, 0.1, 0.005),
     "no_target_noise": (2, 2, False, 0.1, 0.005),
