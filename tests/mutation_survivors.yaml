@@ -90,6 +90,11 @@ td3lab.analysis.paper.x_write_comparison__mutmut_104: "equivalent: to_csv(index=
 "td3lab.loop.xǁTrainerǁfinish__mutmut_15": "alive: only a terminal's progress bar (tqdm, on a TTY) shows this call, as its last postfix; in line mode the final step's line was printed at the last episode's end and this call prints nothing"
 "td3lab.loop.xǁTrainerǁfinish__mutmut_16": "alive: only a terminal's progress bar (tqdm, on a TTY) shows this call, as its last postfix; in line mode the final step's line was printed at the last episode's end and this call prints nothing"
 "td3lab.loop.xǁTrainerǁfinish__mutmut_17": "alive: only a terminal's progress bar (tqdm, on a TTY) shows this call, as its last postfix; in line mode the final step's line was printed at the last episode's end and this call prints nothing"
+"td3lab.loop.xǁTrainerǁstate_dict__mutmut_15": "alive: the CUDA RNG state is saved only on a GPU; on the CPU torch.cuda.get_rng_state_all() is [], which set_rng_state_all([]) restores as nothing, as None does; no GPU in CI"
+"td3lab.loop.xǁTrainerǁstate_dict__mutmut_16": "alive: the CUDA RNG state is saved only on a GPU; on the CPU torch.cuda.get_rng_state_all() is [], which set_rng_state_all([]) restores as nothing, as None does; no GPU in CI"
+"td3lab.loop.xǁTrainerǁstate_dict__mutmut_17": "alive: the CUDA RNG state is saved only on a GPU; on the CPU torch.cuda.get_rng_state_all() is [], which set_rng_state_all([]) restores as nothing, as None does; no GPU in CI"
+"td3lab.loop.xǁTrainerǁstate_dict__mutmut_18": "alive: the CUDA RNG state is saved only on a GPU; on the CPU torch.cuda.get_rng_state_all() is [], which set_rng_state_all([]) restores as nothing, as None does; no GPU in CI"
+"td3lab.loop.xǁTrainerǁstate_dict__mutmut_19": "alive: the CUDA RNG state is saved only on a GPU; on the CPU torch.cuda.get_rng_state_all() is [], which set_rng_state_all([]) restores as nothing, as None does; no GPU in CI"
 
 # analysis/measures.py
 td3lab.analysis.measures.x__value_bias_vs_baseline__mutmut_2: "equivalent: to_numpy(None) of a float column is already float"

@@ -307,7 +307,9 @@ def test_a_relaunch_after_a_final_checkpoint_without_its_status_completes_and_tr
     with pytest.raises(KeyboardInterrupt):
         train.run(cfg, run_dir)
     monkeypatch.setattr(Trainer, "write_status", real)
-    assert RunDir(run_dir).load_checkpoint()["buffer"] is None and _status(run_dir)["state"] == "interrupted"
+    assert RunDir(run_dir).load_checkpoint()["buffer"] is None
+    assert (_status(run_dir)["state"], _status(run_dir)["error"]) == ("interrupted", "interrupted (resume by running "
+                                                                      "the same command)")
     before = logs_of(run_dir)
     status, already = train.run(cfg, run_dir)
     assert (status["state"], status["global_step"], already) == ("completed", 200, False)
@@ -323,6 +325,24 @@ def test_the_final_checkpoint_keeps_the_replay_buffer_only_where_train_keep_buff
                                f"train.keep_buffer={str(keep).lower()}"]), run_dir)
         buffer = RunDir(run_dir).load_checkpoint()["buffer"]
         assert (buffer["size"] if buffer is not None else None) == rows, keep
+
+
+def test_a_disk_error_in_the_loop_fails_the_run_with_one_line_naming_the_path_and_what_to_do(tmp_path, monkeypatch):
+    """An OSError from the run dir (here ENOSPC writing the step-200 checkpoint, one 200-step episode in) ends the
+    run: status.json reads failed, and its error is io_error_message's line, the file, the error and what to do."""
+    run_dir = tmp_path / "run"
+
+    def full(self, state, path=None):
+        raise OSError(errno.ENOSPC, "No space left on device", str(self.latest_path))
+
+    monkeypatch.setattr(RunDir, "save_checkpoint", full)
+    with pytest.raises(OSError):
+        train.run(compose_cfg(["env=pendulum", *TINY, "agent.start_steps=150", "train.total_steps=400",
+                               "train.checkpoint_every=200"]), run_dir)
+    latest = run_dir / "checkpoints" / "latest.pt"
+    assert (_status(run_dir)["state"], _status(run_dir)["error"]) == (
+        "failed", f"{latest}: No space left on device; free space on the filesystem of {run_dir} and run the same "
+        "command to resume")
 
 
 def test_an_extension_that_cannot_load_a_buffer_changes_nothing(tmp_path):
