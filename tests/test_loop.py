@@ -82,6 +82,20 @@ def test_snapshots_and_solved_bookkeeping(tmp_path):
     assert not list((tmp_path / "never" / "checkpoints").glob("actor_solved*"))
 
 
+def test_the_first_evaluation_at_the_threshold_is_the_solved_one_and_its_actor_is_kept(tmp_path):
+    """Cheap bookkeeping of solving (400 steps, an evaluation every 100): with a threshold every evaluation passes,
+    the first one (step 100) is the solved one, later ones change nothing, and checkpoints/actor_solved_eval.pt
+    holds the actor; with no threshold (null), nothing is solved and no snapshot is written."""
+    base = [*PENDULUM, "agent.start_steps=150", "train.total_steps=400", "train.eval_every=100"]
+    status, _ = train.run(compose_cfg([*base, "env.solve_threshold=-100000"]), tmp_path / "low")
+    assert status["solved_eval_step"] == 100
+    snap = torch.load(tmp_path / "low" / "checkpoints" / "actor_solved_eval.pt", weights_only=False)
+    assert set(snap["actor"]) >= {"net.0.weight", "net.0.bias", "center", "scale"}
+    status, _ = train.run(compose_cfg([*base, "env.solve_threshold=null"]), tmp_path / "none")
+    assert status["solved_eval_step"] is None and status["solved_train_episode"] is None
+    assert not list((tmp_path / "none" / "checkpoints").glob("actor_solved*"))
+
+
 def test_a_buffer_that_wraps_around_resumes_exactly(tmp_path, monkeypatch):
     """A 500-row buffer over 2,000 steps wraps three times; a crash after the wrap, then a resume."""
     overrides = [*PENDULUM, "agent.buffer_size=500", "train.total_steps=2000", "train.checkpoint_every=600"]
