@@ -96,6 +96,34 @@ def test_the_first_evaluation_at_the_threshold_is_the_solved_one_and_its_actor_i
     assert not list((tmp_path / "none" / "checkpoints").glob("actor_solved*"))
 
 
+def test_each_episode_row_sums_the_rewards_its_transitions_stored(tmp_path):
+    """episodes.csv against the replay buffer (kept, train.keep_buffer=true): each Pendulum episode is 200 steps, its
+    return the sum of its 200 stored rewards (float32 in the buffer), never terminated; stored with
+    train.truncation_as_terminal=true, only the time-limit cut at each episode's last step is a terminal row."""
+    status, _ = train.run(compose_cfg([*PENDULUM, "agent.start_steps=150", "train.total_steps=400",
+                                       "train.keep_buffer=true", "train.truncation_as_terminal=true"]), tmp_path)
+    episodes = pd.read_csv(tmp_path / "episodes.csv")
+    data = torch.load(tmp_path / "checkpoints" / "latest.pt", weights_only=False)["buffer"]["data"].double()
+    reward, not_done = data[:, 4], data[:, -1]  # obs 3, action 1, reward, next obs 3, not done
+    assert episodes["length"].tolist() == [200, 200] and episodes["terminated"].tolist() == [0, 0]
+    assert episodes["return"].tolist() == pytest.approx([reward[:200].sum().item(), reward[200:].sum().item()],
+                                                        rel=1e-6)
+    assert torch.nonzero(not_done == 0).flatten().tolist() == [199, 399]
+
+
+def test_an_episode_that_terminates_is_stored_and_logged_as_terminated(tmp_path):
+    """BipedalWalker under random actions (start_steps) falls within its first 300 steps: the episode's row says
+    terminated, its last stored transition is terminal and the others are not."""
+    train.run(compose_cfg([*TINY, "agent.start_steps=290", "train.total_steps=300", "train.keep_buffer=true",
+                           "train.eval_episodes=1"]), tmp_path)
+    episodes = pd.read_csv(tmp_path / "episodes.csv")
+    first = episodes.iloc[0]
+    assert first["terminated"] == 1 and first["length"] < 300
+    not_done = torch.load(tmp_path / "checkpoints" / "latest.pt", weights_only=False)["buffer"]["data"][:, -1]
+    ends = episodes["global_step"][episodes["terminated"] == 1].tolist()
+    assert torch.nonzero(not_done == 0).flatten().tolist() == [step - 1 for step in ends]
+
+
 def test_a_buffer_that_wraps_around_resumes_exactly(tmp_path, monkeypatch):
     """A 500-row buffer over 2,000 steps wraps three times; a crash after the wrap, then a resume."""
     overrides = [*PENDULUM, "agent.buffer_size=500", "train.total_steps=2000", "train.checkpoint_every=600"]
