@@ -150,7 +150,8 @@ def test_phase_times_count_the_steps_of_the_launch_that_wrote_them(tmp_path, mon
     (Pendulum's first episode end) resumes there, so its second launch times steps 200-400: 200 of them."""
     import json
 
-    cfg = compose_cfg([*PENDULUM, "train.total_steps=400", "train.checkpoint_every=200", "train.time_phases=true"])
+    cfg = compose_cfg([*PENDULUM, "train.total_steps=400", "train.checkpoint_every=200", "train.time_phases=true",
+                       "train.eval_every=300"])
     real_update = FastTD3.update
 
     def crash_at_step_300(self, batch, policy_due):
@@ -164,7 +165,10 @@ def test_phase_times_count_the_steps_of_the_launch_that_wrote_them(tmp_path, mon
     monkeypatch.setattr(FastTD3, "update", real_update)
     train.run(cfg, tmp_path)
     phases = json.loads((tmp_path / "phase_times.json").read_text())
-    assert phases["steps"] == 200 and "update: critic only" in phases["seconds"]
+    assert phases["steps"] == 200
+    assert sorted(phases["seconds"]) == ["acting", "batch sampling", "buffer add", "checkpoint", "env step",
+                                         "episode end and reset", "evaluation", "loss logging", "update: critic only",
+                                         "update: critic, actor, targets"]  # each phase the loop laps, by its name
 
 
 def test_each_evaluation_is_a_row_of_its_step_episode_and_wall_time_and_the_best_is_kept(tmp_path):
