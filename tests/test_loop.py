@@ -124,23 +124,28 @@ def test_an_episode_that_terminates_is_stored_and_logged_as_terminated(tmp_path)
     assert torch.nonzero(not_done == 0).flatten().tolist() == [step - 1 for step in ends]
 
 
+def _crash_at_update(cfg, run_dir, monkeypatch, updates: int) -> None:
+    """train.run until the agent's ``updates``-th update, which a simulated crash stops; the update restored after."""
+    real_update = FastTD3.update
+
+    def crash(self, batch, policy_due):
+        if self.updates == updates:
+            raise RuntimeError("simulated crash")
+        return real_update(self, batch, policy_due)
+
+    monkeypatch.setattr(FastTD3, "update", crash)
+    with pytest.raises(RuntimeError, match="simulated crash"):
+        train.run(cfg, run_dir)
+    monkeypatch.setattr(FastTD3, "update", real_update)
+
+
 def test_a_buffer_that_wraps_around_resumes_exactly(tmp_path, monkeypatch):
     """A 500-row buffer over 2,000 steps wraps three times; a crash after the wrap, then a resume."""
     overrides = [*PENDULUM, "agent.buffer_size=500", "train.total_steps=2000", "train.checkpoint_every=600"]
     train.run(compose_cfg(overrides), tmp_path / "ref")
-    real_update = FastTD3.update
-
-    def crash_at_1500(self, batch, policy_due):
-        if self.updates == 1300:
-            raise RuntimeError("simulated crash")
-        return real_update(self, batch, policy_due)
-
-    monkeypatch.setattr(FastTD3, "update", crash_at_1500)
-    with pytest.raises(RuntimeError):
-        train.run(compose_cfg(overrides), tmp_path / "crashed")
+    _crash_at_update(compose_cfg(overrides), tmp_path / "crashed", monkeypatch, 1300)  # step 1500
     ckpt = torch.load(tmp_path / "crashed" / "checkpoints" / "latest.pt", weights_only=False)
     assert ckpt["loop"]["global_step"] == 1200 and ckpt["buffer"]["size"] == 500 and ckpt["buffer"]["ptr"] == 200
-    monkeypatch.setattr(FastTD3, "update", real_update)
     train.run(compose_cfg(overrides), tmp_path / "crashed")
     assert logs_of(tmp_path / "crashed") == logs_of(tmp_path / "ref")
 
@@ -152,17 +157,7 @@ def test_phase_times_count_the_steps_of_the_launch_that_wrote_them(tmp_path, mon
 
     cfg = compose_cfg([*PENDULUM, "train.total_steps=400", "train.checkpoint_every=200", "train.time_phases=true",
                        "train.eval_every=300"])
-    real_update = FastTD3.update
-
-    def crash_at_step_300(self, batch, policy_due):
-        if self.updates == 100:  # updates start at step 200 (start_steps)
-            raise RuntimeError("simulated crash")
-        return real_update(self, batch, policy_due)
-
-    monkeypatch.setattr(FastTD3, "update", crash_at_step_300)
-    with pytest.raises(RuntimeError):
-        train.run(cfg, tmp_path)
-    monkeypatch.setattr(FastTD3, "update", real_update)
+    _crash_at_update(cfg, tmp_path, monkeypatch, 100)  # updates start at step 200 (start_steps): step 300
     train.run(cfg, tmp_path)
     phases = json.loads((tmp_path / "phase_times.json").read_text())
     assert phases["steps"] == 200
@@ -194,17 +189,7 @@ def test_a_run_stopped_after_its_checkpoint_resumes_to_the_logs_of_a_run_never_s
     overrides = [*PENDULUM, "agent.start_steps=150", "train.total_steps=400", "train.checkpoint_every=200",
                  "train.eval_every=100"]
     train.run(compose_cfg(overrides), tmp_path / "straight")
-    real_update = FastTD3.update
-
-    def crash_at_step_250(self, batch, policy_due):
-        if self.updates == 100:  # updates start at step 150 (start_steps)
-            raise RuntimeError("simulated crash")
-        return real_update(self, batch, policy_due)
-
-    monkeypatch.setattr(FastTD3, "update", crash_at_step_250)
-    with pytest.raises(RuntimeError):
-        train.run(compose_cfg(overrides), tmp_path / "stopped")
-    monkeypatch.setattr(FastTD3, "update", real_update)
+    _crash_at_update(compose_cfg(overrides), tmp_path / "stopped", monkeypatch, 100)  # from step 150: step 250
     status, _ = train.run(compose_cfg(overrides), tmp_path / "stopped")
     assert (status["state"], status["global_step"]) == ("completed", 400)
     assert logs_of(tmp_path / "stopped") == logs_of(tmp_path / "straight")

@@ -270,20 +270,26 @@ def test_a_checkpoint_writes_its_status_at_once_inside_the_throttle(tmp_path, mo
     assert torch.load(run_dir / "checkpoints" / "latest.pt", weights_only=False)["buffer"] is None
 
 
-def test_a_run_killed_between_its_final_checkpoint_and_its_status_completes(tmp_path, monkeypatch, reference):
-    run_dir = tmp_path / "run"
-    cfg = compose_cfg([*ARGS, "train.checkpoint_every=400"])
+def _killed_before_its_completed_status(cfg, run_dir, monkeypatch) -> None:
+    """train.run killed (a KeyboardInterrupt) right after its final, buffer-less checkpoint, before it writes
+    "completed"; the status writer restored after."""
     real = Trainer.write_status
 
     def die_on_completed(self, state, force=False, error=None):
         if state == "completed":
-            raise KeyboardInterrupt  # killed right after the final (buffer-less) checkpoint
+            raise KeyboardInterrupt
         return real(self, state, force, error)
 
     monkeypatch.setattr(Trainer, "write_status", die_on_completed)
     with pytest.raises(KeyboardInterrupt):
         train.run(cfg, run_dir)
     monkeypatch.setattr(Trainer, "write_status", real)
+
+
+def test_a_run_killed_between_its_final_checkpoint_and_its_status_completes(tmp_path, monkeypatch, reference):
+    run_dir = tmp_path / "run"
+    cfg = compose_cfg([*ARGS, "train.checkpoint_every=400"])
+    _killed_before_its_completed_status(cfg, run_dir, monkeypatch)
     assert RunDir(run_dir).load_checkpoint()["buffer"] is None
     status, already = train.run(cfg, run_dir)
     assert status["state"] == "completed" and not already and status["global_step"] == 3000
@@ -296,17 +302,7 @@ def test_a_relaunch_after_a_final_checkpoint_without_its_status_completes_and_tr
     the loop's state from it, writes "completed" and no log row."""
     run_dir = tmp_path / "run"
     cfg = compose_cfg(["env=pendulum", *TINY, "agent.start_steps=150", "train.total_steps=200"])
-    real = Trainer.write_status
-
-    def die_on_completed(self, state, force=False, error=None):
-        if state == "completed":
-            raise KeyboardInterrupt
-        return real(self, state, force, error)
-
-    monkeypatch.setattr(Trainer, "write_status", die_on_completed)
-    with pytest.raises(KeyboardInterrupt):
-        train.run(cfg, run_dir)
-    monkeypatch.setattr(Trainer, "write_status", real)
+    _killed_before_its_completed_status(cfg, run_dir, monkeypatch)
     assert RunDir(run_dir).load_checkpoint()["buffer"] is None
     assert (_status(run_dir)["state"], _status(run_dir)["error"]) == ("interrupted", "interrupted (resume by running "
                                                                       "the same command)")
