@@ -42,6 +42,32 @@ def test_exploration_is_uniform_then_policy_plus_scaled_clipped_noise(tmp_path, 
         assert np.percentile(below - 1.7, 16) == pytest.approx(-0.2, abs=0.03)  # one std below
 
 
+def test_each_exploring_action_is_drawn_from_the_runs_generator_exactly(tmp_path, monkeypatch):
+    """Trainer.explore, draw for draw against a copy of the run's generator (Pendulum: torque in [-2, 2], so the
+    noise std is 0.1 x 2 = 0.2): uniform on [-2, 2] before start_steps (100; step 99 is the last), the policy plus
+    N(0, 0.2) from step 100, clipped to the bounds (a policy pinned at +5 or -5 acts at 2 or -2), a float32 action;
+    with train.warmup=policy the warm-up acts as after it."""
+    import copy
+
+    for warmup in ("uniform", "policy"):
+        cfg = compose_cfg([*PENDULUM, "agent.start_steps=100", "train.total_steps=400", f"train.warmup={warmup}"])
+        trainer = make_trainer(cfg, tmp_path / warmup)
+        obs = np.array([0.1, -0.2, 0.3], dtype=np.float32)
+        policy = trainer.agent.act(obs)
+        for step in (0, 99, 100, 300):
+            trainer.loop.global_step = step
+            twin = copy.deepcopy(trainer.rng)
+            action = trainer.explore(obs)
+            uniform = warmup == "uniform" and step < 100
+            std = np.float32(0.2)  # the half-range's float32 times 0.1
+            expected = twin.uniform(-2.0, 2.0, 1) if uniform else np.clip(policy + twin.normal(0.0, std, 1), -2, 2)
+            assert action.dtype == np.float32 and np.array_equal(action, expected.astype(np.float32)), (warmup, step)
+        for pinned, bound in ((5.0, 2.0), (-5.0, -2.0)):
+            monkeypatch.setattr(FastTD3, "act", lambda self, obs, p=pinned: np.array([p], dtype=np.float32))
+            assert trainer.explore(obs).tolist() == [bound]
+        monkeypatch.undo()
+
+
 def test_evaluation_is_fixed_and_does_not_touch_training(tmp_path):
     """Two evaluations of an unchanged actor are equal; the training CSVs do not depend on eval_episodes."""
     cfg = compose_cfg([*PENDULUM, "train.total_steps=600", "train.eval_every=600"])
@@ -99,7 +125,8 @@ def test_the_first_evaluation_at_the_threshold_is_the_solved_one_and_its_actor_i
 def test_each_episode_row_sums_the_rewards_its_transitions_stored(tmp_path):
     """episodes.csv against the replay buffer (kept, train.keep_buffer=true): each Pendulum episode is 200 steps, its
     return the sum of its 200 stored rewards (float32 in the buffer), never terminated; stored with
-    train.truncation_as_terminal=true, only the time-limit cut at each episode's last step is a terminal row."""
+    train.truncation_as_terminal=true, only the time-limit cut at each episode's last step is a terminal row, and
+    without it none is."""
     status, _ = train.run(compose_cfg([*PENDULUM, "agent.start_steps=150", "train.total_steps=400",
                                        "train.keep_buffer=true", "train.truncation_as_terminal=true"]), tmp_path)
     episodes = pd.read_csv(tmp_path / "episodes.csv")
@@ -109,6 +136,10 @@ def test_each_episode_row_sums_the_rewards_its_transitions_stored(tmp_path):
     assert episodes["return"].tolist() == pytest.approx([reward[:200].sum().item(), reward[200:].sum().item()],
                                                         rel=1e-6)
     assert torch.nonzero(not_done == 0).flatten().tolist() == [199, 399]
+    train.run(compose_cfg([*PENDULUM, "agent.start_steps=150", "train.total_steps=400", "train.keep_buffer=true"]),
+              tmp_path / "cut")  # the default: a time-limit cut bootstraps, so no row is terminal
+    cut = torch.load(tmp_path / "cut" / "checkpoints" / "latest.pt", weights_only=False)["buffer"]["data"]
+    assert cut[:, -1].min() == 1.0
 
 
 def test_an_episode_that_terminates_is_stored_and_logged_as_terminated(tmp_path):
