@@ -72,6 +72,19 @@ def test_a_completed_run_extends_to_a_larger_episode_budget_exactly(tmp_path):
     assert status["global_step"] == 1400 and status["total_episodes"] is None
 
 
+def test_a_run_extended_in_steps_records_its_new_budget_and_trains_on_from_where_it_stopped(tmp_path):
+    """The cheap extension (one 200-step episode, the buffer kept, then 400 steps): config.yaml records the new
+    budget, the run trains on from step 200 to 400, and its first episode's row is kept as written."""
+    base = [*PENDULUM, "agent.start_steps=150", "train.keep_buffer=true"]
+    train.run(compose_cfg([*base, "train.total_steps=200"]), tmp_path)
+    first = (tmp_path / "episodes.csv").read_text()
+    status, already = train.run(compose_cfg([*base, "train.total_steps=400"]), tmp_path)
+    assert (status["state"], status["global_step"], already) == ("completed", 400, False)
+    assert "total_steps: 400" in (tmp_path / "config.yaml").read_text()
+    episodes = (tmp_path / "episodes.csv").read_text()
+    assert episodes.startswith(first) and len(episodes.splitlines()) == 3  # the header and two episodes
+
+
 def test_a_stopped_run_resumes_to_its_episode_budget_exactly(tmp_path, monkeypatch):
     """SIGTERM in the middle of episode 3: the run checkpoints at that episode's end and stops; the same command
     resumes it to its budget, and the CSVs equal an uninterrupted run."""
