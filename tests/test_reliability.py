@@ -216,6 +216,8 @@ def test_a_signal_checkpoints_then_hands_over_to_the_handler_that_was_there(tmp_
         assert calls == []  # not yet: the state is saved first
         status = _status(tmp_path)
         assert status["state"] == "interrupted" and status["global_step"] == 600  # the episode's end
+        assert status["error"] == str(info.value) == ("stopped by SIGUSR1 at step 600 (checkpoint saved); run the "
+                                                      "same command to resume")
         assert RunDir(tmp_path).load_checkpoint()["loop"]["global_step"] == 600
         info.value.hand_over()
         assert calls == [signal.SIGUSR1]
