@@ -14,7 +14,7 @@ import pandas as pd
 
 from td3lab.analysis import plots
 from td3lab.analysis.captions import made_by
-from td3lab.analysis.claims import StudyClaims, evaluate, find_claims, read_claims, rules, walk_returns
+from td3lab.analysis.claims import Claim, StudyClaims, evaluate, find_claims, read_claims, rules, walk_returns
 from td3lab.analysis.figures import SEED_FIGURES, SEED_LEGEND, included_runs, save_figures, seed_group
 from td3lab.analysis.load import SEP, AnalysisError, load_runs
 from td3lab.analysis.measures import Evidence, central
@@ -62,6 +62,22 @@ def compared(loops: dict[str, dict], study: StudyClaims) -> list[str]:
             and sum(has_runs(d, c.configuration) for d in loops.values()) >= 2]
 
 
+def _judged(d: dict, study: StudyClaims, claim: Claim, runs: pd.DataFrame) -> tuple[str, str]:
+    """(verdict, counts) of ``claim`` on one loop's completed ``runs`` of its configuration: each loop's claims are
+    judged against that loop's own baseline and control."""
+    evals, episodes = d["runs"].evals, d["runs"].episodes
+    base, control = (Evidence.of(_runs_of(d["table"], name), evals, episodes)
+                     for name in ("baseline", study.control or "baseline"))
+    row = summary_row(d["summary"], claim.configuration)
+    return evaluate(study, claim, Evidence.of(runs, evals, episodes, row), base, control)
+
+
+def _n_at(loops: dict[str, dict], names: list[str]) -> str:
+    """The runs a configuration has across the loops, as a caption says it: "n = 3", "n = 1-3", else "these n"."""
+    ns = sorted({len(_runs_of(d["table"], name)) for d in loops.values() for name in names} - {0})
+    return f"n = {ns[0]}" if len(ns) == 1 else f"n = {ns[0]}-{ns[-1]}" if ns else "these n"
+
+
 def claims_markdown(loops: dict[str, dict], study: StudyClaims, names: list[str]) -> str:
     """One row a claim of ``names``: the claim, then the verdict and its counts under each loop."""
     labels = list(loops)
@@ -72,17 +88,11 @@ def claims_markdown(loops: dict[str, dict], study: StudyClaims, names: list[str]
             continue
         cells = []
         for label in labels:
-            d = loops[label]
-            runs = _runs_of(d["table"], claim.configuration)
+            runs = _runs_of(loops[label]["table"], claim.configuration)
             if not len(runs):
                 cells.append("not run yet (swept, no completed run)")
                 continue
-            evals, episodes = d["runs"].evals, d["runs"].episodes
-            # Each loop's claims are judged against that loop's own baseline and control.
-            base, control = (Evidence.of(_runs_of(d["table"], name), evals, episodes)
-                             for name in ("baseline", study.control or "baseline"))
-            row = summary_row(d["summary"], claim.configuration)
-            v, counts = evaluate(study, claim, Evidence.of(runs, evals, episodes, row), base, control)
+            v, counts = _judged(loops[label], study, claim, runs)
             cells.append(f"**{v}** ({counts})" if counts else v)
         lines.append("| " + " | ".join([claim.configuration, claim.words, *cells]) + " |")
     return "\n".join(lines) + "\n"
@@ -106,10 +116,7 @@ def headline_markdown(loops: dict[str, dict], study: StudyClaims, names: list[st
                 scores.append("not run yet")
                 verdicts.append("-")
                 continue
-            evals, episodes = d["runs"].evals, d["runs"].episodes
-            base, control = (Evidence.of(_runs_of(d["table"], name), evals, episodes)
-                             for name in ("baseline", study.control or "baseline"))
-            v, _ = evaluate(study, claim, Evidence.of(runs, evals, episodes, row), base, control)
+            v, _ = _judged(d, study, claim, runs)
             n = len(runs)
             scores.append(f"{central(n)} {row['iqm']:.1f} [{row['iqm_lo']:.1f}, {row['iqm_hi']:.1f}] ({n})")
             verdicts.append(v)
@@ -141,9 +148,7 @@ def caption(loops: dict[str, dict], study: StudyClaims, names: list[str], n_boot
     if left:
         out.append(f"Not compared (not run or swept under every loop): {', '.join(left)}.")
     out.append(rules(study))
-    ns = sorted({len(_runs_of(d["table"], name)) for d in loops.values()
-                 for name in names} - {0})
-    at = f"n = {ns[0]}" if len(ns) == 1 else f"n = {ns[0]}-{ns[-1]}" if ns else "these n"
+    at = _n_at(loops, names)
     out.append(f"Final score: the mean of a run's last <={last_n} evaluations within its last {last_frac:.0%} of "
                f"steps; intervals: {CONFIDENCE:.0%} percentile bootstrap over runs ({n_boot} resamples), about "
                f"[min, max] at {at}.")
@@ -214,8 +219,7 @@ def write_loops(paths: dict[str, Path], out: Path, claims: str | Path | None = N
 
 
 def headline_caption(loops: dict[str, dict], names: list[str]) -> list[str]:
-    ns = sorted({len(_runs_of(d["table"], name)) for d in loops.values() for name in names} - {0})
-    at = f"n = {ns[0]}" if len(ns) == 1 else f"n = {ns[0]}-{ns[-1]}" if ns else "these n"
+    at = _n_at(loops, names)
     cpus = sorted({c for d in loops.values() for c in _included(d["table"])["cpu"] if isinstance(c, str) and c})
     return [f"Final score: each run's mean of its last <=10 evaluations within its last 20% of steps; over runs the "
             f"mean below 4 runs (the IQM trims none there), the IQM from 4; 95% percentile-bootstrap interval, about "
