@@ -19,8 +19,8 @@ N_BOOT = 2000
 def iqm(x, axis: int | None = None):
     """Interquartile mean: the 25% trimmed mean, int(0.25 n) scores cut from each end, NaN where a slice holds a NaN
     or nothing. Bit for bit scipy.stats.trim_mean(x, 0.25) on one array and on the rows of a matrix (tests/
-    test_stats.py), without its per-call checks, which cost 20 times the mean itself: the two-sample bootstraps
-    call it 4,000 times a comparison."""
+    test_stats.py), without its per-call checks: the two-sample bootstraps call it 4,000 times a comparison, and
+    20,026 such calls took 7.3 s through scipy, 1.35 s here (cProfile, one test, a loaded machine)."""
     a = np.asarray(x, dtype=float)
     a = a.ravel() if axis is None else np.moveaxis(a, axis, -1)
     n = a.shape[-1]
