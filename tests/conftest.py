@@ -3,7 +3,9 @@
 from __future__ import annotations
 
 import json
+import math
 import os
+import resource
 import time
 from pathlib import Path
 
@@ -27,10 +29,14 @@ def pytest_collection_modifyitems(config, items) -> None:
         from mutmut.state import state
 
         fixtures = json.loads(FIXTURE_COSTS.read_text()) if FIXTURE_COSTS.exists() else {}
-        kept, left_out = mutant_selection(items, standalone_costs(items, state().duration_by_test, fixtures))
+        cost = standalone_costs(items, state().duration_by_test, fixtures)
+        kept, left_out = mutant_selection(items, cost)
         if left_out:
             config.hook.pytest_deselected(items=left_out)
         items[:] = kept
+        soft, hard = resource.getrlimit(resource.RLIMIT_CPU)
+        limit = mutant_cpu_limit(time.process_time(), sum(cost.get(item.nodeid, 0.0) for item in kept), soft)
+        resource.setrlimit(resource.RLIMIT_CPU, (limit, hard))
 
 
 # Under make mutation: a mutant runs the cheapest tests that reach its function, up to MUTANT_BUDGET_S of them (the
@@ -39,6 +45,9 @@ def pytest_collection_modifyitems(config, items) -> None:
 MUTANT_BUDGET_S = 10.0
 FIXTURE_COSTS = Path("td3lab-fixture-costs.json")  # in mutants/: each fixture's setup, from mutmut's stats run
 _fixture_costs: dict[str, float] = {}
+# A mutant's CPU limit comes from the tests it runs: mutmut sizes it from every test that reaches the function (30
+# times their sum), so a mutant that made a loop run forever sat ten minutes in a function the training tests reach.
+MUTANT_CPU_FACTOR, MUTANT_CPU_CONSTANT_S = 4.0, 10.0
 
 
 def _under_mutmut() -> str:
@@ -78,6 +87,15 @@ def standalone_costs(items, duration: dict[str, float], fixtures: dict[str, floa
         defs = [d[-1] for d in (info.name2fixturedefs.values() if info else ()) if d]
         costs[item.nodeid] = duration.get(item.nodeid, 0.0) + sum(fixtures.get(fixture_key(d), 0.0) for d in defs)
     return costs
+
+
+def mutant_cpu_limit(used: float, spent: float, soft: int) -> int:
+    """The CPU seconds (RLIMIT_CPU's soft limit) a mutant's process may reach: ``used`` so far, then 4 times what
+    its kept tests cost (``spent``, wall seconds as mutmut's first pass measured them, where torch's two threads can
+    burn two CPU seconds a second) and 10 s, never past mutmut's own limit ``soft``. Past it the kernel sends
+    SIGXCPU, which mutmut reports as a timeout."""
+    limit = math.ceil(used + MUTANT_CPU_FACTOR * spent + MUTANT_CPU_CONSTANT_S)
+    return limit if soft == resource.RLIM_INFINITY else min(limit, soft)
 
 
 def mutant_selection(items, cost: dict[str, float], budget: float = MUTANT_BUDGET_S) -> tuple[list, list]:

@@ -176,6 +176,20 @@ def test_a_mutant_runs_the_cheapest_tests_that_reach_it_up_to_its_budget_cheapes
     assert kept == [d, a, b] and left_out == []
 
 
+def test_a_mutants_cpu_limit_is_sized_from_the_tests_it_runs_and_never_passes_mutmuts():
+    """A mutant that has used 3.2 CPU s and keeps 4.6 s of tests may reach 3.2 + 4 * 4.6 + 10 = 31.6, so 32 CPU s
+    (rounded up, RLIMIT_CPU counts whole seconds); under mutmut's limit of 20 it stays 20; with no limit it is 32."""
+    import resource
+
+    from conftest import MUTANT_CPU_CONSTANT_S, MUTANT_CPU_FACTOR, mutant_cpu_limit
+
+    assert (MUTANT_CPU_FACTOR, MUTANT_CPU_CONSTANT_S) == (4.0, 10.0)
+    assert mutant_cpu_limit(3.2, 4.6, 100) == 32
+    assert mutant_cpu_limit(3.2, 4.6, 20) == 20
+    assert mutant_cpu_limit(3.2, 4.6, resource.RLIM_INFINITY) == 32
+    assert mutant_cpu_limit(0.0, 0.0, 100) == 10
+
+
 def test_a_tests_cost_counts_the_setup_of_the_fixtures_it_uses():
     """mutmut times a test's call only; a test's cost adds the setup of each fixture it uses, as recorded in mutmut's
     stats run: the override nearest the test (the last definition), nothing for a fixture with no record."""
