@@ -62,13 +62,12 @@ def compared(loops: dict[str, dict], study: StudyClaims) -> list[str]:
             and sum(has_runs(d, c.configuration) for d in loops.values()) >= 2]
 
 
-def _judged(d: dict, study: StudyClaims, claim: Claim, runs: pd.DataFrame) -> tuple[str, str]:
-    """(verdict, counts) of ``claim`` on one loop's completed ``runs`` of its configuration: each loop's claims are
-    judged against that loop's own baseline and control."""
+def _judged(d: dict, study: StudyClaims, claim: Claim, runs: pd.DataFrame, row: pd.Series | None) -> tuple[str, str]:
+    """(verdict, counts) of ``claim`` on one loop's completed ``runs`` of its configuration and their summary
+    ``row``: each loop's claims are judged against that loop's own baseline and control."""
     evals, episodes = d["runs"].evals, d["runs"].episodes
     base, control = (Evidence.of(_runs_of(d["table"], name), evals, episodes)
                      for name in ("baseline", study.control or "baseline"))
-    row = summary_row(d["summary"], claim.configuration)
     return evaluate(study, claim, Evidence.of(runs, evals, episodes, row), base, control)
 
 
@@ -92,7 +91,8 @@ def claims_markdown(loops: dict[str, dict], study: StudyClaims, names: list[str]
             if not len(runs):
                 cells.append("not run yet (swept, no completed run)")
                 continue
-            v, counts = _judged(loops[label], study, claim, runs)
+            row = summary_row(loops[label]["summary"], claim.configuration)
+            v, counts = _judged(loops[label], study, claim, runs, row)
             cells.append(f"**{v}** ({counts})" if counts else v)
         lines.append("| " + " | ".join([claim.configuration, claim.words, *cells]) + " |")
     return "\n".join(lines) + "\n"
@@ -116,7 +116,7 @@ def headline_markdown(loops: dict[str, dict], study: StudyClaims, names: list[st
                 scores.append("not run yet")
                 verdicts.append("-")
                 continue
-            v, _ = _judged(d, study, claim, runs)
+            v, _ = _judged(d, study, claim, runs, row)
             n = len(runs)
             scores.append(f"{central(n)} {row['iqm']:.1f} [{row['iqm_lo']:.1f}, {row['iqm_hi']:.1f}] ({n})")
             verdicts.append(v)
