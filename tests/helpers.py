@@ -66,8 +66,26 @@ def make_trainer(cfg: Config, run_dir: Path):
     return Trainer(cfg, rd, EpisodeEnv(cfg.env.id), EpisodeEnv(cfg.env.id), torch.device("cpu"))
 
 
+def spy_updates(trainer) -> list[tuple[int, int, bool]]:
+    """Every update the run makes: (global_step when it ran, its index among the updates run at that step, whether
+    it moved the actor); each checked to move the actor exactly when the schedule said the policy was due."""
+    calls: list[tuple[int, int, bool]] = []
+    real = trainer.agent.update
+
+    def update(batch, policy_due):
+        out = real(batch, policy_due)
+        assert ("actor_loss" in out) == policy_due
+        index = sum(1 for s, _, _ in calls if s == trainer.loop.global_step)
+        calls.append((trainer.loop.global_step, index, "actor_loss" in out))
+        return out
+
+    trainer.agent.update = update
+    return calls
+
+
 def update_per_step(agent, batch):
-    """One TD3 update as the per-step schedule runs it: the policy moves on every policy_delay-th update of the run."""
+    """One TD3 update as the per-step schedule runs it: the policy moves on every policy_delay-th update of the run,
+    for tests of an agent's update; the Trainer's own call is tested in test_loop (the per-step delay test)."""
     from td3lab.schedule import PerStep
 
     return agent.update(batch, PerStep(0, agent.cfg.policy_delay).policy_due(agent.updates + 1, 0))

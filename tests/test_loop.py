@@ -7,7 +7,7 @@ import numpy as np
 import pandas as pd
 import pytest
 import torch
-from helpers import ABLATIONS, TINY, compose_cfg, logs_of, make_trainer
+from helpers import ABLATIONS, TINY, compose_cfg, logs_of, make_trainer, spy_updates
 
 from td3lab import train
 from td3lab.td3_fast import FastTD3
@@ -251,3 +251,18 @@ def test_each_ablation_builds_the_agent_it_names(tmp_path, ablation):
         assert torch.allclose(agent.target_noise_std, torch.full((4,), 0.2))
         assert torch.allclose(agent.target_noise_clip, torch.full((4,), 0.5))
     assert isinstance(agent, FastTD3)
+
+
+@pytest.mark.parametrize("delay", [1, 2, 3])
+def test_per_step_the_run_moves_the_actor_on_its_every_dth_update_past_the_warm_up(tmp_path, delay):
+    """td3lab's loop, through the Trainer: start_steps=200 of a 260-step run, so one update after each of steps
+    201-260 (60 updates, each alone in its round), and the actor and targets move on the run's d-th, 2d-th, ...
+    update: d=1 at every step; d=2 at steps 202, 204, ..., 260 (30 times); d=3 at 203, 206, ..., 260 (20)."""
+    cfg = compose_cfg([*PENDULUM, f"agent.policy_delay={delay}", "train.total_steps=260"])
+    trainer = make_trainer(cfg, tmp_path)
+    calls = spy_updates(trainer)
+    trainer.train()
+    trainer.rd.close()
+    assert [(step, i) for step, i, _ in calls] == [(step, 0) for step in range(201, 261)]
+    moved = [step for step, _, actor_moved in calls if actor_moved]
+    assert moved == list(range(200 + delay, 261, delay)) and len(moved) == {1: 60, 2: 30, 3: 20}[delay]

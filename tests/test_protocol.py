@@ -9,35 +9,17 @@ import math
 import numpy as np
 import pytest
 import torch
-from helpers import TINY, compose_cfg, logs_of, make_trainer
+from helpers import TINY, compose_cfg, logs_of, make_trainer, spy_updates
 
 from td3lab import train
 from td3lab.config import ConfigError, validate
 from td3lab.envs import EpisodeEnv, train_reset_seed
-from td3lab.loop import Trainer
 from td3lab.td3 import TD3
 from td3lab.td3_fast import FastTD3
 
 PENDULUM = ["env=pendulum", *TINY]
 EPISODE = 200  # Pendulum-v1's time limit: every episode is cut there
 SEED_LOOP = ["train.update_every=episode"]
-
-
-def _spy_updates(trainer: Trainer) -> list[tuple[int, int, bool]]:
-    """Every update the run makes: (global_step when it ran, its index among the updates run at that step, whether
-    it moved the actor); each checked to move the actor exactly when the schedule said the policy was due."""
-    calls: list[tuple[int, int, bool]] = []
-    real = trainer.agent.update
-
-    def update(batch, policy_due):
-        out = real(batch, policy_due)
-        assert ("actor_loss" in out) == policy_due
-        index = sum(1 for s, _, _ in calls if s == trainer.loop.global_step)
-        calls.append((trainer.loop.global_step, index, "actor_loss" in out))
-        return out
-
-    trainer.agent.update = update
-    return calls
 
 
 def test_protocol_group_sets_the_three_switches():
@@ -71,7 +53,7 @@ def test_an_episode_is_followed_by_exactly_its_updates_and_none_happen_during_it
     at the cut. Every update runs at an episode's last step: 600 in all, total_steps - start_steps, as per-step."""
     cfg = compose_cfg([*PENDULUM, *SEED_LOOP, "agent.start_steps=300", "train.total_steps=900"])
     trainer = make_trainer(cfg, tmp_path)
-    calls = _spy_updates(trainer)
+    calls = spy_updates(trainer)
     trainer.train()
     trainer.rd.close()
     per_step = {}
@@ -85,7 +67,7 @@ def test_an_episode_is_followed_by_exactly_its_updates_and_none_happen_during_it
 
     ref = compose_cfg([*PENDULUM, "agent.start_steps=300", "train.total_steps=900"])
     trainer = make_trainer(ref, tmp_path / "per_step")
-    per_step_calls = _spy_updates(trainer)
+    per_step_calls = spy_updates(trainer)
     trainer.train()
     trainer.rd.close()
     assert [s for s, _, _ in per_step_calls] == list(range(301, 901))  # one at each step past the warm-up
@@ -100,7 +82,7 @@ def test_actor_updates_within_a_block_count_from_its_start(tmp_path, delay, per_
     cfg = compose_cfg([*PENDULUM, *SEED_LOOP, f"agent.policy_delay={delay}", "train.total_steps=800",
                        f"agent.impl={impl}"])
     trainer = make_trainer(cfg, tmp_path)
-    calls = _spy_updates(trainer)
+    calls = spy_updates(trainer)
     trainer.train()
     trainer.rd.close()
     for end in (400, 600, 800):
