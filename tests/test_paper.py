@@ -97,9 +97,8 @@ def test_the_verdict_is_the_overlap_of_the_two_intervals(tmp_path):
     assert round(table.loc[300_000, "paper_mean"]) == 7697 and table.loc[300_000, "paper_n"] == 10
     assert round(table.loc[300_000, "paper_std"]) == 727  # over the paper's ten seeds themselves (ddof 0)
     assert table.loc[300_000, "paper_lo"] < table.loc[300_000, "paper_mean"] < table.loc[300_000, "paper_hi"]
-    ref = values_at(paper.evals[paper.evals["env_id"] == "HalfCheetah-v1"], 100_000)
-    inside = sum(ref.min() <= v <= ref.max() for v in (5000.0, 5500.0, 6000.0))
-    assert table.loc[100_000, "in_range"] == inside and table.loc[300_000, "in_range"] == 0
+    # The paper's ten HalfCheetah-v1 seeds at 100k run from 4,542.467 to 6,355.302: all three of td3lab's lie inside.
+    assert table.loc[100_000, "in_range"] == 3 and table.loc[300_000, "in_range"] == 0
     high = comparison(load_runs(_mine(tmp_path / "high", {s: [20_000.0, 20_100.0, 20_200.0] for s in STEPS})),
                       paper, n_boot=200)
     assert set(high["verdict"]) == {"above"}
