@@ -145,6 +145,37 @@ def test_each_loops_panel_is_drawn_and_titled_even_where_a_loop_has_no_run_yet(t
     assert "training return, 100-episode moving average" in figs["loops_training"]._suptitle.get_text()
 
 
+def test_the_baseline_panel_draws_its_own_runs_alone_and_outcome_marks_need_a_walk_return(tmp_path):
+    """Two rules of the loops' figures, on two small loops written by hand (made_up_study's, and one of a baseline
+    and a quick run). (1) The baseline's own panel draws that loop's baseline seeds and mean once, under the loop's
+    own label; every other panel draws the baseline's mean first, under "baseline of the same loop". (2) The
+    outcomes' four marks join the legend only where the claims file gives a walk return: without one, a run's walks
+    and falls are not told apart, and nothing is marked."""
+    from helpers import MADE_UP, fake_run, made_up_study
+
+    from td3lab.analysis.claims import read_claims
+    from td3lab.analysis.loops import load_loops, loop_figures
+
+    one, claims = made_up_study(tmp_path)
+    two = tmp_path / "two"
+    fake_run(two, "baseline", 0, evals=[(600, -300.0), (1200, -150.0)])
+    fake_run(two, "quick", 0, evals=[(600, -210.0), (1200, -201.0)])
+    plain = tmp_path / "plain.yaml"
+    plain.write_text(MADE_UP.replace("outcomes: {walk_return: -150}\n", ""))
+    for path, marked in ((claims, 4), (plain, 0)):
+        study = read_claims(path)
+        loops = load_loops({"one": one, "two": two}, [study])
+        for stem, fig in loop_figures(loops, ["baseline", "quick"], study.env).items():
+            named = {ax.get_title().split(" (")[0]: [lab for lab in (line.get_label() for line in ax.get_lines())
+                                                     if not lab.startswith("_")]  # a seed's line and marks: unnamed
+                     for ax in fig.axes if ax.get_title()}
+            assert named == {"baseline\none": ["one (n=1)"], "baseline\ntwo": ["two (n=1)"],
+                             "quick\none": ["baseline of the same loop: mean (n=1)", "one (n=2)"],
+                             "quick\ntwo": ["baseline of the same loop: mean (n=1)", "two (n=1)"]}, stem
+            legend = [t.get_text() for t in fig.legends[0].get_texts()]
+            assert sum(t.startswith("seed's last training episodes mostly: ") for t in legend) == marked, stem
+
+
 def test_the_loops_tables_judge_each_loop_on_its_own_runs_worked_out_by_hand(tmp_path):
     """write_loops' tables (figures=False, the bytes `td3lab compare` writes) on three small loops written by hand,
     with the made-up claims file (quick: reaches -200 in every seed; slow: never reaches -200; horizon 5 episodes,
