@@ -99,6 +99,10 @@ td3lab.analysis.paper.x_write_comparison__mutmut_104: "equivalent: to_csv(index=
 # analysis/measures.py
 td3lab.analysis.measures.x__value_bias_vs_baseline__mutmut_2: "equivalent: to_numpy(None) of a float column is already float"
 td3lab.analysis.measures.x__value_bias_vs_baseline__mutmut_8: "equivalent: to_numpy(None) of a float column is already float"
+td3lab.analysis.measures.x_first_reached__mutmut_3: "equivalent: evals always carries its columns (load_runs' schema, Evidence.of), so filtering an empty table gives the same empty table"
+td3lab.analysis.measures.x_first_reached__mutmut_8: "equivalent: with no evaluation reached, groupby().min() is an empty Series too; its one caller, _earlier_than_baseline, reads only its length, its comparisons and its values, alike for every empty Series"
+td3lab.analysis.measures.x_first_reached__mutmut_14: "equivalent: an empty Series of dtype object or float: _earlier_than_baseline reads only its length, comparisons and values, alike"
+td3lab.analysis.measures.x__earlier_than_baseline__mutmut_19: "equivalent: without a baseline the empty Series is read only for its length (0: inconclusive), whatever its dtype"
 
 # analysis/stats.py
 td3lab.analysis.stats.x_final_score_of__mutmut_13: "equivalent: float('NAN') is NaN, as float('nan') is (the spelling is case-blind)"

@@ -274,6 +274,31 @@ def test_at_times_faster_counts_runs_before_the_baselines_median_first():
                                                     _runs(3, prefix="b"), base)[0]
 
 
+def test_at_times_faster_reads_an_evaluation_at_the_threshold_as_reached(tmp_path):
+    """An evaluation exactly at the threshold (0.0 against 0) reaches it: the baseline's runs first reach 0 at 50k,
+    120k and 150k (median 120k); this configuration's at 110k (its 0.0) and 130k, the third never (-0.1): 1 of 3
+    before 120k. A baseline that never reached it, or none at all, leaves the check inconclusive. threshold: solved
+    is the runs' own solve threshold (300 here)."""
+    base = _evals([[(50_000, 100, 0.0)], [(100_000, 200, -0.5), (120_000, 240, 0.0)], [(150_000, 300, 9.0)]], "b")
+    mine = _evals([[(110_000, 220, 0.0)], [(130_000, 260, 5.0)], [(100_000, 200, -0.1)]])
+    v, counts = _verdict("policy_delay_1", _runs(3), mine, ROW, _runs(3, prefix="b"), base)
+    assert "at times faster: confirmed" in v
+    assert "1 of 3 first evaluated >= 0 before the baseline's median 120k (here: 110k, 130k)" in counts
+    never = base.assign(eval_mean=-1.0)
+    for base_runs, base_evals in ((_runs(3, prefix="b"), never), (None, None)):
+        v, counts = _verdict("policy_delay_1", _runs(3), mine, ROW, base_runs, base_evals)
+        assert "at times faster: inconclusive" in v and "no baseline run evaluated >= 0" in counts
+    claims = tmp_path / "solved.yaml"
+    claims.write_text("studies: [s]\nenv: Pendulum-v1\nhorizon: 5\ncontrol: baseline\nclaims:\n"
+                      "  - configuration: quick\n    words: faster\n    checks:\n"
+                      "      - {measure: earlier_than_baseline, threshold: solved, holds: any}\n")
+    solved = mine.assign(eval_mean=[300.0, 250.0, 299.9])  # 300 at 110k: before the baseline's 120k
+    at_300 = base.assign(eval_mean=[300.0, 299.0, 300.0, 300.0])  # first at 50k, 120k, 150k
+    v, counts = _verdict("quick", _runs(3), solved, ROW, _runs(3, prefix="b"), at_300, claims=read_claims(claims))
+    assert v == "confirmed"
+    assert counts.startswith("1 of 3 first evaluated >= 300 before the baseline's median 120k (here: 110k)")
+
+
 @pytest.mark.parametrize("mine, base, expected, diff", [
     ([10.0, 12.0, 14.0], [-5.0, -4.0, -6.0], "confirmed", "17.0"),  # every resample lies in [14, 20]
     ([0.0, 5.0, -5.0], [-1.0, 1.0, 0.0], "inconclusive", "0.0"),
