@@ -150,7 +150,7 @@ def test_the_baseline_panel_draws_its_own_runs_alone_and_outcome_marks_need_a_wa
     and a quick run). (1) The baseline's own panel draws that loop's baseline seeds and mean once, under the loop's
     own label; every other panel draws the baseline's mean first, under "baseline of the same loop". (2) The
     outcomes' four marks join the legend only where the claims file gives a walk return: without one, a run's walks
-    and falls are not told apart, and nothing is marked."""
+    and falls are not told apart, and nothing is marked. (3) The footer names each loop's provenance, or its lack."""
     from helpers import MADE_UP, fake_run, made_up_study
 
     from td3lab.analysis.claims import read_claims
@@ -174,6 +174,8 @@ def test_the_baseline_panel_draws_its_own_runs_alone_and_outcome_marks_need_a_wa
                              "quick\ntwo": ["baseline of the same loop: mean (n=1)", "two (n=1)"]}, stem
             legend = [t.get_text() for t in fig.legends[0].get_texts()]
             assert sum(t.startswith("seed's last training episodes mostly: ") for t in legend) == marked, stem
+            # Runs written by hand record no provenance, and the footer says so of each loop, in the loops' order.
+            assert fig.texts[-1].get_text() == "one: no provenance recorded; two: no provenance recorded", stem
 
 
 def test_the_loops_tables_judge_each_loop_on_its_own_runs_worked_out_by_hand(tmp_path):
