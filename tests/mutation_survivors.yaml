@@ -103,6 +103,12 @@ td3lab.analysis.measures.x_first_reached__mutmut_3: "equivalent: evals always ca
 td3lab.analysis.measures.x_first_reached__mutmut_8: "equivalent: with no evaluation reached, groupby().min() is an empty Series too; its one caller, _earlier_than_baseline, reads only its length, its comparisons and its values, alike for every empty Series"
 td3lab.analysis.measures.x_first_reached__mutmut_14: "equivalent: an empty Series of dtype object or float: _earlier_than_baseline reads only its length, comparisons and values, alike"
 td3lab.analysis.measures.x__earlier_than_baseline__mutmut_19: "equivalent: without a baseline the empty Series is read only for its length (0: inconclusive), whatever its dtype"
+td3lab.analysis.measures.x_solve_threshold__mutmut_3: "equivalent: runs always carries its columns (stats.summarize's per-run table), so an empty table's unique() is empty, as [] is"
+td3lab.analysis.measures.x__solved_in_training__mutmut_6: "equivalent: episodes_to_solve is numeric everywhere it comes from (stats.summarize: an episode or NaN), so errors='coerce' has nothing to coerce"
+td3lab.analysis.measures.x__solved_in_training__mutmut_36: "equivalent: the control's episodes_to_solve is numeric (an episode or NaN), so errors='coerce' has nothing to coerce"
+td3lab.analysis.measures.x__dips_vs_baseline__mutmut_2: "equivalent: dips is an integer count; numpy's mean of ints is the float mean, and the bootstrap resamples the same values"
+td3lab.analysis.measures.x__dips_vs_baseline__mutmut_11: "equivalent: dips is an integer count; numpy's mean of ints is the float mean, and the bootstrap resamples the same values"
+td3lab.analysis.measures.x__final_vs_baseline__mutmut_6: "equivalent: base_n 1 or 0 without a baseline gives the same verdict: both are under the 3 runs a comparison needs, and neither trims an IQM"
 
 # analysis/stats.py
 td3lab.analysis.stats.x_final_score_of__mutmut_13: "equivalent: float('NAN') is NaN, as float('nan') is (the spelling is case-blind)"

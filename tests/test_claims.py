@@ -284,6 +284,10 @@ def test_at_times_faster_reads_an_evaluation_at_the_threshold_as_reached(tmp_pat
     v, counts = _verdict("policy_delay_1", _runs(3), mine, ROW, _runs(3, prefix="b"), base)
     assert "at times faster: confirmed" in v
     assert "1 of 3 first evaluated >= 0 before the baseline's median 120k (here: 110k, 130k)" in counts
+    late = mine.assign(eval_mean=[-1.0, -5.0, -0.1])  # none of them reached 0
+    v, counts = _verdict("policy_delay_1", _runs(3), late, ROW, _runs(3, prefix="b"), base)
+    assert "at times faster: not seen" in v
+    assert "0 of 3 first evaluated >= 0 before the baseline's median 120k (here: none)" in counts
     never = base.assign(eval_mean=-1.0)
     for base_runs, base_evals in ((_runs(3, prefix="b"), never), (None, None)):
         v, counts = _verdict("policy_delay_1", _runs(3), mine, ROW, base_runs, base_evals)
@@ -371,6 +375,42 @@ def test_the_baseline_headline_counts_evaluations_and_the_training_average_by_ep
 
 
 # -- small n: the IQM of fewer than 4 runs is their mean -------------------------------------------------------
+
+def test_threshold_solved_over_runs_of_two_solve_thresholds_is_refused_naming_both():
+    """threshold: solved is the runs' one solve threshold; runs of 300 and 200 have none, and the error says so."""
+    runs = pd.concat([_runs(2), _runs(1, threshold=200.0, prefix="b")], ignore_index=True)
+    with pytest.raises(AnalysisError, match=r"^threshold: solved, but these runs have 2 solve thresholds "
+                                            r"\(300, 200\)$"):
+        _verdict("baseline", runs, _evals([[(5000, 10, 1.0)]] * 3))
+
+
+def test_solving_in_training_lists_the_first_episodes_and_joins_a_nevers_notes(tmp_path):
+    """solved_in_training with no episode named: 2 of 3 runs reached the 100-episode training average of 300, first
+    at episodes 500 and 300, listed in order, and no "by episode". A never's count comes first, then its notes, each
+    joined by "; "."""
+    path = tmp_path / "c.yaml"
+    path.write_text(MADE_UP.replace("- {measure: dips, at_least: 1}",
+                                    "- {measure: solved_in_training, holds: majority}")
+                    .replace("- {measure: eval_reached, threshold: -200, holds: none}",
+                             "- {measure: solved_in_training, holds: none}"))
+    claims = read_claims(path)
+    assert evaluate(claims, claim_of(claims, "absent"), _ev(_runs(3, solved=[500, NAN, 300])), None, None) == (
+        "confirmed", "2 of 3 reached a 100-episode training average of 300 (first at episode 300, 500)")
+    control = _runs(3, prefix="b", solved=[4, 5, NAN])
+    assert evaluate(claims, claim_of(claims, "slow"), _ev(_runs(3, episodes=[10] * 3)), _ev(control),
+                    _ev(control)) == (
+        "confirmed", "0 of 3 reached a 100-episode training average of 300; episodes run 10 of the horizon's 5; "
+                     "control baseline: 2 of 3 reached it by episode 5")
+
+
+def test_slightly_higher_without_a_difference_to_the_baseline_is_inconclusive():
+    """No baseline, so the summary row has no difference (NaN), or no summary row at all: inconclusive, and the
+    counts say why."""
+    for row in (ROW, None):
+        v, counts = _verdict("policy_delay_1", _runs(3, dips=[2, 2, 2]), _evals([[(5000, 10, 1.0)]] * 3), row)
+        assert v.split(", ")[2] == "slightly higher: inconclusive"
+        assert "; no baseline to compare with; " in counts
+
 
 def test_the_iqm_trims_from_four_runs_on():
     assert [iqm_trims(n) for n in (1, 2, 3, 4, 5, 8)] == [False, False, False, True, True, True]

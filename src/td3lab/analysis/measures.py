@@ -79,7 +79,8 @@ def solve_threshold(runs: pd.DataFrame) -> float:
 
     thr = runs["solve_threshold"].dropna().unique() if len(runs) else []
     if len(thr) != 1:
-        raise AnalysisError(f"threshold: solved, but these runs have {len(thr)} solve thresholds ({list(thr)})")
+        raise AnalysisError(f"threshold: solved, but these runs have {len(thr)} solve thresholds "
+                            f"({', '.join(f'{t:g}' for t in thr) or 'none recorded'})")
     return float(thr[0])
 
 
