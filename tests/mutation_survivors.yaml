@@ -118,5 +118,15 @@ td3lab.analysis.stats.x_final_score__mutmut_15: "equivalent: steps compared with
 td3lab.analysis.stats.x_final_score__mutmut_17: "equivalent: steps compared with a float threshold as ints or floats alike"
 
 # analysis/loops.py
+td3lab.analysis.loops.x__included__mutmut_2: "equivalent: a loop's table always has a row (load_runs refuses a folder without runs), so the empty-table branch is never taken"
+td3lab.analysis.loops.x__included__mutmut_5: "equivalent: a loop's table always has a row (load_runs refuses a folder without runs), so the empty-table branch is never taken"
+td3lab.analysis.loops.x__included__mutmut_6: "equivalent: a loop's table always has a row (load_runs refuses a folder without runs), so the empty-table branch is never taken"
+td3lab.analysis.loops.x__included__mutmut_7: "equivalent: a loop's table always has a row (load_runs refuses a folder without runs), so the empty-table branch is never taken"
+td3lab.analysis.loops.x__judged__mutmut_21: "equivalent: the control is read only by a never, and read_claims refuses a never without a control, so study.control is set wherever it is read"
+td3lab.analysis.loops.x__judged__mutmut_22: "equivalent: the control is read only by a never, and read_claims refuses a never without a control, so study.control is set wherever it is read"
+td3lab.analysis.loops.x__judged__mutmut_23: "equivalent: the control is read only by a never, and read_claims refuses a never without a control, so study.control is set wherever it is read"
+td3lab.analysis.loops.x__n_at__mutmut_11: "equivalent: write_loops refuses an empty list of configurations and each compared one has runs under two loops, so ns is never empty"
+td3lab.analysis.loops.x__n_at__mutmut_15: "equivalent: write_loops refuses an empty list of configurations and each compared one has runs under two loops, so 'these n' is never written"
+td3lab.analysis.loops.x__n_at__mutmut_16: "equivalent: write_loops refuses an empty list of configurations and each compared one has runs under two loops, so 'these n' is never written"
 td3lab.analysis.loops.x_loop_figures__mutmut_7: "equivalent: zip(strict=None) is zip(strict=False), None being falsy"
 td3lab.analysis.loops.x_loop_figures__mutmut_10: "equivalent: zip without strict is zip(strict=False)"

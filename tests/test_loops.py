@@ -178,6 +178,37 @@ def test_the_baseline_panel_draws_its_own_runs_alone_and_outcome_marks_need_a_wa
             assert fig.texts[-1].get_text() == "one: no provenance recorded; two: no provenance recorded", stem
 
 
+def test_a_loop_with_no_completed_run_keeps_its_cell_and_the_others_theirs(tmp_path):
+    """Four loops, the first with only a run still going (a swept configuration, no completed run): its cell says
+    so, and each loop after it still gets its own cell. quick under "two": -201, -180 and -100 at the end (the
+    first never reached -200: 2 of 3, refuted; mean -160.3, at n = 3 the interval is [min, max]). The runs a
+    configuration has across the loops, 2, 3 and 1, read "n = 1-3"."""
+    from helpers import fake_run, made_up_study
+
+    from td3lab.analysis.loops import write_loops
+
+    one, claims = made_up_study(tmp_path)
+    two, lone, going = tmp_path / "two", tmp_path / "lone", tmp_path / "going"
+    fake_run(two, "baseline", 0, evals=[(600, -300.0), (1200, -150.0)])
+    for seed, (first, last) in enumerate([(-210.0, -201.0), (-199.0, -180.0), (-150.0, -100.0)]):
+        fake_run(two, "quick", seed, evals=[(600, first), (1200, last)])
+    fake_run(lone, "quick", 0, evals=[(600, -199.0), (1200, -190.0)])
+    fake_run(going, "quick", 0, evals=[(600, -250.0)], state="running")
+    (going / "multirun.yaml").write_text("hydra:\n  sweeper:\n    params:\n      ablation: baseline,quick,slow\n")
+    out, md = write_loops({"going": going, "one": one, "two": two, "lone": lone}, tmp_path / "cmp", claims,
+                          figures=False)
+    rows = [line for line in md.splitlines() if line.startswith("| ")]
+    assert rows[1:] == [
+        "| quick | reaches -200 in every seed | not run yet (swept, no completed run) "
+        "| **confirmed** (2 of 2 evaluated >= -200; mean -197.5 [-205.0, -190.0]) "
+        "| **refuted** (2 of 3 evaluated >= -200; mean -160.3 [-201.0, -100.0]) "
+        "| **confirmed** (1 of 1 evaluated >= -200; mean -190.0 [-190.0, -190.0]) |"]
+    assert "- going (" in md and "): completed runs a configuration: none; no provenance recorded.\n" in md
+    assert "- Not compared (not run or swept under every loop): slow, absent.\n" in md
+    assert md.endswith("about [min, max] at n = 1-3.\n")
+    assert (out / "headline.md").read_text().endswith("about [min, max] at n = 1-3. Runs on CPUs not recorded.\n")
+
+
 def test_the_loops_tables_judge_each_loop_on_its_own_runs_worked_out_by_hand(tmp_path):
     """write_loops' tables (figures=False, the bytes `td3lab compare` writes) on three small loops written by hand,
     with the made-up claims file (quick: reaches -200 in every seed; slow: never reaches -200; horizon 5 episodes,
