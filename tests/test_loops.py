@@ -209,6 +209,34 @@ def test_a_loop_with_no_completed_run_keeps_its_cell_and_the_others_theirs(tmp_p
     assert (out / "headline.md").read_text().endswith("about [min, max] at n = 1-3. Runs on CPUs not recorded.\n")
 
 
+def test_the_headline_scores_one_configuration_and_judges_a_comparison_on_its_summary_row(tmp_path):
+    """headline.md on two loops written by hand, with a claims file whose one claim compares final scores:
+    "higher" against the baseline. Under "even" three quick runs end at -100 and three baseline runs at -300: the
+    difference, 200, is 200 in every resample, so higher is confirmed (a comparison needs 3 runs a side). Under
+    "split" the quick runs differ in an override (tau 0.01, 0.02, 0.03): no one configuration, so no one score,
+    and the comparison, which reads the configuration's summary row, is inconclusive. A loop's runs of a
+    configuration that has not run yet come after it in the row as in the header."""
+    from helpers import fake_run
+
+    from td3lab.analysis.loops import write_loops
+
+    claims = tmp_path / "higher.yaml"
+    claims.write_text("studies: [s]\nenv: Pendulum-v1\nclaims:\n  - configuration: quick\n"
+                      "    words: ends higher\n    checks:\n      - {measure: final_vs_baseline, direction: higher}\n")
+    even, split, going = tmp_path / "even", tmp_path / "split", tmp_path / "going"
+    for seed in range(3):
+        for root in (even, split):
+            fake_run(root, "baseline", seed, evals=[(600, -350.0), (1200, -300.0)])
+        fake_run(even, "quick", seed, evals=[(600, -150.0), (1200, -100.0)])
+        fake_run(split, "quick", seed, evals=[(600, -150.0), (1200, -100.0)], tau=0.01 * (seed + 1))
+    fake_run(going, "quick", 0, evals=[(600, -250.0)], state="running")
+    (going / "multirun.yaml").write_text("hydra:\n  sweeper:\n    params:\n      ablation: baseline,quick\n")
+    out, _ = write_loops({"going": going, "even": even, "split": split}, tmp_path / "cmp", claims, figures=False)
+    rows = [line for line in (out / "headline.md").read_text().splitlines() if line.startswith("| quick")]
+    assert rows == ["| quick | ends higher | not run yet | mean -100.0 [-100.0, -100.0] (3) "
+                    "| no one score (its 3 runs differ in their overrides) | - | confirmed | inconclusive |"]
+
+
 def test_the_loops_tables_judge_each_loop_on_its_own_runs_worked_out_by_hand(tmp_path):
     """write_loops' tables (figures=False, the bytes `td3lab compare` writes) on three small loops written by hand,
     with the made-up claims file (quick: reaches -200 in every seed; slow: never reaches -200; horizon 5 episodes,

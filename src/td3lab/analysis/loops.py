@@ -111,15 +111,15 @@ def headline_markdown(loops: dict[str, dict], study: StudyClaims, names: list[st
         scores, verdicts = [], []
         for d in loops.values():
             runs = _runs_of(d["table"], claim.configuration)
-            row = summary_row(d["summary"], claim.configuration)
-            if not len(runs) or row is None:
+            if not len(runs):
                 scores.append("not run yet")
                 verdicts.append("-")
                 continue
-            v, _ = _judged(d, study, claim, runs, row)
+            row = summary_row(d["summary"], claim.configuration)
             n = len(runs)
-            scores.append(f"{central(n)} {row['iqm']:.1f} [{row['iqm_lo']:.1f}, {row['iqm_hi']:.1f}] ({n})")
-            verdicts.append(v)
+            scores.append(f"{central(n)} {row['iqm']:.1f} [{row['iqm_lo']:.1f}, {row['iqm_hi']:.1f}] ({n})"
+                          if row is not None else f"no one score (its {n} runs differ in their overrides)")
+            verdicts.append(_judged(d, study, claim, runs, row)[0])
         lines.append("| " + " | ".join([claim.configuration, claim.words, *scores, *verdicts]) + " |")
     return "\n".join(lines) + "\n"
 
