@@ -118,6 +118,11 @@ td3lab.analysis.stats.x_final_score__mutmut_15: "equivalent: steps compared with
 td3lab.analysis.stats.x_final_score__mutmut_17: "equivalent: steps compared with a float threshold as ints or floats alike"
 
 # analysis/loops.py
+td3lab.analysis.loops.x_claims_markdown__mutmut_54: "equivalent: every measure's evidence text is non-empty, so evaluate's counts are never empty and the bare-verdict branch is never taken"
+td3lab.analysis.loops.x_caption__mutmut_9: "equivalent: a loop's table always has a row (load_runs refuses a folder without runs), so the empty-table branch is never taken"
+td3lab.analysis.loops.x_caption__mutmut_15: "equivalent: a loop's table always has a row (load_runs refuses a folder without runs), so the empty-table branch is never taken"
+td3lab.analysis.loops.x_write_loops__mutmut_30: "equivalent: loaded is a cache: without it load_loops reads the same folders again, to the same runs"
+td3lab.analysis.loops.x_write_loops__mutmut_33: "equivalent: loaded is a cache: without it load_loops reads the same folders again, to the same runs"
 td3lab.analysis.loops.x__included__mutmut_2: "equivalent: a loop's table always has a row (load_runs refuses a folder without runs), so the empty-table branch is never taken"
 td3lab.analysis.loops.x__included__mutmut_5: "equivalent: a loop's table always has a row (load_runs refuses a folder without runs), so the empty-table branch is never taken"
 td3lab.analysis.loops.x__included__mutmut_6: "equivalent: a loop's table always has a row (load_runs refuses a folder without runs), so the empty-table branch is never taken"

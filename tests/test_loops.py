@@ -237,6 +237,51 @@ def test_the_headline_scores_one_configuration_and_judges_a_comparison_on_its_su
                     "| no one score (its 3 runs differ in their overrides) | - | confirmed | inconclusive |"]
 
 
+def test_write_loops_names_each_loops_cpu_kinds_and_refuses_what_it_cannot_compare(tmp_path):
+    """write_loops, called as `td3lab compare` calls it. (1) The caption names the CPU kinds of each loop's runs
+    (provenance.json's launches), "not recorded" for a loop without any: A and B under "ab", B under "b", none
+    under "bare": 2 kinds. (2) It draws the figures unless told not to. (3) It refuses, naming what is missing and
+    writing nothing: runs of two studies that no one claims file lists both of (without --claims), loops with no
+    configuration in common, and more loops than colours (8 is the most: 9 refused, 8 compared)."""
+    import json
+    import shutil
+
+    from helpers import fake_run, made_up_study
+
+    from td3lab.analysis.load import AnalysisError
+    from td3lab.analysis.loops import write_loops
+
+    bare, claims = made_up_study(tmp_path)
+    ab, b = tmp_path / "ab", tmp_path / "b"
+    for root in (ab, b):
+        shutil.copytree(bare, root)
+    for run, cpu in ((ab / "baseline" / "seed_0", "A"), (ab / "quick" / "seed_0", "B"), (b / "quick" / "seed_1", "B")):
+        (run / "provenance.json").write_text(json.dumps({"launches": [{"cpu": cpu, "cores": 2}]}))
+    out, md = write_loops({"ab": ab, "b": b, "bare": bare}, tmp_path / "cmp", claims)
+    assert ("- The loops' runs come from 2 CPU kinds (ab: A (2 cores), B (2 cores); b: B (2 cores); bare: not "
+            "recorded): a run is bit-identical only on one CPU kind") in md
+    assert {"loops_eval.png", "loops_training.png", "loops.md", "headline.md"} <= {p.name for p in out.iterdir()}
+
+    other = tmp_path / "other"  # a run of another study, and of a configuration no claim names
+    fake_run(other, "zzz", 0, evals=[(600, -300.0)])
+    config = other / "zzz" / "seed_0" / "config.yaml"
+    config.write_text(config.read_text().replace("study: s\n", "study: ablation\n"))
+    refusals = [
+        ({"bare": bare, "other": other}, None, "no claims file lists every study compared (ablation, s); give one "
+                                               "with --claims"),
+        ({"bare": bare, "other": other}, claims, "no configuration of made_up.yaml has completed runs under every "
+                                                 "loop compared (bare, other), or under two of them and swept under "
+                                                 "the others"),
+        ({f"l{i}": bare for i in range(9)}, claims, "9 loops compared; at most 8 (one colour each)")]
+    for paths, file, message in refusals:
+        with pytest.raises(AnalysisError) as error:
+            write_loops(paths, tmp_path / "none", file, figures=False)
+        assert str(error.value) == message
+        assert not (tmp_path / "none").exists()
+    out, md = write_loops({f"l{i}": bare for i in range(8)}, tmp_path / "eight", claims, figures=False)
+    assert md.splitlines()[2] == "| configuration | the study's claim | " + " | ".join(f"l{i}" for i in range(8)) + " |"
+
+
 def test_the_loops_tables_judge_each_loop_on_its_own_runs_worked_out_by_hand(tmp_path):
     """write_loops' tables (figures=False, the bytes `td3lab compare` writes) on three small loops written by hand,
     with the made-up claims file (quick: reaches -200 in every seed; slow: never reaches -200; horizon 5 episodes,
