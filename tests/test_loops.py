@@ -257,10 +257,13 @@ def test_write_loops_names_each_loops_cpu_kinds_and_refuses_what_it_cannot_compa
         shutil.copytree(bare, root)
     for run, cpu in ((ab / "baseline" / "seed_0", "A"), (ab / "quick" / "seed_0", "B"), (b / "quick" / "seed_1", "B")):
         (run / "provenance.json").write_text(json.dumps({"launches": [{"cpu": cpu, "cores": 2}]}))
-    out, md = write_loops({"ab": ab, "b": b, "bare": bare}, tmp_path / "cmp", claims)
+    for _ in range(2):  # into a folder whose parent is new, then again over what it wrote
+        out, md = write_loops({"ab": ab, "b": b, "bare": bare}, tmp_path / "new" / "cmp", claims)
     assert ("- The loops' runs come from 2 CPU kinds (ab: A (2 cores), B (2 cores); b: B (2 cores); bare: not "
             "recorded): a run is bit-identical only on one CPU kind") in md
-    assert {"loops_eval.png", "loops_training.png", "loops.md", "headline.md"} <= {p.name for p in out.iterdir()}
+    assert (out / "headline.md").read_text().endswith(" Runs on A (2 cores); B (2 cores).\n")
+    assert sorted(p.name for p in out.iterdir()) == sorted(["headline.md", "loops.md", *(
+        f"loops_{f}.{ext}" for f in ("eval", "training") for ext in ("pdf", "png"))])
 
     other = tmp_path / "other"  # a run of another study, and of a configuration no claim names
     fake_run(other, "zzz", 0, evals=[(600, -300.0)])
