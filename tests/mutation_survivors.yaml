@@ -118,6 +118,7 @@ td3lab.analysis.stats.x_final_score__mutmut_15: "equivalent: steps compared with
 td3lab.analysis.stats.x_final_score__mutmut_17: "equivalent: steps compared with a float threshold as ints or floats alike"
 
 # analysis/loops.py
+td3lab.analysis.loops.x_load_loops__mutmut_7: "equivalent: loaded is a cache: a miss reads the same folder with load_runs, to the same runs"
 td3lab.analysis.loops.x_write_loops__mutmut_106: "equivalent: headline_caption gives one line, and joining one line with any separator is that line"
 td3lab.analysis.loops.x_claims_markdown__mutmut_54: "equivalent: every measure's evidence text is non-empty, so evaluate's counts are never empty and the bare-verdict branch is never taken"
 td3lab.analysis.loops.x_caption__mutmut_9: "equivalent: a loop's table always has a row (load_runs refuses a folder without runs), so the empty-table branch is never taken"

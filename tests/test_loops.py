@@ -242,7 +242,8 @@ def test_write_loops_names_each_loops_cpu_kinds_and_refuses_what_it_cannot_compa
     (provenance.json's launches), "not recorded" for a loop without any: A and B under "ab", B under "b", none
     under "bare": 2 kinds. (2) It draws the figures unless told not to. (3) It refuses, naming what is missing and
     writing nothing: runs of two studies that no one claims file lists both of (without --claims), loops with no
-    configuration in common, and more loops than colours (8 is the most: 9 refused, 8 compared)."""
+    configuration in common, more loops than colours (8 is the most: 9 refused, 8 compared), and a loop with no
+    evaluation yet."""
     import json
     import shutil
 
@@ -269,13 +270,16 @@ def test_write_loops_names_each_loops_cpu_kinds_and_refuses_what_it_cannot_compa
     fake_run(other, "zzz", 0, evals=[(600, -300.0)])
     config = other / "zzz" / "seed_0" / "config.yaml"
     config.write_text(config.read_text().replace("study: s\n", "study: ablation\n"))
+    fresh = tmp_path / "fresh"  # a run not yet evaluated
+    fake_run(fresh, "quick", 0, evals=[], state="running")
     refusals = [
         ({"bare": bare, "other": other}, None, "no claims file lists every study compared (ablation, s); give one "
                                                "with --claims"),
         ({"bare": bare, "other": other}, claims, "no configuration of made_up.yaml has completed runs under every "
                                                  "loop compared (bare, other), or under two of them and swept under "
                                                  "the others"),
-        ({f"l{i}": bare for i in range(9)}, claims, "9 loops compared; at most 8 (one colour each)")]
+        ({f"l{i}": bare for i in range(9)}, claims, "9 loops compared; at most 8 (one colour each)"),
+        ({"bare": bare, "fresh": fresh}, claims, f"no run under {fresh} has an evaluation yet")]
     for paths, file, message in refusals:
         with pytest.raises(AnalysisError) as error:
             write_loops(paths, tmp_path / "none", file, figures=False)
