@@ -109,6 +109,17 @@ td3lab.analysis.measures.x__solved_in_training__mutmut_36: "equivalent: the cont
 td3lab.analysis.measures.x__dips_vs_baseline__mutmut_2: "equivalent: dips is an integer count; numpy's mean of ints is the float mean, and the bootstrap resamples the same values"
 td3lab.analysis.measures.x__dips_vs_baseline__mutmut_11: "equivalent: dips is an integer count; numpy's mean of ints is the float mean, and the bootstrap resamples the same values"
 td3lab.analysis.measures.x__final_vs_baseline__mutmut_6: "equivalent: base_n 1 or 0 without a baseline gives the same verdict: both are under the 3 runs a comparison needs, and neither trims an IQM"
+td3lab.analysis.measures.xǁEvidenceǁof__mutmut_3: "equivalent: runs always carries its columns (stats.summarize's per-run table), so an empty table's run dirs are the empty set either way"
+td3lab.analysis.measures.xǁEvidenceǁof__mutmut_9: "equivalent: evals always carries its columns (load_runs' schema), so filtering an empty table gives the same empty table"
+td3lab.analysis.measures.x_train_first_reached__mutmut_26: "equivalent: Evidence.of keeps only the episodes of its runs, so every run dir has a window and the default is never read"
+td3lab.analysis.measures.x_train_first_reached__mutmut_28: "equivalent: Evidence.of keeps only the episodes of its runs, so every run dir has a window and the default is never read"
+td3lab.analysis.measures.x_train_first_reached__mutmut_29: "equivalent: Evidence.of keeps only the episodes of its runs, so every run dir has a window and the default is never read"
+td3lab.analysis.measures.x_window_of__mutmut_3: "equivalent: runs always carries its columns, so an empty table's unique() is empty, as [] is"
+td3lab.analysis.measures.x__holds__mutmut_1: "equivalent: did is read only by a never's control note, and every measure a never can use (eval_reached, train_reached, solved_in_training) passes its own words"
+td3lab.analysis.measures.x__holds__mutmut_2: "equivalent: did is read only by a never's control note, and every measure a never can use (eval_reached, train_reached, solved_in_training) passes its own words"
+td3lab.analysis.measures.x__holds__mutmut_24: "equivalent: rose None or False: both make 'confirmed if rose and not short' false"
+td3lab.analysis.measures.x__holds__mutmut_101: "equivalent: 'any' is earlier_than_baseline's only rule, and it keeps the verdict alone, never these notes"
+td3lab.analysis.measures.x__train_reached__mutmut_44: "equivalent: without a control the never's note names its absence and never reads did"
 
 # analysis/stats.py
 td3lab.analysis.stats.x_final_score_of__mutmut_13: "equivalent: float('NAN') is NaN, as float('nan') is (the spelling is case-blind)"
@@ -116,6 +127,10 @@ td3lab.analysis.stats.x_final_score__mutmut_5: "equivalent: np.asarray without d
 td3lab.analysis.stats.x_final_score__mutmut_7: "equivalent: np.asarray without dtype=float, of evaluation means that are floats, or ints whose mean numpy takes as a float"
 td3lab.analysis.stats.x_final_score__mutmut_15: "equivalent: steps compared with a float threshold as ints or floats alike"
 td3lab.analysis.stats.x_final_score__mutmut_17: "equivalent: steps compared with a float threshold as ints or floats alike"
+
+# analysis/claims.py
+td3lab.analysis.claims.x_evaluate__mutmut_40: "equivalent: a summary row without an iqm reads None or NaN, and pd.isna takes both as missing"
+td3lab.analysis.claims.x_evaluate__mutmut_42: "equivalent: a summary row without an iqm reads None or NaN, and pd.isna takes both as missing"
 
 # analysis/loops.py
 td3lab.analysis.loops.x_load_loops__mutmut_7: "equivalent: loaded is a cache: a miss reads the same folder with load_runs, to the same runs"

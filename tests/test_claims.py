@@ -412,6 +412,50 @@ def test_slightly_higher_without_a_difference_to_the_baseline_is_inconclusive():
         assert "; no baseline to compare with; " in counts
 
 
+def test_a_configuration_without_a_completed_run_has_no_verdict_and_no_counts():
+    assert evaluate(SEED, claim_of(SEED, "baseline"), _ev(_runs(0))) == ("no completed run", "")
+
+
+def test_a_claims_files_min_runs_is_the_runs_a_comparison_needs(tmp_path):
+    """min_runs: 2 in the file: two runs a side compare (higher: confirmed, the interval [10, 50] above 0); by
+    default (3) the same two are too few."""
+    claims = tmp_path / "two.yaml"
+    text = ("studies: [s]\nenv: Pendulum-v1\nmin_runs: 2\nclaims:\n  - configuration: quick\n    words: higher\n"
+            "    checks:\n      - {measure: final_vs_baseline, direction: higher}\n")
+    claims.write_text(text)
+    row = pd.Series({**ROW, "iqm_diff_vs_baseline": 30.0, "iqm_diff_lo": 10.0, "iqm_diff_hi": 50.0})
+    mine, base = _evals([[(5000, 10, 1.0)]] * 2), _evals([[(5000, 10, 1.0)]] * 2, "b")
+    judged = {}
+    for rule, file in (("min_runs 2", text), ("default", text.replace("min_runs: 2\n", ""))):
+        claims.write_text(file)
+        judged[rule] = _verdict("quick", _runs(2), mine, row, _runs(2, prefix="b"), base, claims=read_claims(claims))[0]
+    assert judged == {"min_runs 2": "confirmed", "default": "inconclusive (fewer than 3 runs)"}
+
+
+def test_the_training_average_by_an_episode_counts_runs_that_reached_it_then(tmp_path):
+    """train_reached, threshold 0 by episode 3, every run (holds: all), on 2-episode windows (full ones only): run
+    0's returns -10, 10 average 0.0 at episode 2; run 1's -10, -10, 5, 20 first reach it at episode 4, past 3; run
+    2's -10, -10, 10, 10 at episode 3, at the episode named: 2 of 3, refuted. With run 2 on a 3-episode window
+    (-3.3 at 3, 3.3 at 4) the runs have no one window: 1 of 3 on a "solve-window" average. Learns (majority) not
+    seen past the horizon says its count alone."""
+    claims = tmp_path / "c.yaml"
+    claims.write_text("studies: [s]\nenv: Pendulum-v1\nclaims:\n  - configuration: quick\n    words: w\n"
+                      "    checks:\n      - {measure: train_reached, threshold: 0, by_episode: 3, holds: all}\n")
+    episodes = _episodes([[-10.0, 10.0, 10.0, 10.0], [-10.0, -10.0, 5.0, 20.0], [-10.0, -10.0, 10.0, 10.0]])
+    runs = _runs(3, window=2)
+    v, counts = _verdict("quick", runs, _evals([]), None, episodes=episodes, claims=read_claims(claims))
+    assert (v, counts) == ("refuted", "2 of 3 reached a 2-episode training average >= 0 by episode 3")
+    v, counts = _verdict("quick", runs.assign(solve_window=[2, 2, 3]), _evals([]), None, episodes=episodes,
+                         claims=read_claims(claims))
+    assert (v, counts) == ("refuted", "1 of 3 reached a solve-window training average >= 0 by episode 3")
+    learns = tmp_path / "learns.yaml"
+    learns.write_text("studies: [s]\nenv: Pendulum-v1\nhorizon: 5\ncontrol: baseline\nclaims:\n"
+                      "  - configuration: quick\n    words: w\n    checks:\n"
+                      "      - {measure: eval_reached, threshold: 0, holds: majority}\n")
+    evals = _evals([[(5000, 10, m)] for m in (5.0, -0.1, -1.0)])
+    assert _verdict("quick", _runs(3), evals, None, claims=read_claims(learns)) == ("not seen", "1 of 3 evaluated >= 0")
+
+
 def test_the_iqm_trims_from_four_runs_on():
     assert [iqm_trims(n) for n in (1, 2, 3, 4, 5, 8)] == [False, False, False, True, True, True]
     assert iqm([1.0, 2.0, 9.0]) == pytest.approx(4.0)  # n = 3: nothing trimmed, the mean
@@ -528,7 +572,8 @@ def test_a_claims_files_rules_name_its_horizon_its_control_and_the_runs_a_compar
     (tmp_path / "made_up.yaml").write_text(MADE_UP.replace("control: baseline", "control: slow"))
     made_up = rules(read_claims(tmp_path / "made_up.yaml"))
     assert "past the horizon of 5 episodes and the control (slow) did within it" in made_up
-    assert "comparison" not in made_up and made_up.endswith(".")
+    assert "comparison" not in made_up and made_up.endswith("; dips is confirmed at the mean count a run given, else "
+                                                           "not seen.")  # its last rule, and nothing after it
 
 
 CHECK_0, DIPS = "claims[0].checks[0]", "claims[2].checks[0]"  # MADE_UP's first check (eval_reached), its dips check
