@@ -95,6 +95,7 @@ td3lab.analysis.paper.x_write_comparison__mutmut_104: "equivalent: to_csv(index=
 "td3lab.loop.xǁTrainerǁstate_dict__mutmut_17": "alive: the CUDA RNG state is saved only on a GPU; on the CPU torch.cuda.get_rng_state_all() is [], which set_rng_state_all([]) restores as nothing, as None does; no GPU in CI"
 "td3lab.loop.xǁTrainerǁstate_dict__mutmut_18": "alive: the CUDA RNG state is saved only on a GPU; on the CPU torch.cuda.get_rng_state_all() is [], which set_rng_state_all([]) restores as nothing, as None does; no GPU in CI"
 "td3lab.loop.xǁTrainerǁstate_dict__mutmut_19": "alive: the CUDA RNG state is saved only on a GPU; on the CPU torch.cuda.get_rng_state_all() is [], which set_rng_state_all([]) restores as nothing, as None does; no GPU in CI"
+"td3lab.loop.xǁTrainerǁtrain__mutmut_2": "alive: an extension that keeps its old config.yaml; test_budget's two extension tests fail on it (planted by hand at f8bc8bd), but at 1.2 s and 2.3 s they lie past make mutation's 10-second budget for Trainer.train, which 43 tests reach"
 
 # analysis/measures.py
 td3lab.analysis.measures.x__value_bias_vs_baseline__mutmut_2: "equivalent: to_numpy(None) of a float column is already float"

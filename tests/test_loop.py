@@ -3,6 +3,8 @@ bookkeeping, a replay buffer that wraps around across a resume, and the agent ea
 
 from __future__ import annotations
 
+import csv
+
 import numpy as np
 import pandas as pd
 import pytest
@@ -120,6 +122,17 @@ def test_the_first_evaluation_at_the_threshold_is_the_solved_one_and_its_actor_i
     status, _ = train.run(compose_cfg([*base, "env.solve_threshold=null"]), tmp_path / "none")
     assert status["solved_eval_step"] is None and status["solved_train_episode"] is None
     assert not list((tmp_path / "none" / "checkpoints").glob("actor_solved*"))
+
+
+def test_an_evaluation_exactly_at_the_threshold_solves_the_run(tmp_path):
+    """Reaching the solve threshold is >=: a run whose threshold is exactly its step-100 evaluation's mean (read
+    back from the first run's evals.csv, to the last bit) is solved there. 100 steps, one update: cheap."""
+    base = [*PENDULUM, "agent.start_steps=99", "train.total_steps=100", "train.eval_every=100"]
+    train.run(compose_cfg([*base, "env.solve_threshold=null"]), tmp_path / "first")
+    with open(tmp_path / "first" / "evals.csv") as f:  # the csv module: the float as written, to the last bit
+        mean = float(next(csv.DictReader(f))["eval_mean"])
+    status, _ = train.run(compose_cfg([*base, f"env.solve_threshold={mean!r}"]), tmp_path / "exact")
+    assert status["solved_eval_step"] == 100
 
 
 def test_each_episode_row_sums_the_rewards_its_transitions_stored(tmp_path):

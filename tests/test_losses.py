@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import csv
+import json
 
 import pytest
 import torch
@@ -51,5 +52,6 @@ def test_a_diverged_run_writes_its_last_row_then_fails_naming_the_loss(tmp_path,
     with open(tmp_path / "losses.csv") as f:
         rows = list(csv.DictReader(f))
     assert [r["updates"] for r in rows] == ["100", "200"] and rows[-1]["critic_loss"] == "inf"
-    status = (tmp_path / "status.json").read_text()
-    assert '"state": "failed"' in status and "critic_loss became inf" in status
+    status = json.loads((tmp_path / "status.json").read_text())
+    assert (status["state"], status["error"]) == (  # the error's type, then its message
+        "failed", "TrainingDiverged: critic_loss became inf at global_step 400 (the mean over updates 101..200)")
