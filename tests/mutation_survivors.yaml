@@ -96,6 +96,11 @@ td3lab.analysis.paper.x_write_comparison__mutmut_104: "equivalent: to_csv(index=
 "td3lab.loop.xǁTrainerǁstate_dict__mutmut_18": "alive: the CUDA RNG state is saved only on a GPU; on the CPU torch.cuda.get_rng_state_all() is [], which set_rng_state_all([]) restores as nothing, as None does; no GPU in CI"
 "td3lab.loop.xǁTrainerǁstate_dict__mutmut_19": "alive: the CUDA RNG state is saved only on a GPU; on the CPU torch.cuda.get_rng_state_all() is [], which set_rng_state_all([]) restores as nothing, as None does; no GPU in CI"
 "td3lab.loop.xǁTrainerǁtrain__mutmut_2": "alive: an extension that keeps its old config.yaml; test_budget's two extension tests fail on it (planted by hand at f8bc8bd), but at 1.2 s and 2.3 s they lie past make mutation's 10-second budget for Trainer.train, which 43 tests reach"
+"td3lab.loop.xǁTrainerǁrun_episodes__mutmut_92": "equivalent: return or break at the episode budget: nothing follows the loop in run_episodes"
+"td3lab.loop.xǁTrainerǁopen__mutmut_36": "alive: the launch's first status is forced; unforced it still passes the 10 s throttle, since _last_status starts at 0.0 and time.monotonic() counts from boot: only a machine up for under 10 s tells them apart"
+"td3lab.loop.xǁTrainerǁopen__mutmut_38": "alive: the launch's first status is forced; unforced it still passes the 10 s throttle, since _last_status starts at 0.0 and time.monotonic() counts from boot: only a machine up for under 10 s tells them apart"
+"td3lab.loop.xǁTrainerǁopen__mutmut_39": "alive: the launch's first status is forced; unforced it still passes the 10 s throttle, since _last_status starts at 0.0 and time.monotonic() counts from boot: only a machine up for under 10 s tells them apart"
+"td3lab.loop.xǁTrainerǁopen__mutmut_54": "alive: the note of a latest.pt set aside is printed as None; test_reliability's damaged-checkpoint test (a subprocess, past make mutation's budget for Trainer.open) fails on it"
 
 # analysis/measures.py
 td3lab.analysis.measures.x__value_bias_vs_baseline__mutmut_2: "equivalent: to_numpy(None) of a float column is already float"

@@ -135,6 +135,66 @@ def test_an_evaluation_exactly_at_the_threshold_solves_the_run(tmp_path):
     assert status["solved_eval_step"] == 100
 
 
+def test_a_launch_opens_its_mirrors_on_the_run_records_where_it_started_and_a_resume_says_so(tmp_path,
+                                                                                               monkeypatch, capsys):
+    """Two launches of one run: 200 steps, the buffer kept, then extended to 400. The mirrors (spied on: their own
+    tests are test_tensorboard and test_wandb) are opened each launch: TensorBoard with no purge step on the fresh
+    start and the resumed step (200) on the resume, under the run's label; W&B with the run's config.yaml as it is
+    then (the extension's 400 steps), its study, name and seed. provenance.json records each launch's first step and
+    torch threads; the first status each launch writes says running; the resume's progress line names the
+    checkpoint it resumed from, its step and episode."""
+    import json
+
+    import yaml
+
+    from td3lab.rundir import RunDir
+
+    mirrors, states = [], []
+    monkeypatch.setattr(RunDir, "open_tensorboard", lambda self, purge, label: mirrors.append(("tb", purge, label)))
+    monkeypatch.setattr(RunDir, "open_wandb", lambda self, config, study, name, seed: mirrors.append(
+        ("wandb", config, study, name, seed)))
+    real_write = RunDir.write_status
+    monkeypatch.setattr(RunDir, "write_status", lambda self, status: (states.append(status["state"]),
+                                                                     real_write(self, status))[1])
+    base = [*PENDULUM, "agent.start_steps=150", "train.keep_buffer=true", "train.tensorboard=true",
+            "train.wandb=true", "study=launches", "seed=3"]
+    run_dir = tmp_path / "run"
+    configs = []
+    for steps in (200, 400):
+        cfg = compose_cfg([*base, f"train.total_steps={steps}"])
+        states.append("launch")
+        train.run(cfg, run_dir)
+        configs.append(yaml.safe_load((run_dir / "config.yaml").read_text()))
+    label = f"{cfg.name} seed 3 (Pendulum-v1); config: {run_dir / 'config.yaml'}"
+    assert configs[0]["train"]["total_steps"] == 200 and configs[1]["train"]["total_steps"] == 400
+    assert mirrors == [("tb", None, label), ("wandb", configs[0], "launches", cfg.name, 3),
+                       ("tb", 200, label), ("wandb", configs[1], "launches", cfg.name, 3)]
+    launches = json.loads((run_dir / "provenance.json").read_text())["launches"]
+    assert [(x["from_step"], x["threads"]) for x in launches] == [(0, cfg.threads), (200, cfg.threads)]
+    assert [states[i + 1] for i, s in enumerate(states) if s == "launch"] == ["running", "running"]
+    err = capsys.readouterr().err
+    assert f"[{cfg.name} seed 3] resumed from {run_dir / 'checkpoints' / 'latest.pt'} at step 200, episode 1" in err
+    assert f"[{cfg.name} seed 3] None" not in err  # a launch with nothing to say prints no note
+
+
+def test_each_training_episode_starts_from_its_own_reset_seed(tmp_path, monkeypatch):
+    """Training episode k (from 0) resets with train_reset_seed(seed, k), a pure function of the run's seed: three
+    200-step Pendulum episodes of seed 5 reset with its seeds 0, 1, 2; then the final evaluation's two episodes
+    with the evaluation seeds, the same at every evaluation (none within the 600 steps)."""
+    from td3lab.envs import EpisodeEnv, eval_reset_seed, train_reset_seed
+
+    seeds, real_reset = [], EpisodeEnv.reset
+
+    def reset(self, seed):
+        seeds.append(seed)
+        return real_reset(self, seed)
+
+    monkeypatch.setattr(EpisodeEnv, "reset", reset)
+    train.run(compose_cfg([*PENDULUM, "seed=5", "agent.start_steps=599", "train.total_steps=600",
+                           "train.eval_every=1000"]), tmp_path)
+    assert seeds == [train_reset_seed(5, k) for k in range(3)] + [eval_reset_seed(5, k) for k in range(2)]
+
+
 def test_each_episode_row_sums_the_rewards_its_transitions_stored(tmp_path):
     """episodes.csv against the replay buffer (kept, train.keep_buffer=true): each Pendulum episode is 200 steps, its
     return the sum of its 200 stored rewards (float32 in the buffer), never terminated; stored with
@@ -196,15 +256,16 @@ def test_a_buffer_that_wraps_around_resumes_exactly(tmp_path, monkeypatch):
 
 def test_phase_times_count_the_steps_of_the_launch_that_wrote_them(tmp_path, monkeypatch):
     """train.time_phases: phase_times.json times this launch's steps. A run stopped after its checkpoint at step 200
-    (Pendulum's first episode end) resumes there, so its second launch times steps 200-400: 200 of them."""
+    (Pendulum's first episode end) resumes there, so its second launch times steps 200-600: 400 of them, past an
+    episode's end and the next reset (step 400)."""
     import json
 
-    cfg = compose_cfg([*PENDULUM, "train.total_steps=400", "train.checkpoint_every=200", "train.time_phases=true",
+    cfg = compose_cfg([*PENDULUM, "train.total_steps=600", "train.checkpoint_every=200", "train.time_phases=true",
                        "train.eval_every=300"])
     _crash_at_update(cfg, tmp_path, monkeypatch, 100)  # updates start at step 200 (start_steps): step 300
     train.run(cfg, tmp_path)
     phases = json.loads((tmp_path / "phase_times.json").read_text())
-    assert phases["steps"] == 200
+    assert phases["steps"] == 400
     assert sorted(phases["seconds"]) == ["acting", "batch sampling", "buffer add", "checkpoint", "env step",
                                          "episode end and reset", "evaluation", "loss logging", "update: critic only",
                                          "update: critic, actor, targets"]  # each phase the loop laps, by its name
