@@ -195,6 +195,29 @@ def test_each_training_episode_starts_from_its_own_reset_seed(tmp_path, monkeypa
     assert seeds == [train_reset_seed(5, k) for k in range(3)] + [eval_reset_seed(5, k) for k in range(2)]
 
 
+def test_solving_in_training_is_the_first_full_window_at_the_threshold(tmp_path, capsys):
+    """Three 200-step episodes (warm-up only: cheap), a 2-episode solve window, the episode budget 3. A first run
+    without a threshold gives the returns r1, r2, r3 (episodes.csv, to the last bit; here r1 > r2, so episode 1
+    alone would pass the threshold below). With the threshold exactly mean(r1, r2): solved at episode 2, the first
+    full window, >= (episode 3's window is higher still), and the actor kept. Each episode row records its wall
+    time, rising; the progress line counts episodes against the budget and names the window."""
+    base = [*PENDULUM, "agent.start_steps=599", "train.total_steps=100000", "train.total_episodes=3",
+            "env.solve_window=2", "train.eval_every=100000"]
+    status, _ = train.run(compose_cfg([*base, "env.solve_threshold=null"]), tmp_path / "free")
+    assert status["solved_train_episode"] is None
+    last = capsys.readouterr().err.splitlines()[-1]  # the progress line at the budget
+    assert "| ep 3/3 | return " in last and " | avg2 " in last
+    with open(tmp_path / "free" / "episodes.csv") as f:
+        rows = list(csv.DictReader(f))
+    r1, r2, r3 = (float(r["return"]) for r in rows)
+    walls = [float(r["wall_s"]) for r in rows]
+    assert r1 > r2 and (r2 + r3) / 2 > (r1 + r2) / 2 and walls == sorted(walls) and walls[0] > 0
+    threshold = float(np.mean([r1, r2]))
+    status, _ = train.run(compose_cfg([*base, f"env.solve_threshold={threshold!r}"]), tmp_path / "at")
+    assert status["solved_train_episode"] == 2
+    assert (tmp_path / "at" / "checkpoints" / "actor_solved_train.pt").exists()
+
+
 def test_each_episode_row_sums_the_rewards_its_transitions_stored(tmp_path):
     """episodes.csv against the replay buffer (kept, train.keep_buffer=true): each Pendulum episode is 200 steps, its
     return the sum of its 200 stored rewards (float32 in the buffer), never terminated; stored with
@@ -269,6 +292,11 @@ def test_phase_times_count_the_steps_of_the_launch_that_wrote_them(tmp_path, mon
     assert sorted(phases["seconds"]) == ["acting", "batch sampling", "buffer add", "checkpoint", "env step",
                                          "episode end and reset", "evaluation", "loss logging", "update: critic only",
                                          "update: critic, actor, targets"]  # each phase the loop laps, by its name
+    # Policy delay 1: every update moves the actor, so no update is timed as the critic's alone.
+    one = compose_cfg([*PENDULUM, "ablation=policy_delay_1", "train.total_steps=400", "train.time_phases=true"])
+    train.run(one, tmp_path / "d1")
+    seconds = json.loads((tmp_path / "d1" / "phase_times.json").read_text())["seconds"]
+    assert "update: critic, actor, targets" in seconds and "update: critic only" not in seconds
 
 
 def test_each_evaluation_is_a_row_of_its_step_episode_and_wall_time_and_the_best_is_kept(tmp_path):
