@@ -199,7 +199,8 @@ def test_solving_in_training_is_the_first_full_window_at_the_threshold(tmp_path,
     """Three 200-step episodes (warm-up only: cheap), a 2-episode solve window, the episode budget 3. A first run
     without a threshold gives the returns r1, r2, r3 (episodes.csv, to the last bit; here r1 > r2, so episode 1
     alone would pass the threshold below). With the threshold exactly mean(r1, r2): solved at episode 2, the first
-    full window, >= (episode 3's window is higher still), and the actor kept. Each episode row records its wall
+    full window, >= (episode 3's window is higher still), and the actor kept (and a periodic snapshot where one is
+    asked for). Each episode row records its wall
     time, rising; the progress line counts episodes against the budget and names the window."""
     base = [*PENDULUM, "agent.start_steps=599", "train.total_steps=100000", "train.total_episodes=3",
             "env.solve_window=2", "train.eval_every=100000"]
@@ -213,9 +214,34 @@ def test_solving_in_training_is_the_first_full_window_at_the_threshold(tmp_path,
     walls = [float(r["wall_s"]) for r in rows]
     assert r1 > r2 and (r2 + r3) / 2 > (r1 + r2) / 2 and walls == sorted(walls) and walls[0] > 0
     threshold = float(np.mean([r1, r2]))
-    status, _ = train.run(compose_cfg([*base, f"env.solve_threshold={threshold!r}"]), tmp_path / "at")
+    at = tmp_path / "at"  # and a periodic snapshot past episode 2, every episode: episode 3's alone
+    status, _ = train.run(compose_cfg([*base, f"env.solve_threshold={threshold!r}", "train.snapshot_after_episode=2",
+                                       "train.snapshot_every_episodes=1"]), at)
     assert status["solved_train_episode"] == 2
-    assert (tmp_path / "at" / "checkpoints" / "actor_solved_train.pt").exists()
+    assert [p.name for p in (at / "checkpoints").glob("actor_ep*.pt")] == ["actor_ep3.pt"]
+    for name in ("actor_ep3.pt", "actor_solved_train.pt"):
+        snap = torch.load(at / "checkpoints" / name, weights_only=False)
+        assert set(snap["actor"]) >= {"net.0.weight", "net.0.bias", "center", "scale"}, name
+
+
+def test_checkpoints_fall_at_the_first_episode_end_past_each_multiple_and_running_between(tmp_path, monkeypatch):
+    """checkpoint_every=300 over five 200-step episodes (warm-up only: cheap): the episode ends at steps 400 (past
+    300), 600 (at 600) and 1000 (past 900, and the run's end) checkpoint; 200 and 800 do not, and there the status
+    says running (its 10-second throttle set to 0 here)."""
+    from td3lab import loop
+    from td3lab.rundir import RunDir
+
+    saved, states = [], []
+    real_save, real_status = RunDir.save_checkpoint, RunDir.write_status
+    monkeypatch.setattr(RunDir, "save_checkpoint", lambda self, state, path=None: (
+        saved.append(state["loop"]["global_step"]), real_save(self, state, path))[1])
+    monkeypatch.setattr(RunDir, "write_status", lambda self, status: (
+        states.append((status["global_step"], status["state"])), real_status(self, status))[1])
+    monkeypatch.setattr(loop, "STATUS_EVERY_S", 0.0)
+    train.run(compose_cfg([*PENDULUM, "agent.start_steps=999", "train.total_steps=1000", "train.checkpoint_every=300",
+                           "train.eval_every=100000"]), tmp_path)
+    assert sorted(set(saved)) == [400, 600, 1000]
+    assert (200, "running") in states and (800, "running") in states
 
 
 def test_each_episode_row_sums_the_rewards_its_transitions_stored(tmp_path):
