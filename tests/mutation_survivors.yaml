@@ -102,6 +102,8 @@ td3lab.analysis.paper.x_write_comparison__mutmut_104: "equivalent: to_csv(index=
 "td3lab.loop.xǁTrainerǁopen__mutmut_39": "alive: the launch's first status is forced; unforced it still passes the 10 s throttle, since _last_status starts at 0.0 and time.monotonic() counts from boot: only a machine up for under 10 s tells them apart"
 "td3lab.loop.xǁTrainerǁopen__mutmut_54": "alive: the note of a latest.pt set aside is printed as None; test_reliability's damaged-checkpoint test (a subprocess, past make mutation's budget for Trainer.open) fails on it"
 "td3lab.loop.xǁTrainerǁupdate__mutmut_1": "equivalent: with n = 0, sample_block draws an empty block (torch.randint of no elements leaves the generator as it was) and no update runs"
+"td3lab.loop.xǁTrainerǁend_episode__mutmut_76": "alive: only the mirrors' time/steps_per_s scalar; test_tensorboard reads it back step for step (past make mutation's budget for Trainer.end_episode, which every training test reaches)"
+"td3lab.loop.xǁTrainerǁend_episode__mutmut_77": "alive: only the mirrors' time/steps_per_s scalar; test_tensorboard reads it back step for step (past make mutation's budget for Trainer.end_episode, which every training test reaches)"
 
 # analysis/measures.py
 td3lab.analysis.measures.x__value_bias_vs_baseline__mutmut_2: "equivalent: to_numpy(None) of a float column is already float"

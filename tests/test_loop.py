@@ -201,16 +201,26 @@ def test_solving_in_training_is_the_first_full_window_at_the_threshold(tmp_path,
     alone would pass the threshold below). With the threshold exactly mean(r1, r2): solved at episode 2, the first
     full window, >= (episode 3's window is higher still), and the actor kept (and a periodic snapshot where one is
     asked for). Each episode row records its wall
-    time, rising; the progress line counts episodes against the budget and names the window."""
+    time, rising; a progress line each episode counts them against the budget, names the window and says the last
+    evaluation and the speed."""
     base = [*PENDULUM, "agent.start_steps=599", "train.total_steps=100000", "train.total_episodes=3",
-            "env.solve_window=2", "train.eval_every=100000"]
+            "env.solve_window=2", "train.eval_every=400", "train.progress_every_s=1e-9"]
     status, _ = train.run(compose_cfg([*base, "env.solve_threshold=null"]), tmp_path / "free")
     assert status["solved_train_episode"] is None
-    last = capsys.readouterr().err.splitlines()[-1]  # the progress line at the budget
-    assert "| ep 3/3 | return " in last and " | avg2 " in last
+    lines = [line for line in capsys.readouterr().err.splitlines() if "] step " in line]
     with open(tmp_path / "free" / "episodes.csv") as f:
         rows = list(csv.DictReader(f))
     r1, r2, r3 = (float(r["return"]) for r in rows)
+    with open(tmp_path / "free" / "evals.csv") as f:
+        at_400 = float(next(csv.DictReader(f))["eval_mean"])
+    # A progress line each episode: its step, the episodes against the budget, the return, the window's average
+    # (how many episodes it has while short of it), the last evaluation (none before step 400), the speed.
+    name = status["name"]
+    assert [line.split(" steps/s")[0].rsplit(" | ", 1)[0] for line in lines] == [
+        f"[{name} seed 0] step 200/100000 | ep 1/3 | return {r1:.1f} | avg2 {r1:.1f} (1 ep) | eval -",
+        f"[{name} seed 0] step 400/100000 | ep 2/3 | return {r2:.1f} | avg2 {(r1 + r2) / 2:.1f} | eval {at_400:.1f}",
+        f"[{name} seed 0] step 600/100000 | ep 3/3 | return {r3:.1f} | avg2 {(r2 + r3) / 2:.1f} | eval {at_400:.1f}"]
+    assert all(line.split(" | ")[-2].removesuffix(" steps/s").isdigit() for line in lines)
     walls = [float(r["wall_s"]) for r in rows]
     assert r1 > r2 and (r2 + r3) / 2 > (r1 + r2) / 2 and walls == sorted(walls) and walls[0] > 0
     threshold = float(np.mean([r1, r2]))
