@@ -4,6 +4,7 @@ bookkeeping, a replay buffer that wraps around across a resume, and the agent ea
 from __future__ import annotations
 
 import csv
+import time
 
 import numpy as np
 import pandas as pd
@@ -141,8 +142,8 @@ def test_a_launch_opens_its_mirrors_on_the_run_records_where_it_started_and_a_re
     tests are test_tensorboard and test_wandb) are opened each launch: TensorBoard with no purge step on the fresh
     start and the resumed step (200) on the resume, under the run's label; W&B with the run's config.yaml as it is
     then (the extension's 400 steps), its study, name and seed. provenance.json records each launch's first step and
-    torch threads; the first status each launch writes says running; the resume's progress line names the
-    checkpoint it resumed from, its step and episode."""
+    torch threads, and once it ends its CPU seconds and end time; the first status each launch writes says
+    running; the resume's progress line names the checkpoint it resumed from, its step and episode."""
     import json
 
     import yaml
@@ -160,10 +161,13 @@ def test_a_launch_opens_its_mirrors_on_the_run_records_where_it_started_and_a_re
             "train.wandb=true", "study=launches", "seed=3"]
     run_dir = tmp_path / "run"
     configs = []
+    cpu = []  # this process's CPU seconds over each launch: a bound on what the launch records
     for steps in (200, 400):
         cfg = compose_cfg([*base, f"train.total_steps={steps}"])
         states.append("launch")
+        before = time.process_time()
         train.run(cfg, run_dir)
+        cpu.append(time.process_time() - before)
         configs.append(yaml.safe_load((run_dir / "config.yaml").read_text()))
     label = f"{cfg.name} seed 3 (Pendulum-v1); config: {run_dir / 'config.yaml'}"
     assert configs[0]["train"]["total_steps"] == 200 and configs[1]["train"]["total_steps"] == 400
@@ -171,6 +175,9 @@ def test_a_launch_opens_its_mirrors_on_the_run_records_where_it_started_and_a_re
                        ("tb", 200, label), ("wandb", configs[1], "launches", cfg.name, 3)]
     launches = json.loads((run_dir / "provenance.json").read_text())["launches"]
     assert [(x["from_step"], x["threads"]) for x in launches] == [(0, cfg.threads), (200, cfg.threads)]
+    for launch, spent in zip(launches, cpu, strict=True):  # each ended: its CPU seconds (to the ms) and end time
+        assert 0 < launch["cpu_s"] <= spent and round(launch["cpu_s"], 3) == launch["cpu_s"]
+        assert launch["launched_at"] < launch["ended_at"]
     assert [states[i + 1] for i, s in enumerate(states) if s == "launch"] == ["running", "running"]
     err = capsys.readouterr().err
     assert f"[{cfg.name} seed 3] resumed from {run_dir / 'checkpoints' / 'latest.pt'} at step 200, episode 1" in err
