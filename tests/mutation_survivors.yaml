@@ -104,6 +104,7 @@ td3lab.analysis.paper.x_write_comparison__mutmut_104: "equivalent: to_csv(index=
 "td3lab.loop.xǁTrainerǁupdate__mutmut_1": "equivalent: with n = 0, sample_block draws an empty block (torch.randint of no elements leaves the generator as it was) and no update runs"
 "td3lab.loop.xǁTrainerǁend_episode__mutmut_76": "alive: only the mirrors' time/steps_per_s scalar; test_tensorboard reads it back step for step (past make mutation's budget for Trainer.end_episode, which every training test reaches)"
 "td3lab.loop.xǁTrainerǁend_episode__mutmut_77": "alive: only the mirrors' time/steps_per_s scalar; test_tensorboard reads it back step for step (past make mutation's budget for Trainer.end_episode, which every training test reaches)"
+"td3lab.loop.xǁTrainerǁend_launch__mutmut_17": "equivalent: end_launch is called once a launch, in train's finally, so what self.launch is left as is never read again"
 
 # analysis/measures.py
 td3lab.analysis.measures.x__value_bias_vs_baseline__mutmut_2: "equivalent: to_numpy(None) of a float column is already float"

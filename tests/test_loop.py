@@ -177,7 +177,7 @@ def test_a_launch_opens_its_mirrors_on_the_run_records_where_it_started_and_a_re
     assert [(x["from_step"], x["threads"]) for x in launches] == [(0, cfg.threads), (200, cfg.threads)]
     for launch, spent in zip(launches, cpu, strict=True):  # each ended: its CPU seconds (to the ms) and end time
         assert 0 < launch["cpu_s"] <= spent and round(launch["cpu_s"], 3) == launch["cpu_s"]
-        assert launch["launched_at"] < launch["ended_at"]
+        assert launch["launched_at"] < launch["ended_at"] and launch["ended_at"].endswith("+00:00")  # UTC
     assert [states[i + 1] for i, s in enumerate(states) if s == "launch"] == ["running", "running"]
     err = capsys.readouterr().err
     assert f"[{cfg.name} seed 3] resumed from {run_dir / 'checkpoints' / 'latest.pt'} at step 200, episode 1" in err
