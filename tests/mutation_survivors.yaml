@@ -105,6 +105,8 @@ td3lab.analysis.paper.x_write_comparison__mutmut_104: "equivalent: to_csv(index=
 "td3lab.loop.xǁTrainerǁend_episode__mutmut_76": "alive: only the mirrors' time/steps_per_s scalar; test_tensorboard reads it back step for step (past make mutation's budget for Trainer.end_episode, which every training test reaches)"
 "td3lab.loop.xǁTrainerǁend_episode__mutmut_77": "alive: only the mirrors' time/steps_per_s scalar; test_tensorboard reads it back step for step (past make mutation's budget for Trainer.end_episode, which every training test reaches)"
 "td3lab.loop.xǁTrainerǁend_launch__mutmut_17": "equivalent: end_launch is called once a launch, in train's finally, so what self.launch is left as is never read again"
+"td3lab.loop.xǁTrainerǁsteps_per_s__mutmut_9": "equivalent: elapsed >= 0 differs from > 0 only at no time elapsed since the launch's start, where the steps are 0 and the speed None either way"
+"td3lab.loop.xǁTrainerǁsteps_per_s__mutmut_12": "alive: steps > 1 differs only one step into a launch, and no status, progress line or mirror asks for the speed there (the launch's start, episode ends, evaluations)"
 
 # analysis/measures.py
 td3lab.analysis.measures.x__value_bias_vs_baseline__mutmut_2: "equivalent: to_numpy(None) of a float column is already float"

@@ -155,20 +155,28 @@ def test_a_launch_opens_its_mirrors_on_the_run_records_where_it_started_and_a_re
     monkeypatch.setattr(RunDir, "open_wandb", lambda self, config, study, name, seed: mirrors.append(
         ("wandb", config, study, name, seed)))
     real_write = RunDir.write_status
-    monkeypatch.setattr(RunDir, "write_status", lambda self, status: (states.append(status["state"]),
-                                                                     real_write(self, status))[1])
+    firsts = []  # the first status of each launch, whole
+
+    def write_status(self, status):
+        if states and states[-1] == "launch":
+            firsts.append(status)
+        states.append(status["state"])
+        return real_write(self, status)
+
+    monkeypatch.setattr(RunDir, "write_status", write_status)
     base = [*PENDULUM, "agent.start_steps=150", "train.keep_buffer=true", "train.tensorboard=true",
             "train.wandb=true", "study=launches", "seed=3"]
     run_dir = tmp_path / "run"
     configs = []
-    cpu = []  # this process's CPU seconds over each launch: a bound on what the launch records
+    cpu, walls = [], []  # this process's CPU seconds over each launch (a bound on what it records); wall_s at its end
     for steps in (200, 400):
         cfg = compose_cfg([*base, f"train.total_steps={steps}"])
         states.append("launch")
         before = time.process_time()
-        train.run(cfg, run_dir)
+        ended, _ = train.run(cfg, run_dir)
         cpu.append(time.process_time() - before)
         configs.append(yaml.safe_load((run_dir / "config.yaml").read_text()))
+        walls.append(ended["wall_s"])
     label = f"{cfg.name} seed 3 (Pendulum-v1); config: {run_dir / 'config.yaml'}"
     assert configs[0]["train"]["total_steps"] == 200 and configs[1]["train"]["total_steps"] == 400
     assert mirrors == [("tb", None, label), ("wandb", configs[0], "launches", cfg.name, 3),
@@ -179,6 +187,13 @@ def test_a_launch_opens_its_mirrors_on_the_run_records_where_it_started_and_a_re
         assert 0 < launch["cpu_s"] <= spent and round(launch["cpu_s"], 3) == launch["cpu_s"]
         assert launch["launched_at"] < launch["ended_at"] and launch["ended_at"].endswith("+00:00")  # UTC
     assert [states[i + 1] for i, s in enumerate(states) if s == "launch"] == ["running", "running"]
+    # Before its first episode a fresh launch has no average and no speed yet; the status names the run.
+    assert (firsts[0]["global_step"], firsts[0]["moving_average"], firsts[0]["steps_per_s"]) == (0, None, None)
+    final = json.loads((run_dir / "status.json").read_text())
+    # The resumed launch's speed is its own 200 steps over its own seconds (wall_s goes on from the first's, from
+    # its final checkpoint, a little before its final status: hence the loose bound; 600 steps would be 3 times).
+    assert final["steps_per_s"] == pytest.approx(200 / (walls[1] - walls[0]), rel=0.5)
+    assert (final["study"], final["name"], final["seed"], final["env_id"]) == ("launches", cfg.name, 3, "Pendulum-v1")
     err = capsys.readouterr().err
     assert f"[{cfg.name} seed 3] resumed from {run_dir / 'checkpoints' / 'latest.pt'} at step 200, episode 1" in err
     assert f"[{cfg.name} seed 3] None" not in err  # a launch with nothing to say prints no note
@@ -212,7 +227,9 @@ def test_solving_in_training_is_the_first_full_window_at_the_threshold(tmp_path,
     evaluation and the speed."""
     base = [*PENDULUM, "agent.start_steps=599", "train.total_steps=100000", "train.total_episodes=3",
             "env.solve_window=2", "train.eval_every=400", "train.progress_every_s=1e-9"]
+    started = time.monotonic()
     status, _ = train.run(compose_cfg([*base, "env.solve_threshold=null"]), tmp_path / "free")
+    took = time.monotonic() - started
     assert status["solved_train_episode"] is None
     lines = [line for line in capsys.readouterr().err.splitlines() if "] step " in line]
     with open(tmp_path / "free" / "episodes.csv") as f:
@@ -227,9 +244,12 @@ def test_solving_in_training_is_the_first_full_window_at_the_threshold(tmp_path,
         f"[{name} seed 0] step 200/100000 | ep 1/3 | return {r1:.1f} | avg2 {r1:.1f} (1 ep) | eval -",
         f"[{name} seed 0] step 400/100000 | ep 2/3 | return {r2:.1f} | avg2 {(r1 + r2) / 2:.1f} | eval {at_400:.1f}",
         f"[{name} seed 0] step 600/100000 | ep 3/3 | return {r3:.1f} | avg2 {(r2 + r3) / 2:.1f} | eval {at_400:.1f}"]
-    assert all(line.split(" | ")[-2].removesuffix(" steps/s").isdigit() for line in lines)
+    # The speed: the launch's steps over its seconds, so at least 200 steps over the whole run's time.
+    speeds = [int(line.split(" | ")[-2].removesuffix(" steps/s")) for line in lines]
+    assert all(speed >= 200 * k / took - 1 for k, speed in enumerate(speeds, 1)), (speeds, took)
+    assert status["last_return"] == r3
     walls = [float(r["wall_s"]) for r in rows]
-    assert r1 > r2 and (r2 + r3) / 2 > (r1 + r2) / 2 and walls == sorted(walls) and walls[0] > 0
+    assert r1 > r2 and (r2 + r3) / 2 > (r1 + r2) / 2 and walls == sorted(walls) and 0 < walls[0] < walls[-1] < took
     threshold = float(np.mean([r1, r2]))
     at = tmp_path / "at"  # and a periodic snapshot past episode 2, every episode: episode 3's alone
     status, _ = train.run(compose_cfg([*base, f"env.solve_threshold={threshold!r}", "train.snapshot_after_episode=2",
@@ -259,6 +279,12 @@ def test_checkpoints_fall_at_the_first_episode_end_past_each_multiple_and_runnin
                            "train.eval_every=100000"]), tmp_path)
     assert sorted(set(saved)) == [400, 600, 1000]
     assert (200, "running") in states and (800, "running") in states
+    # With its 10-second throttle, a run of a second writes no status between its checkpoints.
+    monkeypatch.setattr(loop, "STATUS_EVERY_S", 10.0)
+    states.clear()
+    train.run(compose_cfg([*PENDULUM, "agent.start_steps=999", "train.total_steps=1000", "train.checkpoint_every=300",
+                           "train.eval_every=100000"]), tmp_path / "throttled")
+    assert [step for step, _ in states if step in (200, 800)] == []
 
 
 def test_each_episode_row_sums_the_rewards_its_transitions_stored(tmp_path):
