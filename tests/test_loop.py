@@ -193,6 +193,7 @@ def test_a_launch_opens_its_mirrors_on_the_run_records_where_it_started_and_a_re
     # The resumed launch's speed is its own 200 steps over its own seconds (wall_s goes on from the first's, from
     # its final checkpoint, a little before its final status: hence the loose bound; 600 steps would be 3 times).
     assert final["steps_per_s"] == pytest.approx(200 / (walls[1] - walls[0]), rel=0.5)
+    assert all(round(wall, 3) == wall for wall in walls)  # to the millisecond
     assert (final["study"], final["name"], final["seed"], final["env_id"]) == ("launches", cfg.name, 3, "Pendulum-v1")
     err = capsys.readouterr().err
     assert f"[{cfg.name} seed 3] resumed from {run_dir / 'checkpoints' / 'latest.pt'} at step 200, episode 1" in err
@@ -254,7 +255,7 @@ def test_solving_in_training_is_the_first_full_window_at_the_threshold(tmp_path,
     at = tmp_path / "at"  # and a periodic snapshot past episode 2, every episode: episode 3's alone
     status, _ = train.run(compose_cfg([*base, f"env.solve_threshold={threshold!r}", "train.snapshot_after_episode=2",
                                        "train.snapshot_every_episodes=1"]), at)
-    assert status["solved_train_episode"] == 2
+    assert (status["solved_train_episode"], status["solve_threshold"]) == (2, threshold)
     assert [p.name for p in (at / "checkpoints").glob("actor_ep*.pt")] == ["actor_ep3.pt"]
     for name in ("actor_ep3.pt", "actor_solved_train.pt"):
         snap = torch.load(at / "checkpoints" / name, weights_only=False)
