@@ -108,6 +108,8 @@ td3lab.analysis.paper.x_write_comparison__mutmut_104: "equivalent: to_csv(index=
 "td3lab.loop.xǁTrainerǁsteps_per_s__mutmut_9": "equivalent: elapsed >= 0 differs from > 0 only at no time elapsed since the launch's start, where the steps are 0 and the speed None either way"
 "td3lab.loop.xǁTrainerǁsteps_per_s__mutmut_12": "alive: steps > 1 differs only one step into a launch, and no status, progress line or mirror asks for the speed there (the launch's start, episode ends, evaluations)"
 "td3lab.loop.xǁTrainerǁwrite_status__mutmut_58": "equivalent: > or >= against 10 s of time.monotonic(): the two differ only at a status exactly 10.0 s after the last, which no clock reading tells apart"
+"td3lab.loop.xǁTrainerǁ__init____mutmut_25": "alive: the agent's device dropped, so it defaults to the CPU, which is the device on every machine CI runs on (no GPU)"
+"td3lab.loop.xǁTrainerǁ__init____mutmut_34": "alive: the buffer's device dropped, so it defaults to the CPU, which is the device on every machine CI runs on (no GPU)"
 
 # analysis/measures.py
 td3lab.analysis.measures.x__value_bias_vs_baseline__mutmut_2: "equivalent: to_numpy(None) of a float column is already float"

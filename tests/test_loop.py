@@ -291,6 +291,22 @@ def test_checkpoints_fall_at_the_first_episode_end_past_each_multiple_and_runnin
     assert [step for step, _ in states if step in (200, 800)] == []
 
 
+def test_the_same_seed_trains_the_same_run_and_another_seed_another(tmp_path):
+    """Two 300-step runs of seed 4 (200 uniform warm-up steps, the first episode, then the policy and its noise and
+    100 updates) write the same returns, evaluations and losses, row for row; seed 5 writes other returns. Cheap."""
+    def returns(seed: int, name: str) -> tuple[list, dict]:
+        train.run(compose_cfg([*PENDULUM, f"seed={seed}", "agent.start_steps=200", "train.total_steps=300",
+                               "train.eval_every=300", "train.log_losses_every=50"]), tmp_path / name)
+        logs = logs_of(tmp_path / name)
+        return [row["return"] for row in logs["episodes"]], logs
+
+    (first, logs), (again, logs_again), (other, _) = returns(4, "a"), returns(4, "b"), returns(5, "c")
+    timeless = {name: [{k: v for k, v in row.items() if k != "wall_s"} for row in rows] for name, rows in logs.items()}
+    assert timeless == {name: [{k: v for k, v in row.items() if k != "wall_s"} for row in rows]
+                        for name, rows in logs_again.items()}
+    assert first == again and first != other and len(logs["losses"]) > 0
+
+
 def test_each_episode_row_sums_the_rewards_its_transitions_stored(tmp_path):
     """episodes.csv against the replay buffer (kept, train.keep_buffer=true): each Pendulum episode is 200 steps, its
     return the sum of its 200 stored rewards (float32 in the buffer), never terminated; stored with
