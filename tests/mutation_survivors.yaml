@@ -110,6 +110,8 @@ td3lab.analysis.paper.x_write_comparison__mutmut_104: "equivalent: to_csv(index=
 "td3lab.loop.xǁTrainerǁwrite_status__mutmut_58": "equivalent: > or >= against 10 s of time.monotonic(): the two differ only at a status exactly 10.0 s after the last, which no clock reading tells apart"
 "td3lab.loop.xǁTrainerǁ__init____mutmut_25": "alive: the agent's device dropped, so it defaults to the CPU, which is the device on every machine CI runs on (no GPU)"
 "td3lab.loop.xǁTrainerǁ__init____mutmut_34": "alive: the buffer's device dropped, so it defaults to the CPU, which is the device on every machine CI runs on (no GPU)"
+"td3lab.loop.xǁTrainerǁ__init____mutmut_55": "alive: _last_status 1.0 or 0.0: time.monotonic() counts from boot, so a launch's first unforced status passes the 10 s throttle either way on a machine up for over 11 s"
+"td3lab.loop.xǁTrainerǁ_start_session__mutmut_3": "alive: a launch that fails before it is recorded ends with a TypeError in place of its own error; test_reliability's damaged-checkpoint test fails on it (1.3 s, past make mutation's budget for Trainer._start_session)"
 
 # analysis/measures.py
 td3lab.analysis.measures.x__value_bias_vs_baseline__mutmut_2: "equivalent: to_numpy(None) of a float column is already float"

@@ -196,7 +196,7 @@ def test_a_launch_opens_its_mirrors_on_the_run_records_where_it_started_and_a_re
     assert all(round(wall, 3) == wall for wall in walls)  # to the millisecond
     # started_at is this launch's start, after the first launch ended; updated_at is when the status was written.
     assert launches[0]["ended_at"] < final["started_at"] < final["updated_at"]
-    assert final["updated_at"].endswith("+00:00")
+    assert final["started_at"].endswith("+00:00") and final["updated_at"].endswith("+00:00")
     assert (final["study"], final["name"], final["seed"], final["env_id"]) == ("launches", cfg.name, 3, "Pendulum-v1")
     err = capsys.readouterr().err
     assert f"[{cfg.name} seed 3] resumed from {run_dir / 'checkpoints' / 'latest.pt'} at step 200, episode 1" in err
