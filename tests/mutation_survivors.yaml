@@ -139,6 +139,8 @@ td3lab.analysis.measures.x__holds__mutmut_101: "equivalent: 'any' is earlier_tha
 td3lab.analysis.measures.x__train_reached__mutmut_44: "equivalent: without a control the never's note names its absence and never reads did"
 
 # analysis/stats.py
+td3lab.analysis.stats.x_probability_of_improvement__mutmut_3: "equivalent: the scores are floats, which np.asarray keeps as floats without dtype=float"
+td3lab.analysis.stats.x_probability_of_improvement__mutmut_5: "equivalent: the scores are floats, which np.asarray keeps as floats without dtype=float"
 td3lab.analysis.stats.x_final_score_of__mutmut_13: "equivalent: float('NAN') is NaN, as float('nan') is (the spelling is case-blind)"
 td3lab.analysis.stats.x_final_score__mutmut_5: "equivalent: np.asarray without dtype=float, of evaluation means that are floats, or ints whose mean numpy takes as a float"
 td3lab.analysis.stats.x_final_score__mutmut_7: "equivalent: np.asarray without dtype=float, of evaluation means that are floats, or ints whose mean numpy takes as a float"
@@ -150,6 +152,9 @@ td3lab.analysis.claims.x_evaluate__mutmut_40: "equivalent: a summary row without
 td3lab.analysis.claims.x_evaluate__mutmut_42: "equivalent: a summary row without an iqm reads None or NaN, and pd.isna takes both as missing"
 
 # analysis/loops.py
+td3lab.analysis.loops.x_summary_row__mutmut_2: "equivalent: the exact filter that follows keeps only the configurations of this name, so or-ing in the others changes nothing"
+td3lab.analysis.loops.x_summary_row__mutmut_8: "alive: n >= 0 admits a configuration with no completed run; both callers ask only once the name has completed runs, so it differs only where a name's own configuration has none while a variant of it has, which no sweep here makes"
+td3lab.analysis.loops.x_summary_row__mutmut_15: "equivalent: configuration names are identifiers without spaces, so splitting at whitespace or at ' · ' gives the same name"
 td3lab.analysis.loops.x_load_loops__mutmut_7: "equivalent: loaded is a cache: a miss reads the same folder with load_runs, to the same runs"
 td3lab.analysis.loops.x_write_loops__mutmut_106: "equivalent: headline_caption gives one line, and joining one line with any separator is that line"
 td3lab.analysis.loops.x_claims_markdown__mutmut_54: "equivalent: every measure's evidence text is non-empty, so evaluate's counts are never empty and the bare-verdict branch is never taken"
