@@ -139,6 +139,18 @@ td3lab.analysis.measures.x__holds__mutmut_101: "equivalent: 'any' is earlier_tha
 td3lab.analysis.measures.x__train_reached__mutmut_44: "equivalent: without a control the never's note names its absence and never reads did"
 
 # analysis/stats.py
+td3lab.analysis.stats.x_probability_of_improvement__mutmut_7: "equivalent: the scores are floats, which np.asarray keeps as floats without dtype=float"
+td3lab.analysis.stats.x_probability_of_improvement__mutmut_9: "equivalent: the scores are floats, which np.asarray keeps as floats without dtype=float"
+td3lab.analysis.stats.x_two_sample_ci__mutmut_4: "equivalent: every caller hands floats (measures' to_numpy(float), the final scores), which np.asarray keeps as floats"
+td3lab.analysis.stats.x_two_sample_ci__mutmut_6: "equivalent: every caller hands floats (measures' to_numpy(float), the final scores), which np.asarray keeps as floats"
+td3lab.analysis.stats.x_two_sample_ci__mutmut_8: "equivalent: every caller hands floats (measures' to_numpy(float), the final scores), which np.asarray keeps as floats"
+td3lab.analysis.stats.x_two_sample_ci__mutmut_10: "equivalent: every caller hands floats (measures' to_numpy(float), the final scores), which np.asarray keeps as floats"
+td3lab.analysis.stats.x_two_sample_ci__mutmut_11: "equivalent: with one side empty the resamples are empty rows, whose mean, IQM difference and probability of improvement are NaN: (nan, nan) as the early return gives"
+td3lab.analysis.stats.x_two_sample_ci__mutmut_22: "equivalent: rng.integers(n, size) draws from [0, n) with the very draws of rng.integers(0, n, size)"
+td3lab.analysis.stats.x_two_sample_ci__mutmut_30: "equivalent: rng.integers(n, size) draws from [0, n) with the very draws of rng.integers(0, n, size)"
+td3lab.analysis.stats.x_two_sample_ci__mutmut_42: "equivalent: both resample arrays have n_boot rows, so zip's strictness is never tested"
+td3lab.analysis.stats.x_two_sample_ci__mutmut_45: "equivalent: both resample arrays have n_boot rows, so zip's strictness is never tested"
+td3lab.analysis.stats.x_two_sample_ci__mutmut_46: "equivalent: both resample arrays have n_boot rows, so zip's strictness is never tested"
 td3lab.analysis.stats.x_probability_of_improvement__mutmut_3: "equivalent: the scores are floats, which np.asarray keeps as floats without dtype=float"
 td3lab.analysis.stats.x_probability_of_improvement__mutmut_5: "equivalent: the scores are floats, which np.asarray keeps as floats without dtype=float"
 td3lab.analysis.stats.x_final_score_of__mutmut_13: "equivalent: float('NAN') is NaN, as float('nan') is (the spelling is case-blind)"

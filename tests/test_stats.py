@@ -73,6 +73,11 @@ def test_probability_of_improvement_and_two_sample_intervals():
     assert two_sample_ci([5.0, 5.0], [1.0, 1.0], iqm_difference) == (4.0, 4.0)
     lo, hi = two_sample_ci([0.0, 10.0], [0.0, 0.0], iqm_difference, n_boot=4000)
     assert lo == 0.0 and hi == 10.0
+    # One run a side is enough to resample: [5, 6] against [1] differ by 4 to 5 (a resample is all 5s, or all 6s,
+    # a quarter of the time each: the 2.5th and 97.5th percentiles); no run on either side gives no interval.
+    assert two_sample_ci([5.0, 6.0], [1.0], mean_difference) == (4.0, 5.0)
+    for x, y in (([], [1.0]), ([1.0], []), ([], [])):
+        assert np.isnan(two_sample_ci(x, y, mean_difference)).all(), (x, y)
 
 
 def test_moving_average_is_over_full_windows_only():
