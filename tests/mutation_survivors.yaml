@@ -162,6 +162,8 @@ td3lab.analysis.stats.x_final_score__mutmut_17: "equivalent: steps compared with
 # analysis/claims.py
 td3lab.analysis.claims.x_evaluate__mutmut_40: "equivalent: a summary row without an iqm reads None or NaN, and pd.isna takes both as missing"
 td3lab.analysis.claims.x_evaluate__mutmut_42: "equivalent: a summary row without an iqm reads None or NaN, and pd.isna takes both as missing"
+td3lab.analysis.claims.x_read_claims__mutmut_5: "alive: the locale's encoding in place of UTF-8; it differs only on a machine whose locale is not UTF-8 (this one's and CI's is)"
+td3lab.analysis.claims.x_read_claims__mutmut_7: "equivalent: 'UTF-8' and 'utf-8' name one codec"
 
 # analysis/loops.py
 td3lab.analysis.loops.x_summary_row__mutmut_2: "equivalent: the exact filter that follows keeps only the configurations of this name, so or-ing in the others changes nothing"

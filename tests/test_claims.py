@@ -602,6 +602,9 @@ CHECK_0, DIPS = "claims[0].checks[0]", "claims[2].checks[0]"  # MADE_UP's first 
     (("studies: [s]", "studies: []"), "studies", "[]", "a non-empty list of study names"),
     (("walk_return: -150", "walk_retrun: -150"), "outcomes", "{'walk_retrun': -150}",
      "a mapping with walk_return (a number) or nothing"),
+    (("at_least: 1", "at_least: lots"), f"{DIPS}.at_least", "'lots'", "a finite number"),  # no 'solved' here
+    (("{measure: dips, at_least: 1}", "{measure: dips_vs_baseline, direction: up}"), f"{DIPS}.direction", "'up'",
+     "more or fewer"),
 ])
 def test_a_bad_claims_file_names_the_field_the_value_and_what_is_allowed(tmp_path, edit, field, value, allowed):
     """The whole message, word for word: the file, the field's path in it, the value as given and what is allowed."""
@@ -622,6 +625,29 @@ def test_a_checks_by_episode_is_an_episode_count_from_one_and_its_other_fields_a
     claims.write_text(MADE_UP)
     check = read_claims(claims).claims[0].checks[0]
     assert (check.label, check.by_episode, check.of) == (None, None, "mean")
+
+
+def test_a_claims_file_that_is_not_a_mapping_or_cannot_be_read_is_refused_naming_it(tmp_path):
+    listed, missing, broken = tmp_path / "listed.yaml", tmp_path / "missing.yaml", tmp_path / "broken.yaml"
+    listed.write_text("- just\n- a list\n")
+    broken.write_text("studies: [s\n")
+    with pytest.raises(AnalysisError) as e:
+        read_claims(listed)
+    assert str(e.value) == f"{listed}: (top level) = ['just', 'a list']: a mapping with studies, env and claims"
+    with pytest.raises(AnalysisError) as e:
+        read_claims(missing)
+    assert str(e.value) == f"cannot read the claims file {missing}: [Errno 2] No such file or directory: '{missing}'"
+    with pytest.raises(AnalysisError) as e:
+        read_claims(broken)
+    assert str(e.value).startswith(f"cannot read the claims file {broken}: while parsing a flow sequence in ")
+    assert "\n" not in str(e.value)  # YAML's several lines, one
+
+
+def test_an_evaluations_mean_is_a_claims_files_of_as_its_min_is(tmp_path):
+    claims = tmp_path / "c.yaml"
+    for of in ("mean", "min"):
+        claims.write_text(MADE_UP.replace("threshold: -200, holds: all}", f"threshold: -200, holds: all, of: {of}}}"))
+        assert read_claims(claims).claims[0].checks[0].of == of
 
 
 def test_td3lab_report_refuses_a_bad_claims_file_and_writes_nothing(tmp_path):
