@@ -603,6 +603,12 @@ CHECK_0, DIPS = "claims[0].checks[0]", "claims[2].checks[0]"  # MADE_UP's first 
     (("walk_return: -150", "walk_retrun: -150"), "outcomes", "{'walk_retrun': -150}",
      "a mapping with walk_return (a number) or nothing"),
     (("at_least: 1", "at_least: lots"), f"{DIPS}.at_least", "'lots'", "a finite number"),  # no 'solved' here
+    (("studies: [s]", "studies: [s]\nzeta: 1\nalpha: 2"), "alpha", "2",  # the first unknown field by name
+     "not a field (fields: title, source, studies, env, outcomes, min_runs, horizon, control, claims)"),
+    (("studies: [s]", "title: ''\nstudies: [s]"), "title", "''",
+     "one line of text, the heading of the claims' section"),
+    (("studies: [s]", "source: 7\nstudies: [s]"), "source", "7",
+     "one line of text, who made the claims, as a claim line names them"),
     (("{measure: dips, at_least: 1}", "{measure: dips_vs_baseline, direction: up}"), f"{DIPS}.direction", "'up'",
      "more or fewer"),
 ])
