@@ -609,6 +609,16 @@ CHECK_0, DIPS = "claims[0].checks[0]", "claims[2].checks[0]"  # MADE_UP's first 
      "one line of text, the heading of the claims' section"),
     (("studies: [s]", "source: 7\nstudies: [s]"), "source", "7",
      "one line of text, who made the claims, as a claim line names them"),
+    (("studies: [s]", "title: \"a\\nb\"\nstudies: [s]"), "title", "'a\\nb'",
+     "one line of text, the heading of the claims' section"),
+    (("studies: [s]", "title: 5\nstudies: [s]"), "title", "5", "one line of text, the heading of the claims' section"),
+    (("studies: [s]", "studies: [s, '']"), "studies", "['s', '']", "a non-empty list of study names"),
+    (("env: Pendulum-v1", "env: ''"), "env", "''", "an env id, e.g. BipedalWalker-v3"),
+    (("walk_return: -150", "walk_return: far"), "outcomes.walk_return", "'far'", "a finite number"),
+    (("studies: [s]", "min_runs: 1\nstudies: [s]"), "min_runs", "1", "an integer >= 2"),
+    (("studies: [s]", "min_runs: 2.5\nstudies: [s]"), "min_runs", "2.5", "an integer >= 2"),
+    (("studies: [s]", "min_runs: '3'\nstudies: [s]"), "min_runs", "'3'", "an integer >= 2"),
+    (("horizon: 5", "horizon: 2.5"), "horizon", "2.5", "an integer >= 1 (training episodes)"),
     (("{measure: dips, at_least: 1}", "{measure: dips_vs_baseline, direction: up}"), f"{DIPS}.direction", "'up'",
      "more or fewer"),
 ])
@@ -654,6 +664,8 @@ def test_an_evaluations_mean_is_a_claims_files_of_as_its_min_is(tmp_path):
     for of in ("mean", "min"):
         claims.write_text(MADE_UP.replace("threshold: -200, holds: all}", f"threshold: -200, holds: all, of: {of}}}"))
         assert read_claims(claims).claims[0].checks[0].of == of
+    claims.write_text(MADE_UP.replace("horizon: 5", "horizon: 1\nmin_runs: 2"))  # the least of each allowed
+    assert (read_claims(claims).horizon, read_claims(claims).min_runs) == (1, 2)
 
 
 def test_td3lab_report_refuses_a_bad_claims_file_and_writes_nothing(tmp_path):
