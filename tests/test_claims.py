@@ -619,6 +619,15 @@ CHECK_0, DIPS = "claims[0].checks[0]", "claims[2].checks[0]"  # MADE_UP's first 
     (("studies: [s]", "min_runs: 2.5\nstudies: [s]"), "min_runs", "2.5", "an integer >= 2"),
     (("studies: [s]", "min_runs: '3'\nstudies: [s]"), "min_runs", "'3'", "an integer >= 2"),
     (("horizon: 5", "horizon: 2.5"), "horizon", "2.5", "an integer >= 1 (training episodes)"),
+    (("configuration: slow", "configuration: quick"), "claims[1].configuration", "'quick'",
+     "one claim a configuration (it is listed twice)"),
+    (("configuration: slow", "configuration: ''"), "claims[1].configuration", "''", "an ablation name"),
+    (("words: never reaches -200", "words: ' '"), "claims[1].words", "' '", "the study's own words, as text"),
+    (("- configuration: absent\n    words: not run here\n", "- configuration: absent\n    words: not run here\n"
+      "    note: x\n"), "claims[2]", "{'configuration': 'absent', 'words': 'not run here', 'note': 'x', 'checks': "
+     "[{'measure': 'dips', 'at_least': 1}]}", "a mapping with configuration, words and checks only"),
+    (("- configuration: absent\n    words: not run here\n    checks:\n      - {measure: dips, at_least: 1}\n",
+      "- just a line\n"), "claims[2]", "'just a line'", "a mapping with configuration, words and checks only"),
     (("{measure: dips, at_least: 1}", "{measure: dips_vs_baseline, direction: up}"), f"{DIPS}.direction", "'up'",
      "more or fewer"),
 ])
@@ -657,6 +666,16 @@ def test_a_claims_file_that_is_not_a_mapping_or_cannot_be_read_is_refused_naming
         read_claims(broken)
     assert str(e.value).startswith(f"cannot read the claims file {broken}: while parsing a flow sequence in ")
     assert "\n" not in str(e.value)  # YAML's several lines, one
+
+
+@pytest.mark.parametrize("claims_text", ["claims: []\n", "claims: none\n", ""])
+def test_a_claims_file_without_a_list_of_claims_is_refused(tmp_path, claims_text):
+    path = tmp_path / "c.yaml"
+    path.write_text(MADE_UP[:MADE_UP.index("claims:")] + claims_text)
+    value = {"claims: []\n": "[]", "claims: none\n": "'none'", "": "None"}[claims_text]
+    with pytest.raises(AnalysisError) as e:
+        read_claims(path)
+    assert str(e.value) == f"{path}: claims = {value}: a non-empty list of {{configuration, words, checks}}"
 
 
 def test_an_evaluations_mean_is_a_claims_files_of_as_its_min_is(tmp_path):
