@@ -142,8 +142,10 @@ def test_never_on_the_training_average_needs_the_controls_training_average():
 def test_a_never_is_read_at_any_budget_so_a_by_episode_is_refused(tmp_path):
     path = tmp_path / "c.yaml"
     path.write_text(MADE_UP.replace("threshold: -200, holds: none}", "threshold: -200, holds: none, by_episode: 3}"))
-    with pytest.raises(AnalysisError, match=r"claims\[1\].checks\[0\].by_episode = 3: absent: a never"):
+    with pytest.raises(AnalysisError) as e:
         read_claims(path)
+    assert str(e.value) == (f"{path}: claims[1].checks[0].by_episode = 3: absent: a never (holds: none) is refuted "
+                            "by any run at any budget, and read against the file's horizon")
 
 
 def test_a_never_on_solving_in_training_reads_its_control_too(tmp_path):
@@ -162,9 +164,10 @@ def test_a_never_on_solving_in_training_reads_its_control_too(tmp_path):
 def test_a_never_without_a_horizon_or_control_is_refused(tmp_path):
     path = tmp_path / "c.yaml"
     path.write_text(MADE_UP.replace("horizon: 5\n", ""))
-    with pytest.raises(AnalysisError, match=r"claims\[1\].checks\[0\].holds = 'none': a never needs the file's "
-                                            "horizon"):
+    with pytest.raises(AnalysisError) as e:
         read_claims(path)
+    assert str(e.value) == (f"{path}: claims[1].checks[0].holds = 'none': a never needs the file's horizon (training "
+                            "episodes) and control (the configuration that must rise within it)")
 
 
 # -- "learns" (holds: majority) ------------------------------------------------------------------------------
