@@ -139,6 +139,8 @@ td3lab.analysis.measures.x__holds__mutmut_101: "equivalent: 'any' is earlier_tha
 td3lab.analysis.measures.x__train_reached__mutmut_44: "equivalent: without a control the never's note names its absence and never reads did"
 
 # analysis/stats.py
+td3lab.analysis.stats.x_baseline_for__mutmut_4: "equivalent: configuration names are identifiers without spaces, so splitting at whitespace or at ' · ' gives the same name"
+td3lab.analysis.stats.x__k_of_n__mutmut_3: "equivalent: the median of no values is NaN, as the empty branch gives"
 td3lab.analysis.stats.x_probability_of_improvement__mutmut_7: "equivalent: the scores are floats, which np.asarray keeps as floats without dtype=float"
 td3lab.analysis.stats.x_probability_of_improvement__mutmut_9: "equivalent: the scores are floats, which np.asarray keeps as floats without dtype=float"
 td3lab.analysis.stats.x_two_sample_ci__mutmut_4: "equivalent: every caller hands floats (measures' to_numpy(float), the final scores), which np.asarray keeps as floats"

@@ -5,6 +5,7 @@ budgets) checked number by number in summary.csv and summary_runs.csv."""
 from __future__ import annotations
 
 import numpy as np
+import pandas as pd
 import pytest
 from helpers import REPO, fake_run, report_of
 
@@ -149,6 +150,39 @@ def test_failed_and_interrupted_runs_stay_out_of_the_statistics(tmp_path):
     assert "cut at step 600" in (out / "summary.md").read_text()
 
 
+def test_summarize_scores_the_last_ten_evaluations_and_joins_unfinished_runs_only_when_asked(tmp_path):
+    """summarize on runs written by hand. A completed baseline run's last 20% of its 1200 steps (960 on) holds 12
+    evaluations: 110 at 980, then eleven of 0: the final score is the mean of the last 10, 0.0 (of the last 11 it
+    would be 10). A running one joins only with include_running=True: n 1, then 2."""
+    from td3lab.analysis.load import load_runs
+    from td3lab.analysis.stats import summarize
+
+    root = tmp_path / "s"
+    fake_run(root, "baseline", 0, evals=[(960, 0.0), (980, 110.0), *((1000 + 20 * i, 0.0) for i in range(10))])
+    fake_run(root, "baseline", 1, evals=[(600, 40.0), (980, 80.0)], state="running")
+    summary, table = summarize(load_runs(root))
+    assert summary.loc[0, "n"] == 1 and table.set_index("seed").loc[0, "final_score"] == 0.0
+    summary, _ = summarize(load_runs(root), include_running=True)
+    assert summary.loc[0, "n"] == 2
+
+
+def test_a_configuration_is_compared_with_the_baseline_of_its_own_budget():
+    """baseline_for: the baseline-named configuration with the same (steps, episodes) budget, the plain "baseline"
+    first among several; else the plain one, else the first baseline-named; none without any."""
+    from td3lab.analysis.stats import baseline_for
+
+    long, plain = "baseline · train.total_steps=1000000", "baseline"
+    configs = [long, plain, "quick", "quick · train.total_steps=1000000", "slow · train.total_steps=2000000"]
+    budget = pd.Series({long: (1_000_000, None), plain: (300_000, None), "quick": (300_000, None),
+                        "quick · train.total_steps=1000000": (1_000_000, None), "slow · train.total_steps=2000000":
+                        (2_000_000, None)})
+    assert baseline_for("quick", configs, budget) == plain
+    assert baseline_for("quick · train.total_steps=1000000", configs, budget) == long
+    assert baseline_for("slow · train.total_steps=2000000", configs, budget) == plain  # no baseline of 2M
+    assert baseline_for("slow · train.total_steps=2000000", [long, "slow · train.total_steps=2000000"], budget) == long
+    assert baseline_for("quick", ["quick"], budget) is None
+
+
 def test_sample_efficiency_is_k_of_n_and_the_median_among_those(tmp_path):
     root = tmp_path / "s"
     walker = "BipedalWalker-v3"  # with the seed study's claims, on its env: its measures (eval >= 0, dips) shown
@@ -218,7 +252,6 @@ def test_the_iqm_trims_from_four_runs_and_a_mean_difference_is_of_plain_means():
 def test_the_value_bias_target_adds_the_tail_a_time_limit_cut_off_where_it_was_recorded():
     """Q is compared with the discounted return plus mc_return_tail: 10 + 1.5, 20 + nothing recorded (NaN: 0),
     30 - 2. A run older than the column compares with the return alone."""
-    import pandas as pd
 
     ev = pd.DataFrame({"mc_return": [10.0, 20.0, 30.0], "mc_return_tail": [1.5, np.nan, -2.0]})
     assert value_bias_target(ev).tolist() == [11.5, 20.0, 28.0]
@@ -231,7 +264,6 @@ def test_outcomes_are_the_fractions_of_the_last_episodes_by_how_they_ended():
     8 cut by the time limit at -20 stands, 9 cut at 0 times out (>= 0): 2, 1, 1, 1 of 5. Episodes 1-5 all fell
     and count nowhere. Without walk_return a termination is not told apart: walks and falls are NaN. A last_frac
     of 0.01 still reads one episode (10, which walks); no episodes: nothing to read."""
-    import pandas as pd
 
     rows = [(e, True, -100.0) for e in range(1, 6)] + [(6, True, 310.0), (7, True, -100.0), (8, False, -20.0),
                                                         (9, False, 0.0), (10, True, 300.0)]
