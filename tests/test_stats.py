@@ -153,7 +153,8 @@ def test_failed_and_interrupted_runs_stay_out_of_the_statistics(tmp_path):
 def test_summarize_scores_the_last_ten_evaluations_and_joins_unfinished_runs_only_when_asked(tmp_path):
     """summarize on runs written by hand. A completed baseline run's last 20% of its 1200 steps (960 on) holds 12
     evaluations: 110 at 980, then eleven of 0: the final score is the mean of the last 10, 0.0 (of the last 11 it
-    would be 10). A running one joins only with include_running=True: n 1, then 2."""
+    would be 10). A running one joins only with include_running=True: n 1, then 2, every run cut at the largest
+    step all of them reached."""
     from td3lab.analysis.load import load_runs
     from td3lab.analysis.stats import summarize
 
@@ -162,8 +163,11 @@ def test_summarize_scores_the_last_ten_evaluations_and_joins_unfinished_runs_onl
     fake_run(root, "baseline", 1, evals=[(600, 40.0), (980, 80.0)], state="running")
     summary, table = summarize(load_runs(root))
     assert summary.loc[0, "n"] == 1 and table.set_index("seed").loc[0, "final_score"] == 0.0
-    summary, _ = summarize(load_runs(root), include_running=True)
-    assert summary.loc[0, "n"] == 2
+    summary, table = summarize(load_runs(root), include_running=True)
+    # Both are then cut at 980, the largest step both reached: the completed run scores its 0 and 110 (55.0), the
+    # running one its 80 at 980 (its 40 at 600 lies before the last 20% of 980 steps): 67.5 over the two.
+    assert (summary.loc[0, "n"], summary.loc[0, "compared_at_step"], summary.loc[0, "iqm"]) == (2, 980, 67.5)
+    assert table.set_index("seed")["final_score"].to_dict() == {0: 55.0, 1: 80.0}
 
 
 def test_a_configuration_is_compared_with_the_baseline_of_its_own_budget():
