@@ -139,6 +139,9 @@ td3lab.analysis.measures.x__holds__mutmut_101: "equivalent: 'any' is earlier_tha
 td3lab.analysis.measures.x__train_reached__mutmut_44: "equivalent: without a control the never's note names its absence and never reads did"
 
 # analysis/stats.py
+td3lab.analysis.stats.x_summarize__mutmut_43: "equivalent: per_run of no runs is an empty table, which the else branch gives too"
+td3lab.analysis.stats.x_summarize__mutmut_59: "equivalent: per_run of no runs is an empty table, which the else branch gives too"
+td3lab.analysis.stats.x_summarize__mutmut_67: "equivalent: no caller passes margin (report, horizon, loops, paper), so summarize's 100.0 and per_run's default 100.0 are one"
 td3lab.analysis.stats.x_baseline_for__mutmut_4: "equivalent: configuration names are identifiers without spaces, so splitting at whitespace or at ' · ' gives the same name"
 td3lab.analysis.stats.x__k_of_n__mutmut_3: "equivalent: the median of no values is NaN, as the empty branch gives"
 td3lab.analysis.stats.x_probability_of_improvement__mutmut_7: "equivalent: the scores are floats, which np.asarray keeps as floats without dtype=float"

@@ -163,6 +163,10 @@ def test_summarize_scores_the_last_ten_evaluations_and_joins_unfinished_runs_onl
     fake_run(root, "baseline", 1, evals=[(600, 40.0), (980, 80.0)], state="running")
     summary, table = summarize(load_runs(root))
     assert summary.loc[0, "n"] == 1 and table.set_index("seed").loc[0, "final_score"] == 0.0
+    # The running run is in the per-run table, left out: no final score, its window that of its own 980 steps.
+    left = table.set_index("seed").loc[1]
+    assert (left["included"], left["final_evals"], left["final_from_step"]) == (False, 1, 980)
+    assert np.isnan(left["final_score"])
     summary, table = summarize(load_runs(root), include_running=True)
     # Both are then cut at 980, the largest step both reached: the completed run scores its 0 and 110 (55.0), the
     # running one its 80 at 980 (its 40 at 600 lies before the last 20% of 980 steps): 67.5 over the two.
