@@ -167,6 +167,10 @@ def test_summarize_scores_the_last_ten_evaluations_and_joins_unfinished_runs_onl
     left = table.set_index("seed").loc[1]
     assert (left["included"], left["final_evals"], left["final_from_step"]) == (False, 1, 980)
     assert np.isnan(left["final_score"])
+    only = tmp_path / "only"  # a study of the running run alone: nothing counted, the run still listed
+    fake_run(only, "baseline", 1, evals=[(600, 40.0), (980, 80.0)], state="running")
+    _, table = summarize(load_runs(only))
+    assert table[["seed", "included"]].values.tolist() == [[1, False]]
     summary, table = summarize(load_runs(root), include_running=True)
     # Both are then cut at 980, the largest step both reached: the completed run scores its 0 and 110 (55.0), the
     # running one its 80 at 980 (its 40 at 600 lies before the last 20% of 980 steps): 67.5 over the two.
