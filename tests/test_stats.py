@@ -178,6 +178,34 @@ def test_summarize_scores_the_last_ten_evaluations_and_joins_unfinished_runs_onl
     assert table.set_index("seed")["final_score"].to_dict() == {0: 55.0, 1: 80.0}
 
 
+def test_summarize_compares_each_configuration_with_the_baseline_of_its_budget(tmp_path):
+    """Baselines of two step budgets (1,200: -100; 2,400: -300) and quick at 2,400 (-200): quick is compared with the
+    2,400-step baseline, 100 above it. The same with episode budgets (none, 5 and 9; quick at none and at 9): each
+    quick with the baseline of its own, never the first of the names (5)."""
+    from td3lab.analysis.load import load_runs
+    from td3lab.analysis.stats import summarize
+
+    def episodes(run_dir, n):
+        config = run_dir / "config.yaml"
+        config.write_text(config.read_text().replace("train:\n", f"train:\n  total_episodes: {n}\n"))
+
+    steps, eps = tmp_path / "steps", tmp_path / "episodes"
+    fake_run(steps, "baseline", 0, evals=[(1200, -100.0)], total=1200, sub="short")
+    fake_run(steps, "baseline", 0, evals=[(2400, -300.0)], total=2400, sub="long")
+    fake_run(steps, "quick", 0, evals=[(2400, -200.0)], total=2400)
+    fake_run(eps, "baseline", 0, evals=[(1200, -300.0)], sub="plain")
+    episodes(fake_run(eps, "baseline", 0, evals=[(1200, -500.0)], sub="five"), 5)
+    episodes(fake_run(eps, "baseline", 0, evals=[(1200, -300.0)], sub="nine"), 9)
+    fake_run(eps, "quick", 0, evals=[(1200, -200.0)], sub="plain")
+    episodes(fake_run(eps, "quick", 0, evals=[(1200, -200.0)], sub="nine"), 9)
+    for root, quick, baseline in ((steps, "quick · train.total_steps=2400", "baseline · train.total_steps=2400"),
+                                  (eps, "quick · train.total_episodes=9", "baseline · train.total_episodes=9"),
+                                  (eps, "quick · train.total_episodes=None", "baseline · train.total_episodes=None")):
+        summary, _ = summarize(load_runs(root))
+        row = summary.set_index("configuration").loc[quick]
+        assert (row["baseline"], row["iqm_diff_vs_baseline"]) == (baseline, 100.0), quick
+
+
 def test_a_configuration_is_compared_with_the_baseline_of_its_own_budget():
     """baseline_for: the baseline-named configuration with the same (steps, episodes) budget, the plain "baseline"
     first among several; else the plain one, else the first baseline-named; none without any."""
