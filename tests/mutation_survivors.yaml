@@ -139,6 +139,10 @@ td3lab.analysis.measures.x__holds__mutmut_101: "equivalent: 'any' is earlier_tha
 td3lab.analysis.measures.x__train_reached__mutmut_44: "equivalent: without a control the never's note names its absence and never reads did"
 
 # analysis/stats.py
+td3lab.analysis.stats.x_summarize__mutmut_82: "equivalent: table_all's index is never read: it is filtered by masks and concatenated again with a new index"
+td3lab.analysis.stats.x_summarize__mutmut_84: "equivalent: table_all's index is never read: it is filtered by masks and concatenated again with a new index"
+td3lab.analysis.stats.x_summarize__mutmut_85: "equivalent: table_all's index is never read: it is filtered by masks and concatenated again with a new index"
+td3lab.analysis.stats.x_summarize__mutmut_91: "equivalent: an env of summarize has at least one run, included or not, so table_all is never empty"
 td3lab.analysis.stats.x_summarize__mutmut_43: "equivalent: per_run of no runs is an empty table, which the else branch gives too"
 td3lab.analysis.stats.x_summarize__mutmut_59: "equivalent: per_run of no runs is an empty table, which the else branch gives too"
 td3lab.analysis.stats.x_summarize__mutmut_67: "equivalent: no caller passes margin (report, horizon, loops, paper), so summarize's 100.0 and per_run's default 100.0 are one"

@@ -206,6 +206,19 @@ def test_summarize_compares_each_configuration_with_the_baseline_of_its_budget(t
         assert (row["baseline"], row["iqm_diff_vs_baseline"]) == (baseline, 100.0), quick
 
 
+def test_a_completed_run_without_an_evaluation_is_listed_but_not_scored(tmp_path):
+    """A completed run with no evaluation has no final score: the configuration's n and its mean are those of the
+    run that has one (-100.0), not NaN."""
+    from td3lab.analysis.load import load_runs
+    from td3lab.analysis.stats import summarize
+
+    fake_run(tmp_path / "s", "baseline", 0, evals=[(1200, -100.0)])
+    fake_run(tmp_path / "s", "baseline", 1, evals=[])
+    summary, table = summarize(load_runs(tmp_path / "s"))
+    assert (summary.loc[0, "n"], summary.loc[0, "mean"]) == (1, -100.0)
+    assert table.set_index("seed")["included"].to_dict() == {0: True, 1: True}
+
+
 def test_a_configuration_is_compared_with_the_baseline_of_its_own_budget():
     """baseline_for: the baseline-named configuration with the same (steps, episodes) budget, the plain "baseline"
     first among several; else the plain one, else the first baseline-named; none without any."""
