@@ -139,6 +139,16 @@ td3lab.analysis.measures.x__holds__mutmut_101: "equivalent: 'any' is earlier_tha
 td3lab.analysis.measures.x__train_reached__mutmut_44: "equivalent: without a control the never's note names its absence and never reads did"
 
 # analysis/stats.py
+td3lab.analysis.stats.x_summarize__mutmut_125: "equivalent: the runs table always has a total_episodes column (load_runs' schema), so get's default is never read"
+td3lab.analysis.stats.x_summarize__mutmut_128: "equivalent: the runs table always has a total_episodes column (load_runs' schema), so get's default is never read"
+td3lab.analysis.stats.x_summarize__mutmut_130: "equivalent: both columns are of one table, of one length, so zip's strictness is never tested"
+td3lab.analysis.stats.x_summarize__mutmut_139: "equivalent: no caller passes baseline (report, horizon, loops, paper), so summarize's 'baseline' and baseline_for's default are one"
+td3lab.analysis.stats.x_summarize__mutmut_142: "equivalent: with no scored run, filtering the empty table gives the empty Series the else branch gives"
+td3lab.analysis.stats.x_summarize__mutmut_148: "equivalent: an empty Series of dtype object or float: read only for its length and values, alike"
+td3lab.analysis.stats.x_summarize__mutmut_151: "equivalent: with no scored run, filtering the empty table gives the empty table the else branch gives"
+td3lab.analysis.stats.x_summarize__mutmut_161: "equivalent: a configuration with no scored run gives an empty array either way"
+td3lab.analysis.stats.x_summarize__mutmut_162: "equivalent: final_score is a float column, so to_numpy(None) is float already"
+td3lab.analysis.stats.x_summarize__mutmut_174: "equivalent: configuration names are identifiers without spaces, so splitting at whitespace or at ' · ' gives the same name"
 td3lab.analysis.stats.x_summarize__mutmut_82: "equivalent: table_all's index is never read: it is filtered by masks and concatenated again with a new index"
 td3lab.analysis.stats.x_summarize__mutmut_84: "equivalent: table_all's index is never read: it is filtered by masks and concatenated again with a new index"
 td3lab.analysis.stats.x_summarize__mutmut_85: "equivalent: table_all's index is never read: it is filtered by masks and concatenated again with a new index"

@@ -163,6 +163,7 @@ def test_summarize_scores_the_last_ten_evaluations_and_joins_unfinished_runs_onl
     fake_run(root, "baseline", 1, evals=[(600, 40.0), (980, 80.0)], state="running")
     summary, table = summarize(load_runs(root))
     assert summary.loc[0, "n"] == 1 and table.set_index("seed").loc[0, "final_score"] == 0.0
+    assert (summary.loc[0, "failed"], summary.loc[0, "not_included"]) == (0, 1)  # unfinished, not failed
     # The running run is in the per-run table, left out: no final score, its window that of its own 980 steps.
     left = table.set_index("seed").loc[1]
     assert (left["included"], left["final_evals"], left["final_from_step"]) == (False, 1, 980)
@@ -217,6 +218,19 @@ def test_a_completed_run_without_an_evaluation_is_listed_but_not_scored(tmp_path
     summary, table = summarize(load_runs(tmp_path / "s"))
     assert (summary.loc[0, "n"], summary.loc[0, "mean"]) == (1, -100.0)
     assert table.set_index("seed")["included"].to_dict() == {0: True, 1: True}
+
+
+def test_summarize_gives_the_same_intervals_every_time(tmp_path):
+    """The bootstrap is seeded: three runs ending at -100, 0 and 50 give the same interval on every call, and it
+    lies within [min, max]."""
+    from td3lab.analysis.load import load_runs
+    from td3lab.analysis.stats import summarize
+
+    for seed, score in enumerate((-100.0, 0.0, 50.0)):
+        fake_run(tmp_path / "s", "baseline", seed, evals=[(1200, score)])
+    first, again = (summarize(load_runs(tmp_path / "s"))[0].iloc[0] for _ in range(2))
+    assert (first["iqm_lo"], first["iqm_hi"]) == (again["iqm_lo"], again["iqm_hi"])
+    assert -100.0 <= first["iqm_lo"] < first["iqm_hi"] <= 50.0
 
 
 def test_a_configuration_is_compared_with_the_baseline_of_its_own_budget():
