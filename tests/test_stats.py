@@ -221,12 +221,13 @@ def test_a_completed_run_without_an_evaluation_is_listed_but_not_scored(tmp_path
 
 
 def test_summarize_gives_the_same_intervals_every_time(tmp_path):
-    """The bootstrap is seeded: three runs ending at -100, 0 and 50 give the same interval on every call, and it
-    lies within [min, max]."""
+    """The bootstrap is seeded: eight runs ending at -100 to 50 give the same interval on every call (at eight runs
+    its ends are no longer the extremes, which a resample repeats a twentieth of the time at three), and it lies
+    within [min, max]."""
     from td3lab.analysis.load import load_runs
     from td3lab.analysis.stats import summarize
 
-    for seed, score in enumerate((-100.0, 0.0, 50.0)):
+    for seed, score in enumerate((-100.0, -71.0, -40.0, -20.0, 0.0, 13.0, 30.0, 50.0)):
         fake_run(tmp_path / "s", "baseline", seed, evals=[(1200, score)])
     first, again = (summarize(load_runs(tmp_path / "s"))[0].iloc[0] for _ in range(2))
     assert (first["iqm_lo"], first["iqm_hi"]) == (again["iqm_lo"], again["iqm_hi"])
