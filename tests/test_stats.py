@@ -234,6 +234,28 @@ def test_summarize_gives_the_same_intervals_every_time(tmp_path):
     assert -100.0 <= first["iqm_lo"] < first["iqm_hi"] <= 50.0
 
 
+def test_summarize_draws_its_intervals_with_the_seed_and_resamples_it_is_given(tmp_path):
+    """Eight runs of quick and eight of the baseline, each ending at its own score: another bootstrap seed, or 50
+    resamples in place of 2,000, moves the ends of the IQM's, the mean's and the difference's intervals (at eight runs
+    they are not the extremes, which every seed and count would give); the same seed gives the same ends."""
+    from td3lab.analysis.load import load_runs
+    from td3lab.analysis.stats import summarize
+
+    for seed, score in enumerate((-100.0, -71.0, -40.0, -20.0, 0.0, 13.0, 30.0, 50.0)):
+        fake_run(tmp_path / "s", "baseline", seed, evals=[(1200, score)])
+        fake_run(tmp_path / "s", "quick", seed, evals=[(1200, score + 3.0 * seed)])
+    runs = load_runs(tmp_path / "s")
+    rows = {kw: summarize(runs, **dict([kw]))[0].set_index("configuration").loc["quick"]
+            for kw in (("seed", 0), ("seed", 1), ("n_boot", 50))}
+    again = summarize(runs, seed=0)[0].set_index("configuration").loc["quick"]
+    columns = [f"{c}_{end}" for c in ("iqm", "mean", "iqm_diff", "p_improve") for end in ("lo", "hi")]
+    assert again[columns].tolist() == rows[("seed", 0)][columns].tolist()  # the same seed, the same intervals
+    for other in (("seed", 1), ("n_boot", 50)):
+        for column in ("iqm", "mean", "iqm_diff", "p_improve"):
+            ends = [f"{column}_lo", f"{column}_hi"]
+            assert rows[("seed", 0)][ends].tolist() != rows[other][ends].tolist(), (other, column)
+
+
 def test_a_configuration_is_compared_with_the_baseline_of_its_own_budget():
     """baseline_for: the baseline-named configuration with the same (steps, episodes) budget, the plain "baseline"
     first among several; else the plain one, else the first baseline-named; none without any."""
