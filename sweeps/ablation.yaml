@@ -1,7 +1,7 @@
 # The study: TD3 against its five ablations on BipedalWalker-v3, 5 seeds, 1M steps each.
 # td3lab-train +sweep=ablation     (override anything: seed='range(10)' train.total_steps=300000)
 defaults:
-  - override /hydra/launcher: joblib
+  - override /hydra/launcher: local
 study: ablation
 hydra:
   mode: MULTIRUN

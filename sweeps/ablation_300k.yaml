@@ -3,7 +3,7 @@
 # that a finished run can be extended (+sweep=ablation ablation=baseline seed='range(3)' runs them to 1M).
 # td3lab-train +sweep=ablation_300k     (make study)
 defaults:
-  - override /hydra/launcher: joblib
+  - override /hydra/launcher: local
 study: ablation
 train:
   total_steps: 300000

@@ -5,7 +5,7 @@
 # come from the command line (make study-stage5-per-step):
 #   td3lab-train +sweep=ablation_per_step_budget ablation=small_tau seed=0,1
 defaults:
-  - override /hydra/launcher: joblib
+  - override /hydra/launcher: local
   - override /protocol: per_step
 study: ablation_per_step_budget
 train:

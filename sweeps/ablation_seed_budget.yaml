@@ -5,7 +5,7 @@
 # The configurations and seeds come from the command line, in the order of priority (make study-stage4):
 #   td3lab-train +sweep=ablation_seed_budget ablation=baseline,no_exploration_noise seed=0,1,2
 defaults:
-  - override /hydra/launcher: joblib
+  - override /hydra/launcher: local
   - override /protocol: seed_study
 study: ablation_seed_budget
 train:

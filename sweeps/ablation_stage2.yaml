@@ -3,7 +3,7 @@
 # on as if it had had the 1M budget from the start). Ship them apart from Stage 1's 300k runs (make ship-stage2).
 # td3lab-train +sweep=ablation_stage2     (make study-stage2)
 defaults:
-  - override /hydra/launcher: joblib
+  - override /hydra/launcher: local
 study: ablation
 train:
   total_steps: 1000000

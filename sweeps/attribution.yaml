@@ -7,7 +7,7 @@
 #   td3lab-train +sweep=attribution study=attribution_truncation_as_terminal train.truncation_as_terminal=true
 # Each study is compared with both loops by `make report-attribution` (results/attribution/loops.md).
 defaults:
-  - override /hydra/launcher: joblib
+  - override /hydra/launcher: local
 study: attribution  # the make target gives each switch its own; never Stage 1's dirs
 train:
   total_steps: 300000

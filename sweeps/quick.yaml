@@ -3,7 +3,7 @@
 # (the mean of the last <=10 evaluations within the last 20% of steps) covers the last 3k steps, about 7 evaluations. About 6 minutes on 2 cores.
 defaults:
   - override /env: pendulum
-  - override /hydra/launcher: joblib
+  - override /hydra/launcher: local
 study: quick
 train:
   total_steps: 15000

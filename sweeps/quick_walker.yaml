@@ -1,6 +1,6 @@
 # A smoke run of the real study: the six configurations on BipedalWalker-v3, 2 seeds, 20k steps each.
 defaults:
-  - override /hydra/launcher: joblib
+  - override /hydra/launcher: local
 study: quick_walker
 train:
   total_steps: 20000

@@ -1,6 +1,6 @@
 # The TD3 paper's component ablation (its Table 2): each trick removed alone, and all three (DDPG-like).
 defaults:
-  - override /hydra/launcher: joblib
+  - override /hydra/launcher: local
 study: td3_paper
 hydra:
   mode: MULTIRUN

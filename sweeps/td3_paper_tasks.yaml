@@ -3,7 +3,7 @@
 # protocol=per_step on the command line, under td3lab's; both into one study, told apart by their keys.
 #   td3lab-train +sweep=td3_paper_tasks protocol=td3_paper
 defaults:
-  - override /hydra/launcher: joblib
+  - override /hydra/launcher: local
 study: td3_paper_tasks
 train:
   total_steps: 300000

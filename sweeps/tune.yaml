@@ -3,7 +3,7 @@
 # td3lab-train +sweep=tune ablation=no_target_noise train.total_steps=300000   (make the budget yours)
 defaults:
   - override /hydra/sweeper: td3lab_optuna
-  - override /hydra/launcher: joblib
+  - override /hydra/launcher: local
 study: tune_${name}
 hydra:
   mode: MULTIRUN

@@ -194,6 +194,48 @@ def test_sigterm_to_the_sweeps_process_stops_its_runs_checkpointed_and_a_later_j
         assert _status(_run_dir(study, name, seed))["state"] == "completed"
 
 
+def test_sigterm_to_the_process_group_of_a_sweep_with_an_idle_worker_stops_its_run_checkpointed(tmp_path):
+    """A signal to a sweep's process group (`kill -- -PGID`, a batch system ending the job) reaches every process of
+    joblib's pool, also a worker that has no job: one job on two workers leaves one idle from the start. Such a
+    worker had no handler: it died of the SIGTERM, loky broke the pool ("A worker process managed by the executor
+    was unexpectedly terminated", exit codes {SIGTERM(-15)}) and killed the training worker with it, its steps since
+    the last checkpoint lost. Now every worker of the pool keeps a stop for the job it may get: the one run
+    checkpoints at an episode's end and reads "interrupted", the sweep exits 1 with its table, and the same command
+    resumes it to completion."""
+    args = [*TINY_SWEEP[:1], "ablation=baseline", "seed=0", "hydra.launcher.n_jobs=2", *TINY_SWEEP[4:],
+            "train.total_steps=6000", "train.checkpoint_every=400"]
+    study = tmp_path / "runs" / "quick"
+    with open(tmp_path / "out.txt", "w") as out, open(tmp_path / "err.txt", "w") as err:
+        proc = subprocess.Popen([TRAIN, *args], cwd=tmp_path, stdout=out, stderr=err, start_new_session=True)
+    try:
+        def past_a_checkpoint() -> bool:
+            status = RunDir(_run_dir(study, "baseline", 0)).read_status()
+            return status is not None and status["global_step"] >= 700
+
+        wait_until(past_a_checkpoint, proc)
+        os.killpg(proc.pid, signal.SIGTERM)
+        proc.wait(timeout=120)
+    finally:
+        try:
+            os.killpg(proc.pid, signal.SIGKILL)
+        except ProcessLookupError:
+            pass
+        proc.wait()
+    err = (tmp_path / "err.txt").read_text()
+    assert proc.returncode == 1, err
+    assert "TerminatedWorkerError" not in err
+    run_dir = _run_dir(study, "baseline", 0)
+    status = _status(run_dir)
+    assert status["state"] == "interrupted" and "SIGTERM" in status["error"], status
+    assert status["global_step"] % 200 == 0 and 700 <= status["global_step"] < 6000
+    assert "1 of 1 runs did not complete" in err
+
+    result = run_cli(args, cwd=tmp_path)
+    assert result.returncode == 0, result.stderr
+    assert f"resumed from {run_dir / 'checkpoints' / 'latest.pt'}" in result.stderr
+    assert _status(run_dir)["state"] == "completed"
+
+
 def test_a_failing_run_does_not_stop_the_others(tmp_cwd):
     result = run_cli(["+sweep=quick", "ablation=baseline", "seed=0,-1,1", "hydra.launcher.n_jobs=2",
                       "agent.hidden_sizes=[16]", "agent.start_steps=100", "train.total_steps=300",

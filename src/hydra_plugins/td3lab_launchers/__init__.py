@@ -1,1 +1,2 @@
-"""td3lab's Hydra launchers for clusters: ``hydra/launcher=slurm`` (submitit) and ``hydra/launcher=ray``."""
+"""td3lab's Hydra launchers: ``hydra/launcher=local`` (joblib, this machine's cores), ``hydra/launcher=slurm``
+(submitit) and ``hydra/launcher=ray``."""
