@@ -387,6 +387,13 @@ def test_threshold_solved_over_runs_of_two_solve_thresholds_is_refused_naming_bo
         _verdict("baseline", runs, _evals([[(5000, 10, 1.0)]] * 3))
 
 
+def test_threshold_solved_over_runs_that_record_no_solve_threshold_is_refused_saying_none_was_recorded():
+    """Runs whose env has no solve threshold (gymnasium's reward_threshold is None for many tasks) leave the column
+    empty: threshold: solved then has nothing to read, and the error says none was recorded."""
+    with pytest.raises(AnalysisError, match=r"^threshold: solved, but these runs have 0 solve thresholds "
+                                            r"\(none recorded\)$"):
+        _verdict("baseline", _runs(2, threshold=NAN), _evals([[(5000, 10, 1.0)]] * 2))
+
 def test_solving_in_training_lists_the_first_episodes_and_joins_a_nevers_notes(tmp_path):
     """solved_in_training with no episode named: 2 of 3 runs reached the 100-episode training average of 300, first
     at episodes 500 and 300, listed in order, and no "by episode". A never's count comes first, then its notes, each
