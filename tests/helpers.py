@@ -50,20 +50,18 @@ def compose_cfg(overrides: list[str]) -> Config:
 
 
 def make_trainer(cfg: Config, run_dir: Path):
-    """A Trainer in a new run dir, in the state train.run puts the process in (torch threads, denormals flushed),
+    """A Trainer in a new run dir, built as train.run builds it (``trainer_for``: torch threads, denormals flushed),
     for tests that drive the loop or look inside it."""
     import torch
 
     from td3lab.envs import EpisodeEnv
-    from td3lab.loop import Trainer
     from td3lab.preflight import config_yaml
     from td3lab.rundir import RunDir
+    from td3lab.train import trainer_for
 
     rd = RunDir(run_dir)
     rd.create(config_yaml(cfg), {})
-    torch.set_num_threads(cfg.threads)
-    torch.set_flush_denormal(cfg.flush_denormal)
-    return Trainer(cfg, rd, EpisodeEnv(cfg.env.id), EpisodeEnv(cfg.env.id), torch.device("cpu"))
+    return trainer_for(cfg, rd, EpisodeEnv(cfg.env.id), EpisodeEnv(cfg.env.id), torch.device("cpu"))
 
 
 def spy_updates(trainer) -> list[tuple[int, int, bool]]:

@@ -9,12 +9,10 @@ import numpy as np
 import pandas as pd
 import pytest
 import torch
-from helpers import TINY, agent_tensors, compose_cfg, kill_when, logs_of, read_rows
+from helpers import TINY, agent_tensors, compose_cfg, kill_when, logs_of, make_trainer, read_rows
 
 from td3lab import train
 from td3lab.config import ConfigError
-from td3lab.loop import Trainer
-from td3lab.preflight import config_yaml
 from td3lab.rundir import RunDir
 from td3lab.schema import EPISODE_COLUMNS, EVAL_COLUMNS, LOSS_COLUMNS
 from td3lab.td3_fast import FastTD3
@@ -93,13 +91,9 @@ def test_truncation_bootstraps_termination_does_not(tmp_path):
     """BipedalWalker falls (terminated, reward -100); Pendulum only ever truncates."""
     cfg = compose_cfg(["ablation=baseline", *TINY, "agent.start_steps=1000", "train.total_steps=1500",
                        "train.eval_every=1500", "train.eval_episodes=1"])
-    rd = RunDir(tmp_path)
-    rd.create(config_yaml(cfg), {})
-    from td3lab.envs import EpisodeEnv
-
-    trainer = Trainer(cfg, rd, EpisodeEnv(cfg.env.id), EpisodeEnv(cfg.env.id), torch.device("cpu"))
+    trainer = make_trainer(cfg, tmp_path)
     trainer.train()
-    rd.close()
+    trainer.rd.close()
     episodes = pd.read_csv(tmp_path / "episodes.csv")
     buf = trainer.buffer
     not_done = buf.column(4)[:, 0].numpy()
@@ -109,11 +103,9 @@ def test_truncation_bootstraps_termination_does_not(tmp_path):
     assert np.all(buf.column(2)[:, 0].numpy()[not_done == 0] == -100.0)
 
     pend = compose_cfg(PENDULUM)
-    rd2 = RunDir(tmp_path / "p")
-    rd2.create(config_yaml(pend), {})
-    t2 = Trainer(pend, rd2, EpisodeEnv("Pendulum-v1"), EpisodeEnv("Pendulum-v1"), torch.device("cpu"))
+    t2 = make_trainer(pend, tmp_path / "p")
     t2.train()
-    rd2.close()
+    t2.rd.close()
     assert pd.read_csv(tmp_path / "p" / "episodes.csv")["length"].eq(200).all()
     assert (t2.buffer.column(4) == 1).all()
 

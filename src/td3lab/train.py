@@ -1,6 +1,7 @@
 """The launch of one run: every check first (preflight.py), then the run dir's lock, then the loop (loop.py).
 
-``run`` is the one entry point: ``td3lab-train``, the sweeps and the tests train through it.
+``run`` is the one entry point: ``td3lab-train``, the sweeps and the tests train through it; a test that looks
+inside the loop builds its Trainer with ``trainer_for``, as ``run`` does.
 """
 
 from __future__ import annotations
@@ -14,6 +15,14 @@ from td3lab.envs import EpisodeEnv
 from td3lab.loop import Trainer
 from td3lab.preflight import preflight
 from td3lab.rundir import RunDir
+
+
+def trainer_for(cfg: Config, rd: RunDir, env: EpisodeEnv, eval_env: EpisodeEnv, device: torch.device) -> Trainer:
+    """The process as training needs it (``cfg.threads`` torch threads, denormals flushed or not) and the Trainer of
+    the run dir ``rd``, training in ``env`` and evaluating in ``eval_env``."""
+    torch.set_num_threads(cfg.threads)
+    torch.set_flush_denormal(cfg.flush_denormal)
+    return Trainer(cfg, rd, env, eval_env, device)
 
 
 def run(cfg: Config, run_dir: str | Path, hydra_files: dict[str, str] | None = None) -> tuple[dict, bool]:
@@ -36,10 +45,8 @@ def run(cfg: Config, run_dir: str | Path, hydra_files: dict[str, str] | None = N
             return plan.done, True
         if plan.stored_yaml is None:
             rd.create(plan.config_yaml, hydra_files or {})
-        torch.set_num_threads(cfg.threads)
-        torch.set_flush_denormal(cfg.flush_denormal)
         # An extension's config.yaml is rewritten by the trainer once the checkpoint has loaded with its buffer.
-        trainer = Trainer(cfg, rd, envs[0], envs[1], plan.device)
+        trainer = trainer_for(cfg, rd, envs[0], envs[1], plan.device)
         return trainer.train(plan.config_yaml if plan.extends else None), False
     finally:
         rd.close()
