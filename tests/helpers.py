@@ -10,6 +10,8 @@ import signal
 import subprocess
 import sys
 import time
+from collections.abc import Iterator
+from contextlib import contextmanager
 from datetime import UTC, datetime
 from pathlib import Path
 
@@ -105,19 +107,26 @@ def wait_until(predicate, proc: subprocess.Popen, timeout: float = 240.0, poll_s
         time.sleep(poll_s)
 
 
-def kill_when(args: list[str], cwd: Path, predicate, timeout: float = 240.0) -> None:
-    """td3lab-train ``args`` in a process group of its own, SIGKILLed (the whole group: a sweep's workers too) as
-    soon as ``predicate`` holds: a crash at the moment a test chooses."""
-    proc = subprocess.Popen([TRAIN, *args], cwd=cwd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
-                            start_new_session=True)
+@contextmanager
+def own_group(args: list[str], cwd: Path, out=subprocess.DEVNULL, err=subprocess.DEVNULL) -> Iterator[subprocess.Popen]:
+    """td3lab-train ``args`` in a process group of its own, its output into ``out`` and ``err``; on exit, whatever
+    happened, the whole group (a sweep's workers too) is SIGKILLed and reaped: nothing of it outlives the test."""
+    proc = subprocess.Popen([TRAIN, *args], cwd=cwd, stdout=out, stderr=err, start_new_session=True)
     try:
-        wait_until(predicate, proc, timeout)
+        yield proc
     finally:
         try:
             os.killpg(proc.pid, signal.SIGKILL)
         except ProcessLookupError:
             pass
         proc.wait()
+
+
+def kill_when(args: list[str], cwd: Path, predicate, timeout: float = 240.0) -> None:
+    """td3lab-train ``args`` in a process group of its own, SIGKILLed (the whole group: a sweep's workers too) as
+    soon as ``predicate`` holds: a crash at the moment a test chooses."""
+    with own_group(args, cwd) as proc:
+        wait_until(predicate, proc, timeout)
 
 
 def read_rows(path: Path, drop: tuple[str, ...] = ("wall_s",)) -> list[dict[str, str]]:

@@ -12,7 +12,18 @@ from datetime import datetime
 from pathlib import Path
 
 import pytest
-from helpers import TINY, TRAIN, attribution_switches, compose_cfg, fake_run, kill_when, logs_of, run_cli, wait_until
+from helpers import (
+    TINY,
+    TRAIN,
+    attribution_switches,
+    compose_cfg,
+    fake_run,
+    kill_when,
+    logs_of,
+    own_group,
+    run_cli,
+    wait_until,
+)
 
 from td3lab.config import ConfigError
 from td3lab.paths import SWEEPS_DIR
@@ -154,13 +165,12 @@ def test_sigterm_to_the_sweeps_process_stops_its_runs_checkpointed_and_a_later_j
             "train.total_steps=6000", "train.checkpoint_every=400"]
     running, later = runs[:n_jobs], runs[n_jobs:]
     study = tmp_path / "runs" / "quick"
-    with open(tmp_path / "out.txt", "w") as out, open(tmp_path / "err.txt", "w") as err:
-        proc = subprocess.Popen([TRAIN, *args], cwd=tmp_path, stdout=out, stderr=err, start_new_session=True)
-    try:
-        def running_past_a_checkpoint() -> bool:
-            states = [RunDir(_run_dir(study, n, s)).read_status() for n, s in running]
-            return all(st is not None and st["global_step"] >= 700 for st in states)
+    def running_past_a_checkpoint() -> bool:
+        states = [RunDir(_run_dir(study, n, s)).read_status() for n, s in running]
+        return all(st is not None and st["global_step"] >= 700 for st in states)
 
+    with (open(tmp_path / "out.txt", "w") as out, open(tmp_path / "err.txt", "w") as err,
+          own_group(args, tmp_path, out, err) as proc):
         wait_until(running_past_a_checkpoint, proc)
         workers = [json.loads((_run_dir(study, n, s) / ".lock").read_text())["pid"] for n, s in running]
         proc.send_signal(signal.SIGTERM)
@@ -169,12 +179,6 @@ def test_sigterm_to_the_sweeps_process_stops_its_runs_checkpointed_and_a_later_j
         while any(Path(f"/proc/{pid}").exists() for pid in workers):  # the pool ends with its sweep
             assert time.monotonic() < deadline, f"a worker of the stopped sweep still runs: {workers}"
             time.sleep(0.1)
-    finally:  # whatever happened, nothing of the sweep outlives the test (its workers share its process group)
-        try:
-            os.killpg(proc.pid, signal.SIGKILL)
-        except ProcessLookupError:
-            pass
-        proc.wait()
     err = (tmp_path / "err.txt").read_text()
     assert proc.returncode == 1, err
     for name, seed in running:
@@ -205,22 +209,15 @@ def test_sigterm_to_the_process_group_of_a_sweep_with_an_idle_worker_stops_its_r
     args = [*TINY_SWEEP[:1], "ablation=baseline", "seed=0", "hydra.launcher.n_jobs=2", *TINY_SWEEP[4:],
             "train.total_steps=6000", "train.checkpoint_every=400"]
     study = tmp_path / "runs" / "quick"
-    with open(tmp_path / "out.txt", "w") as out, open(tmp_path / "err.txt", "w") as err:
-        proc = subprocess.Popen([TRAIN, *args], cwd=tmp_path, stdout=out, stderr=err, start_new_session=True)
-    try:
-        def past_a_checkpoint() -> bool:
-            status = RunDir(_run_dir(study, "baseline", 0)).read_status()
-            return status is not None and status["global_step"] >= 700
+    def past_a_checkpoint() -> bool:
+        status = RunDir(_run_dir(study, "baseline", 0)).read_status()
+        return status is not None and status["global_step"] >= 700
 
+    with (open(tmp_path / "out.txt", "w") as out, open(tmp_path / "err.txt", "w") as err,
+          own_group(args, tmp_path, out, err) as proc):
         wait_until(past_a_checkpoint, proc)
         os.killpg(proc.pid, signal.SIGTERM)
         proc.wait(timeout=120)
-    finally:
-        try:
-            os.killpg(proc.pid, signal.SIGKILL)
-        except ProcessLookupError:
-            pass
-        proc.wait()
     err = (tmp_path / "err.txt").read_text()
     assert proc.returncode == 1, err
     assert "TerminatedWorkerError" not in err
