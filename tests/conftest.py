@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 import math
 import os
+import re
 import resource
 import time
 from pathlib import Path
@@ -30,7 +31,7 @@ def pytest_collection_modifyitems(config, items) -> None:
 
         fixtures = json.loads(FIXTURE_COSTS.read_text()) if FIXTURE_COSTS.exists() else {}
         cost = standalone_costs(items, state().duration_by_test, fixtures)
-        kept, left_out = mutant_selection(items, cost)
+        kept, left_out = mutant_selection(items, cost, own=own_test_module(_under_mutmut()))
         if left_out:
             config.hook.pytest_deselected(items=left_out)
         items[:] = kept
@@ -98,11 +99,21 @@ def mutant_cpu_limit(used: float, spent: float, soft: int) -> int:
     return limit if soft == resource.RLIM_INFINITY else min(limit, soft)
 
 
-def mutant_selection(items, cost: dict[str, float], budget: float = MUTANT_BUDGET_S) -> tuple[list, list]:
+def own_test_module(mutant: str) -> str:
+    """The test module of a mutant's module, whose tests state that module's rules: td3lab.loop.xǁTrainerǁopen__mutmut_4
+    -> test_loop, td3lab.analysis.loops.x_write_loops__mutmut_1 -> test_loops."""
+    return "test_" + re.split(r"\.x[_ǁ]", mutant, maxsplit=1)[0].rsplit(".", 1)[-1]
+
+
+def mutant_selection(items, cost: dict[str, float], budget: float = MUTANT_BUDGET_S,
+                     own: str | None = None) -> tuple[list, list]:
     """Under `make mutation`, the tests a mutant runs, in order, and those it leaves out.
 
     A mutant runs the cheapest tests that reach its function, as many as fit in ``budget`` seconds, and the cheapest
-    always (``cost``: seconds a test costs run alone): a survivor costs every test it runs, so the whole pipelines,
+    always (``cost``: seconds a test costs run alone); its own module's tests (``own``, test_<module>, which state
+    that module's rules) come first, then the others fill what is left: a function every training test reaches
+    (Trainer.open) had its budget filled by twenty cheap tests of other files, and test_loop's tests of it never
+    ran. A survivor costs every test it runs, so the whole pipelines,
     figures and subprocesses run only where nothing cheaper reaches it, yet a function's thorough tests of a second
     or two are not left out behind its quickest one (a quickest-tier rule had left Trainer.finish to two budget
     tests of 0.8 s, and its status word unchecked). mutmut's count of a test leaves out its fixtures: a unit test
@@ -111,11 +122,11 @@ def mutant_selection(items, cost: dict[str, float], budget: float = MUTANT_BUDGE
     mutant a unit test kills in a second could first sit through the slow ones. A module's tests stay together, so a
     module-scoped fixture is built once.
     """
-    by_cost = sorted(items, key=lambda item: cost.get(item.nodeid, 0.0))
+    by_cost = sorted(items, key=lambda item: (item.module.__name__ != own, cost.get(item.nodeid, 0.0)))
     kept, spent = [], 0.0
     for item in by_cost:
         if kept and spent + cost.get(item.nodeid, 0.0) > budget:
-            break
+            continue
         kept.append(item)
         spent += cost.get(item.nodeid, 0.0)
     left_out = [item for item in items if item not in kept]

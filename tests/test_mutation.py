@@ -176,6 +176,29 @@ def test_a_mutant_runs_the_cheapest_tests_that_reach_it_up_to_its_budget_cheapes
     assert kept == [d, a, b] and left_out == []
 
 
+def test_a_mutant_runs_its_own_modules_tests_first_and_the_cheapest_others_in_what_is_left():
+    """The same tests, for a mutant of a module whose own tests are test_c (c 2 s, one 1 s): on a 10 s budget all of
+    4.6 s fit as before. On 3.5 s, test_c's one and c come first (3 s), then of the others d (0.3 s: 3.3 s) fits
+    and a (3.8 s) and b do not, where without ``own`` d, a, b, one (2.6 s) would have run and c not. On 1.5 s, one
+    (1 s) then d (1.3 s); a would pass it. Kept, they run cheapest module first as before. A mutant's own test
+    module is test_ and its module's last name."""
+    from conftest import mutant_selection, own_test_module
+
+    a, b, d = _item("test_a", "a"), _item("test_a", "b"), _item("test_d", "d")
+    c, one = _item("test_c", "c"), _item("test_c", "one")
+    slow, bound = _item("test_s", "slow"), _item("test_s", "bound")
+    cost = {a.nodeid: 0.5, b.nodeid: 0.8, d.nodeid: 0.3, c.nodeid: 2.0, one.nodeid: 1.0, slow.nodeid: 20.0,
+            bound.nodeid: 15.0}
+    items = [slow, a, c, bound, b, one, d]
+    assert mutant_selection(items, cost, own="test_c")[0] == [d, a, b, one, c]
+    assert mutant_selection(items, cost, budget=3.5)[0] == [d, one, a, b]  # test_c's 1 s before test_a's 1.3 s
+    kept, left_out = mutant_selection(items, cost, budget=3.5, own="test_c")
+    assert kept == [d, one, c] and left_out == [slow, a, bound, b]
+    assert mutant_selection(items, cost, budget=1.5, own="test_c")[0] == [d, one]
+    assert own_test_module("td3lab.loop.xǁTrainerǁopen__mutmut_4") == "test_loop"
+    assert own_test_module("td3lab.analysis.loops.x_write_loops__mutmut_1") == "test_loops"
+    assert own_test_module("td3lab.buffer.x_sample__mutmut_12") == "test_buffer"
+
 def test_a_mutants_cpu_limit_is_sized_from_the_tests_it_runs_and_never_passes_mutmuts():
     """A mutant that has used 3.2 CPU s and keeps 4.6 s of tests may reach 3.2 + 4 * 4.6 + 10 = 31.6, so 32 CPU s
     (rounded up, RLIMIT_CPU counts whole seconds); under mutmut's limit of 20 it stays 20; with no limit it is 32."""
