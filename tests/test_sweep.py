@@ -207,7 +207,7 @@ def test_sigterm_to_the_process_group_of_a_sweep_with_an_idle_worker_stops_its_r
     checkpoints at an episode's end and reads "interrupted", the sweep exits 1 with its table, and the same command
     resumes it to completion."""
     args = [*TINY_SWEEP[:1], "ablation=baseline", "seed=0", "hydra.launcher.n_jobs=2", *TINY_SWEEP[4:],
-            "train.total_steps=6000", "train.checkpoint_every=400"]
+            "train.total_steps=1600", "train.checkpoint_every=400"]
     study = tmp_path / "runs" / "quick"
     def past_a_checkpoint() -> bool:
         status = RunDir(_run_dir(study, "baseline", 0)).read_status()
@@ -224,7 +224,7 @@ def test_sigterm_to_the_process_group_of_a_sweep_with_an_idle_worker_stops_its_r
     run_dir = _run_dir(study, "baseline", 0)
     status = _status(run_dir)
     assert status["state"] == "interrupted" and "SIGTERM" in status["error"], status
-    assert status["global_step"] % 200 == 0 and 700 <= status["global_step"] < 6000
+    assert status["global_step"] % 200 == 0 and 700 <= status["global_step"] < 1600
     assert "1 of 1 runs did not complete" in err
 
     result = run_cli(args, cwd=tmp_path)
